@@ -1,0 +1,76 @@
+"""The combination factor ``k`` and the three losses of the method, as pure functions.
+
+Everything here works in the policy's *scaled* action space ``[-1, 1]`` (DESIGN.md):
+the supervisor's action is scaled once, when it is collected, and blended with the actor's
+tanh output there.
+"""
+
+from typing import TypeVar
+
+import numpy as np
+import torch as th
+
+ArrayT = TypeVar("ArrayT", np.ndarray, th.Tensor)
+
+
+def blend(k: float, supervisor_action: ArrayT, learner_action: ArrayT) -> ArrayT:
+    """
+    The combined policy ``mu_c = k * mu_s + (1 - k) * mu_a`` (noise-free).
+
+    :param k: combination factor in [0, 1], the supervisor's weight
+    :param supervisor_action: scaled supervisor action(s)
+    :param learner_action: scaled learner (or pioneer) action(s)
+    :return: the combined action(s)
+    """
+    return k * supervisor_action + (1 - k) * learner_action
+
+
+def imitation_loss(learner_action: th.Tensor, supervisor_action: th.Tensor) -> th.Tensor:
+    """
+    ``1/2 mean ||mu_a(s) - mu_s(s)||^2``: squared norm over action dimensions, mean over the batch.
+    """
+    return 0.5 * ((learner_action - supervisor_action) ** 2).sum(dim=-1).mean()
+
+
+def supervised_actor_loss(
+    q_value_fn,
+    observations: th.Tensor,
+    learner_action: th.Tensor,
+    supervisor_action: th.Tensor,
+    k: float,
+    imitation_coef: float,
+) -> tuple[th.Tensor, th.Tensor]:
+    """
+    Actor loss: ``-mean Q(s, mu_c(s)) + lambda * 1/2 mean ||mu_a(s) - mu_s(s)||^2``.
+
+    The paper's ``(1 - k)`` factor on the policy gradient comes out of autograd through
+    :func:`blend`; it must not be multiplied in again.
+
+    :param q_value_fn: ``(obs, action) -> Q`` (the first critic)
+    :param observations: batch of (normalised) observations
+    :param learner_action: ``mu_a(s)``, with gradient
+    :param supervisor_action: scaled ``mu_s(s)``, a constant
+    :param k: combination factor
+    :param imitation_coef: lambda, the weight of the imitation term
+    :return: the scalar loss and its imitation term (unweighted)
+    """
+    loss = -q_value_fn(observations, blend(k, supervisor_action, learner_action)).mean()
+    imitation = imitation_loss(learner_action, supervisor_action)
+    if imitation_coef != 0.0:
+        loss = loss + imitation_coef * imitation
+    return loss, imitation
+
+
+def pioneer_loss(
+    pioneer_action: th.Tensor,
+    supervisor_action: th.Tensor,
+    target_action: th.Tensor,
+    k_next: float,
+) -> th.Tensor:
+    """
+    Pioneer loss ``1/2 mean ||k' mu_s(s) + (1 - k') mu_p(s) - a||^2``.
+
+    ``a`` is what the combined policy did at ``s`` (at the old ``k``); ``k'`` is the ``k`` the
+    schedule sets next, so the pioneer learns to make the *next* blend behave like the current one.
+    """
+    return 0.5 * ((blend(k_next, supervisor_action, pioneer_action) - target_action) ** 2).sum(dim=-1).mean()

@@ -1,0 +1,98 @@
+"""Replay buffer that also keeps the supervisor's action at ``s`` and ``s'``.
+
+``mu_s`` is fixed, so its actions are computed once, when a transition is collected
+(DESIGN.md); a gradient step reads them from here and never calls the supervisor.
+"""
+
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.vec_env import VecNormalize
+
+
+class SupervisedReplayBufferSamples(NamedTuple):
+    observations: th.Tensor
+    actions: th.Tensor
+    next_observations: th.Tensor
+    dones: th.Tensor
+    rewards: th.Tensor
+    supervisor_actions: th.Tensor
+    next_supervisor_actions: th.Tensor
+    discounts: th.Tensor | None = None
+
+
+class SupervisedReplayBuffer(ReplayBuffer):
+    """
+    :class:`ReplayBuffer` with two more columns: the scaled supervisor action at the observation
+    and at the next observation (at the terminal observation when the episode ended).
+
+    The algorithm hands them over with :meth:`set_supervisor_actions` right before SB3's own
+    ``_store_transition`` calls :meth:`add`, so SB3's terminal-observation handling is reused as is.
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+    ):
+        super().__init__(buffer_size, observation_space, action_space, device, n_envs, optimize_memory_usage, handle_timeout_termination)
+        shape = (self.buffer_size, self.n_envs, self.action_dim)
+        self.supervisor_actions = np.zeros(shape, dtype=np.float32)
+        self.next_supervisor_actions = np.zeros(shape, dtype=np.float32)
+        self._pending: tuple[np.ndarray, np.ndarray] | None = None
+
+    def set_supervisor_actions(self, supervisor_action: np.ndarray, next_supervisor_action: np.ndarray) -> None:
+        """Scaled ``mu_s(s)`` and ``mu_s(s')`` for the transition the next :meth:`add` stores."""
+        self._pending = (supervisor_action, next_supervisor_action)
+
+    def add(
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        if self._pending is None:
+            raise RuntimeError("SupervisedReplayBuffer.add() needs set_supervisor_actions() first")
+        supervisor_action, next_supervisor_action = self._pending
+        self.supervisor_actions[self.pos] = supervisor_action.reshape(self.n_envs, self.action_dim)
+        self.next_supervisor_actions[self.pos] = next_supervisor_action.reshape(self.n_envs, self.action_dim)
+        self._pending = None
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def recent(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The last ``n`` stored steps (all envs): raw observations and scaled supervisor actions."""
+        size = self.buffer_size if self.full else self.pos
+        n = min(n, size)
+        indices = (self.pos - 1 - np.arange(n)) % self.buffer_size
+        obs = self.observations[indices].reshape(-1, *self.obs_shape)
+        return obs, self.supervisor_actions[indices].reshape(-1, self.action_dim)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> SupervisedReplayBufferSamples:  # type: ignore[override]
+        # Mirrors ReplayBuffer._get_samples (same random draws, so plain DDPG is reproduced
+        # exactly at k = 0), plus the supervisor columns at the same indices.
+        env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        if self.optimize_memory_usage:
+            next_obs = self._normalize_obs(self.observations[(batch_inds + 1) % self.buffer_size, env_indices, :], env)
+        else:
+            next_obs = self._normalize_obs(self.next_observations[batch_inds, env_indices, :], env)
+        data = (
+            self._normalize_obs(self.observations[batch_inds, env_indices, :], env),
+            self.actions[batch_inds, env_indices, :],
+            next_obs,
+            (self.dones[batch_inds, env_indices] * (1 - self.timeouts[batch_inds, env_indices])).reshape(-1, 1),
+            self._normalize_reward(self.rewards[batch_inds, env_indices].reshape(-1, 1), env),
+            self.supervisor_actions[batch_inds, env_indices, :],
+            self.next_supervisor_actions[batch_inds, env_indices, :],
+        )
+        return SupervisedReplayBufferSamples(*tuple(map(self.to_torch, data)))

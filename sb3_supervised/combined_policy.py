@@ -1,0 +1,39 @@
+"""The combined controller ``k mu_s + (1 - k) mu_a`` as an object ``evaluate_policy`` accepts."""
+
+from typing import Any
+
+import numpy as np
+
+from sb3_supervised.blend import blend
+
+
+class CombinedPolicy:
+    """
+    What actually acts during training, without exploration noise: ``model.predict`` is the
+    learner alone, this is the blend.
+
+    :param model: a SupervisedDDPG / SupervisedTD3
+    :param k: combination factor to evaluate at (default: the model's current ``k``)
+    """
+
+    def __init__(self, model: Any, k: float | None = None):
+        self.model = model
+        self.k = k
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        model = self.model
+        k = model.k if self.k is None else self.k
+        obs = np.asarray(observation)
+        single = obs.shape == model.observation_space.shape
+        batch = obs[None] if single else obs
+        vec_normalize = model._vec_normalize_env
+        raw = vec_normalize.unnormalize_obs(batch) if vec_normalize is not None else batch
+        learner, _ = model.predict(batch, deterministic=True)
+        action = model.policy.unscale_action(blend(k, model._supervise(raw), model.policy.scale_action(learner)))
+        return (action[0] if single else action), state

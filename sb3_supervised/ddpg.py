@@ -1,0 +1,171 @@
+"""SupervisedDDPG: DDPG that acts with ``k mu_s + (1 - k) mu_a`` and hands over through a pioneer."""
+
+from typing import Any, ClassVar, TypeVar
+
+import torch as th
+from stable_baselines3 import DDPG
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
+
+from sb3_supervised.safety import FailureFn
+from sb3_supervised.supervised import SupervisedMixin
+from sb3_supervised.supervisor import SupervisorSpec
+
+SelfSupervisedDDPG = TypeVar("SelfSupervisedDDPG", bound="SupervisedDDPG")
+
+
+class SupervisedDDPG(SupervisedMixin, DDPG):
+    """
+    Supervised DDPG with a pioneer network.
+
+    Towards Physically Safe Reinforcement Learning under Supervision (Zhang, Balkcom, Li).
+    The executed action is ``clip(k mu_s(s) + (1 - k) mu_a(s) + noise)`` in the policy's scaled
+    space; the actor is trained through that blend plus ``lambda/2 ||mu_a - mu_s||^2``; ``k``
+    decays over episodes, and a pioneer pre-fitted for the next ``k`` replaces the learner at
+    each decay. With ``k=0, imitation_coef=0, pioneer=False`` it is exactly SB3's DDPG.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param supervisor: the supervisor ``mu_s``: a callable on a batch of raw observations, an SB3
+        model or policy, a path to a saved SB3 zip, ``"builtin:<name>"`` or ``"zoo:<run folder>"``.
+        String specs are saved with the model; objects must be passed again to ``load``.
+    :param k: initial combination factor (supervisor weight), in [0, 1]
+    :param k_decay: fraction of ``k`` removed at each decay step, in [0, 1]
+    :param k_decay_every: finished episodes (over all envs) between decay steps
+    :param k_min: ``k`` never drops below this
+    :param k_target_return: if set, decay only while the mean return of the last
+        ``k_target_window`` episodes reaches it
+    :param k_target_window: episodes averaged for ``k_target_return``
+    :param imitation_coef: weight ``lambda`` of the imitation term: ``"k"`` (the paper) or a float
+    :param pioneer: train a pioneer and hand over to it when ``k`` drops
+    :param pioneer_gradient_steps: pioneer gradient steps after each finished episode
+    :param pioneer_batch_size: minibatch size of the pioneer
+    :param pioneer_buffer_size: transitions kept in the pioneer buffer ``R_p``
+    :param pioneer_threshold: initial return threshold ``r_p`` of ``R_p`` (None: accept all until full)
+    :param handover_states: recent states on which ``supervision/handover_jump`` is measured
+    :param failure: what counts as a training failure: ``"auto"``, ``"negative_return"``,
+        ``"terminated"`` or a callable ``(episode_return, terminated, info) -> bool``
+    :param learning_rate: learning rate for adam optimizer (actor, critic and pioneer)
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts
+        (the combined policy acts during them; uniform random actions only when ``k = 0``)
+    :param batch_size: Minibatch size for each gradient update
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1)
+    :param gamma: the discount factor
+    :param train_freq: Update the model every ``train_freq`` steps, or a tuple like ``(5, "step")``
+    :param gradient_steps: How many gradient steps to do after each rollout (-1: as many as env steps)
+    :param action_noise: the action noise added to the combined action
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
+    :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy}
+
+    def __init__(
+        self,
+        policy: str | type[TD3Policy],
+        env: GymEnv | str,
+        supervisor: SupervisorSpec | None = None,
+        k: float = 1.0,
+        k_decay: float = 0.06,
+        k_decay_every: int = 4,
+        k_min: float = 0.0,
+        k_target_return: float | None = None,
+        k_target_window: int = 10,
+        imitation_coef: float | str = "k",
+        pioneer: bool = True,
+        pioneer_gradient_steps: int = 50,
+        pioneer_batch_size: int = 256,
+        pioneer_buffer_size: int = 50_000,
+        pioneer_threshold: float | None = None,
+        handover_states: int = 1000,
+        failure: str | FailureFn = "auto",
+        learning_rate: float | Schedule = 1e-3,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        self._init_supervision(
+            supervisor=supervisor,
+            k=k,
+            k_decay=k_decay,
+            k_decay_every=k_decay_every,
+            k_min=k_min,
+            k_target_return=k_target_return,
+            k_target_window=k_target_window,
+            imitation_coef=imitation_coef,
+            pioneer=pioneer,
+            pioneer_gradient_steps=pioneer_gradient_steps,
+            pioneer_batch_size=pioneer_batch_size,
+            pioneer_buffer_size=pioneer_buffer_size,
+            pioneer_threshold=pioneer_threshold,
+            handover_states=handover_states,
+            failure=failure,
+        )
+        if _init_setup_model:
+            self._setup_model()
+
+    def learn(
+        self: SelfSupervisedDDPG,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "SupervisedDDPG",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfSupervisedDDPG:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

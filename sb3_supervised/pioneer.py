@@ -1,0 +1,101 @@
+"""The pioneer ``mu_p`` and its buffer ``R_p``.
+
+The pioneer is a copy of the actor, refreshed after every episode and fitted on high-return past
+behaviour so that the *next* blend ``k' mu_s + (1 - k') mu_p`` does what the current one did.
+When the schedule lowers ``k``, it replaces the learner: the hand-over is then (nearly) seamless.
+"""
+
+from collections.abc import Callable
+
+import numpy as np
+import torch as th
+from stable_baselines3.td3.policies import Actor
+
+from sb3_supervised.blend import pioneer_loss
+
+
+class PioneerBuffer:
+    """
+    ``R_p``: whole episodes of ``(s, mu_s(s), mu_c(s))`` whose return reached the threshold ``r_p``.
+
+    Bounded to ``capacity`` transitions; when full, the lowest-return episodes are dropped and
+    ``r_p`` rises to the lowest return still kept. ``r_p`` never decreases.
+
+    :param capacity: maximum number of transitions kept
+    :param threshold: initial ``r_p``
+    """
+
+    def __init__(self, capacity: int, threshold: float = -np.inf):
+        if capacity < 1:
+            raise ValueError(f"pioneer_buffer_size must be >= 1, got {capacity}")
+        self.capacity = capacity
+        self.threshold = float(threshold)
+        self.returns: list[float] = []
+        self.episodes: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._flat: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def __len__(self) -> int:
+        return sum(len(obs) for obs, _, _ in self.episodes)
+
+    def add_episode(self, episode_return: float, observations: np.ndarray, supervisor_actions: np.ndarray, actions: np.ndarray) -> bool:
+        """
+        Offer one finished episode.
+
+        :return: whether it was kept
+        """
+        if episode_return < self.threshold or len(observations) == 0:
+            return False
+        episode = (np.asarray(observations), np.asarray(supervisor_actions), np.asarray(actions))
+        self.returns.append(float(episode_return))
+        self.episodes.append(episode)
+        self._flat = None
+        evicted = False
+        while len(self) > self.capacity and len(self.episodes) > 1:
+            worst = int(np.argmin(self.returns))
+            del self.returns[worst], self.episodes[worst]
+            evicted = True
+        if evicted:
+            self.threshold = max(self.threshold, min(self.returns))
+        return any(kept is episode for kept in self.episodes)
+
+    def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Uniform minibatch of raw observations, scaled supervisor actions and target actions."""
+        if self._flat is None:
+            self._flat = tuple(np.concatenate(column) for column in zip(*self.episodes))  # type: ignore[assignment]
+        assert self._flat is not None
+        indices = np.random.randint(0, len(self._flat[0]), size=batch_size)
+        return tuple(column[indices] for column in self._flat)  # type: ignore[return-value]
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_flat"] = None
+        return state
+
+
+def train_pioneer(
+    pioneer: Actor,
+    buffer: PioneerBuffer,
+    k_next: float,
+    gradient_steps: int,
+    batch_size: int,
+    to_tensor: Callable[[np.ndarray], th.Tensor],
+    normalize_obs: Callable[[np.ndarray], np.ndarray],
+) -> float | None:
+    """
+    Fit the pioneer on ``R_p`` with :func:`~sb3_supervised.blend.pioneer_loss` at ``k_next``.
+
+    :return: mean loss over the steps, or None when ``R_p`` holds less than one batch
+    """
+    if len(buffer) < batch_size or gradient_steps <= 0:
+        return None
+    pioneer.set_training_mode(True)
+    losses = []
+    for _ in range(gradient_steps):
+        obs, supervisor_action, target = buffer.sample(batch_size)
+        loss = pioneer_loss(pioneer(to_tensor(normalize_obs(obs))), to_tensor(supervisor_action), to_tensor(target), k_next)
+        pioneer.optimizer.zero_grad()
+        loss.backward()
+        pioneer.optimizer.step()
+        losses.append(loss.item())
+    pioneer.set_training_mode(False)
+    return float(np.mean(losses))

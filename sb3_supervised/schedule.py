@@ -1,0 +1,50 @@
+"""The supervision schedule: when and how far the combination factor ``k`` drops.
+
+``k <- max(k_min, k * (1 - k_decay))`` every ``k_decay_every`` finished episodes (counted over
+all envs of a VecEnv), optionally only while the mean return of the last ``k_target_window``
+episodes reaches ``k_target_return`` (the paper's "decrease k if a target score is achieved").
+"""
+
+from dataclasses import dataclass, field
+
+
+def check_unit_interval(name: str, value: float) -> float:
+    """Raise a clear error unless ``0 <= value <= 1``."""
+    if not 0.0 <= float(value) <= 1.0:
+        raise ValueError(f"{name} must be in [0, 1], got {value}")
+    return float(value)
+
+
+def next_k(k: float, k_decay: float, k_min: float) -> float:
+    """The ``k`` the next decay step sets (``k'`` of the pioneer loss)."""
+    return max(k_min, k * (1.0 - k_decay)) if k > k_min else k
+
+
+@dataclass
+class SupervisionState:
+    """Everything the schedule has counted so far; saved with the model."""
+
+    k: float = 1.0
+    episodes: int = 0
+    episodes_since_decay: int = 0
+    recent_returns: list[float] = field(default_factory=list)
+    handovers: int = 0
+    failures: int = 0
+    last_handover_jump: float = float("nan")
+
+    def record_episode(self, episode_return: float, failed: bool, window: int) -> None:
+        self.episodes += 1
+        self.episodes_since_decay += 1
+        self.failures += int(failed)
+        self.recent_returns.append(float(episode_return))
+        del self.recent_returns[:-window]
+
+
+def decay_due(state: SupervisionState, k_decay_every: int, k_min: float, k_target_return: float | None, k_target_window: int) -> bool:
+    """Whether ``k`` drops after the episode just recorded."""
+    if state.k <= k_min or state.episodes_since_decay < k_decay_every:
+        return False
+    if k_target_return is None:
+        return True
+    recent = state.recent_returns[-k_target_window:]
+    return len(recent) >= k_target_window and sum(recent) / len(recent) >= k_target_return
