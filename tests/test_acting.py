@@ -1,0 +1,61 @@
+"""The executed action is the blend from the first step; predict() is the learner; the combined controller evaluates."""
+
+import numpy as np
+import pytest
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+
+from sb3_supervised import CombinedPolicy, SupervisedDDPG
+
+from .helpers import TINY, FixedLengthEnv, half_supervisor
+
+
+def test_warm_up_executes_the_supervisor_at_k_one():
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay=0.0, seed=0, **{**TINY, "learning_starts": 1000})
+    model.learn(50)
+    np.testing.assert_array_equal(model.replay_buffer.actions[:50, 0], 0.5)  # never a uniform random action
+
+
+def test_executed_action_is_the_blend():
+    k = 0.3
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=k, k_decay=0.0, seed=0, **{**TINY, "learning_starts": 1000})
+    model.learn(20)
+    rb = model.replay_buffer
+    learner = model.policy.scale_action(model.predict(rb.observations[:20, 0], deterministic=True)[0])
+    np.testing.assert_allclose(rb.actions[:20, 0], k * 0.5 + (1 - k) * learner, atol=1e-6)
+
+
+def test_predict_is_the_learner_and_combined_policy_the_blend():
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.4, k_decay=0.0, seed=0, **TINY)
+    obs = np.arange(3, dtype=np.float32)
+    learner = model.predict(obs, deterministic=True)[0]
+    expected = model.policy.unscale_action(0.4 * 0.5 + 0.6 * model.policy.scale_action(learner))
+    np.testing.assert_allclose(CombinedPolicy(model).predict(obs)[0], expected, atol=1e-6)
+    np.testing.assert_allclose(CombinedPolicy(model, k=1.0).predict(obs[None])[0], [[1.0, 1.0]], atol=1e-6)
+    mean, _ = evaluate_policy(CombinedPolicy(model, k=1.0), FixedLengthEnv(reward=2.0), n_eval_episodes=2)
+    assert mean == pytest.approx(10.0)
+
+
+def test_logged_keys(tmp_path):
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay_every=2, pioneer_batch_size=8, seed=0, **TINY)
+    model.set_logger(configure(str(tmp_path), ["csv", "tensorboard"]))
+    model.learn(40, log_interval=1)
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    for key in (
+        "supervision/k", "supervision/r_p", "supervision/pioneer_loss", "supervision/pioneer_buffer_size",
+        "supervision/handover_jump", "safety/failures", "safety/failure_rate", "train/imitation_loss",
+    ):
+        assert key in header, key
+    assert any(p.name.startswith("events.out.tfevents") for p in tmp_path.iterdir())
+
+
+def test_user_callbacks_and_progress_bar_run_beside_the_schedule():
+    seen = []
+
+    def callback(locals_, globals_):
+        seen.append(locals_["self"].k)
+        return True
+
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay_every=1, seed=0, **TINY)
+    model.learn(10, callback=callback, progress_bar=True)
+    assert len(seen) == 10 and seen[-1] < 1.0

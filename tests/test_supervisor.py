@@ -1,0 +1,87 @@
+"""Every supervisor form resolves to the same controller; saved zips are loaded with the right algorithm."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.envs.box2d.lunar_lander import heuristic
+from sb3_contrib import TQC
+from stable_baselines3 import DDPG, SAC, TD3
+
+from sb3_supervised import SupervisedDDPG, Supervisor, load_supervisor
+from sb3_supervised.controllers import lunar_lander
+from sb3_supervised.supervisor import detect_algorithm
+
+
+def test_builtin_lunar_lander_matches_gymnasium_heuristic():
+    env = gym.make("LunarLanderContinuous-v3")
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-1.5, 1.5, (200, 8)).astype(np.float32)
+    states[:, 6:] = rng.integers(0, 2, (200, 2))
+    expected = np.stack([heuristic(env, s) for s in states])
+    np.testing.assert_allclose(lunar_lander(states), expected, atol=1e-6)
+    supervisor = load_supervisor("builtin:lunar_lander", env.observation_space, env.action_space)
+    np.testing.assert_allclose(supervisor(states), expected, atol=1e-6)
+
+
+def test_builtin_lunar_lander_lands():
+    env = gym.make("LunarLanderContinuous-v3")
+    returns = []
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(lunar_lander(obs[None])[0])
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+    assert min(returns) > 200, returns
+
+
+@pytest.fixture(scope="module")
+def pendulum_models(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("models")
+    paths = {}
+    for algo in (TD3, DDPG, SAC, TQC):
+        model = algo("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]), learning_starts=10, seed=0)
+        model.learn(20)
+        paths[algo] = (model, str(folder / algo.__name__))
+        model.save(paths[algo][1])
+    return paths
+
+
+@pytest.mark.parametrize("algo", [TD3, DDPG, SAC, TQC])
+def test_saved_zip_is_loaded_with_its_algorithm(pendulum_models, algo):
+    model, path = pendulum_models[algo]
+    assert detect_algorithm(path + ".zip") is algo
+    env = gym.make("Pendulum-v1")
+    obs = np.random.default_rng(0).uniform(-1, 1, (5, 3)).astype(np.float32)
+    expected = model.predict(obs, deterministic=True)[0]
+    for spec in (path, path + ".zip"):
+        supervisor = load_supervisor(spec, env.observation_space, env.action_space)
+        assert supervisor.spec == spec
+        np.testing.assert_allclose(supervisor(obs), expected, atol=1e-6)
+
+
+def test_model_policy_and_callable_forms(pendulum_models):
+    model, _ = pendulum_models[TD3]
+    env = gym.make("Pendulum-v1")
+    obs = np.random.default_rng(1).uniform(-1, 1, (4, 3)).astype(np.float32)
+    expected = model.predict(obs, deterministic=True)[0]
+    for spec in (model, model.policy, lambda o: model.predict(o, deterministic=True)[0], Supervisor(lambda o: model.predict(o, deterministic=True)[0])):
+        np.testing.assert_allclose(load_supervisor(spec, env.observation_space, env.action_space)(obs), expected, atol=1e-6)
+
+
+def test_supervised_model_as_the_next_supervisor(tmp_path):
+    """The paper: a learned policy can in turn supervise the next one."""
+    first = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor=lambda o: np.zeros((len(o), 1), np.float32), policy_kwargs=dict(net_arch=[8]), learning_starts=10)
+    first.learn(20)
+    first.save(tmp_path / "first")
+    assert detect_algorithm(str(tmp_path / "first.zip")) is SupervisedDDPG
+    second = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor=str(tmp_path / "first.zip"), policy_kwargs=dict(net_arch=[8]))
+    obs = np.zeros((1, 3), np.float32)
+    np.testing.assert_allclose(second.supervisor(obs), first.predict(obs, deterministic=True)[0], atol=1e-6)
+
+
+def test_not_a_supervisor():
+    with pytest.raises(TypeError, match="Cannot use int as a supervisor"):
+        load_supervisor(3)
