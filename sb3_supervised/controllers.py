@@ -5,6 +5,7 @@ environment's own action units ``(n, act_dim)``. They are resolved by name with
 ``load_supervisor("builtin:<name>", env)``.
 """
 
+import os
 from collections.abc import Callable
 
 import numpy as np
@@ -29,6 +30,28 @@ def lunar_lander(obs: np.ndarray) -> np.ndarray:
     return np.clip(action, -1.0, 1.0).astype(np.float32)
 
 
+def lunar_lander_weak(obs: np.ndarray) -> np.ndarray:
+    """
+    A bad LunarLander supervisor, like the paper's: :func:`lunar_lander` with a steady bias in its
+    attitude loop (it keeps firing one side engine, so it lands tilted and off the pad) and the main
+    engine capped at 70 % throttle (it brakes the descent too weakly in the last metres).
+
+    Over 100 episodes (seeds 0..99) on LunarLanderContinuous-v3: mean return 113.5 (std 142.8),
+    25 % crashes (return < 0); seeds 100..299: 131.4, 19 % crashes.
+    """
+    s = np.asarray(obs, dtype=np.float64).reshape(-1, 8)
+    angle_targ = np.clip(s[:, 0] * 0.5 + s[:, 2] * 1.0, -0.4, 0.4)
+    hover_targ = 0.55 * np.abs(s[:, 0])
+    angle_todo = (angle_targ - s[:, 4]) * 0.5 - s[:, 5] * 1.0 + 0.08  # the bias
+    hover_todo = (hover_targ - s[:, 1]) * 0.5 - s[:, 3] * 0.5
+    contact = (s[:, 6] != 0) | (s[:, 7] != 0)
+    angle_todo = np.where(contact, 0.0, angle_todo)
+    hover_todo = np.where(contact, -s[:, 3] * 0.5, hover_todo)
+    main_engine = np.minimum(hover_todo * 20 - 1, 0.7)  # the throttle cap
+    action = np.stack([main_engine, -angle_todo * 20], axis=1)
+    return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
 def pendulum(obs: np.ndarray) -> np.ndarray:
     """
     Pendulum-v1: energy-pumping swing-up, then a PD controller once the pole is near upright.
@@ -49,5 +72,12 @@ def pendulum(obs: np.ndarray) -> np.ndarray:
 
 BUILTIN_SUPERVISORS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "lunar_lander": lunar_lander,
+    "lunar_lander_weak": lunar_lander_weak,
     "pendulum": pendulum,
 }
+
+BUILTIN_MODELS: dict[str, str] = {
+    # TD3 policy trained by scripts/train_half_cheetah_supervisor.py (seed 0); loaded like a user's saved zip
+    "half_cheetah_weak": os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "half_cheetah_weak.zip"),
+}
+"""Built-in supervisors that are saved SB3 models (package data) rather than functions: name -> zip path."""
