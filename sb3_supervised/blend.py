@@ -25,11 +25,16 @@ def blend(k: float, supervisor_action: ArrayT, learner_action: ArrayT) -> ArrayT
     return k * supervisor_action + (1 - k) * learner_action
 
 
-def imitation_loss(learner_action: th.Tensor, supervisor_action: th.Tensor) -> th.Tensor:
+def imitation_loss(learner_action: th.Tensor, supervisor_action: th.Tensor, weights: th.Tensor | None = None) -> th.Tensor:
     """
     ``1/2 mean ||mu_a(s) - mu_s(s)||^2``: squared norm over action dimensions, mean over the batch.
+
+    :param weights: optional per-sample weights (the Q-filter's 0/1 mask); the mean stays over the whole batch
     """
-    return 0.5 * ((learner_action - supervisor_action) ** 2).sum(dim=-1).mean()
+    squared = ((learner_action - supervisor_action) ** 2).sum(dim=-1)
+    if weights is not None:
+        squared = squared * weights
+    return 0.5 * squared.mean()
 
 
 def supervised_actor_loss(
@@ -39,6 +44,8 @@ def supervised_actor_loss(
     supervisor_action: th.Tensor,
     k: float,
     imitation_coef: float,
+    weights: th.Tensor | None = None,
+    policy_gradient: bool = True,
 ) -> tuple[th.Tensor, th.Tensor]:
     """
     Actor loss: ``-mean Q(s, mu_c(s)) + lambda * 1/2 mean ||mu_a(s) - mu_s(s)||^2``.
@@ -52,10 +59,14 @@ def supervised_actor_loss(
     :param supervisor_action: scaled ``mu_s(s)``, a constant
     :param k: combination factor
     :param imitation_coef: lambda, the weight of the imitation term
-    :return: the scalar loss and its imitation term (unweighted)
+    :param weights: per-sample weights of the imitation term (Q-filter), None for all ones
+    :param policy_gradient: False during critic burn-in: the loss is the imitation term alone (weight 1)
+    :return: the scalar loss and its imitation term (before lambda)
     """
+    imitation = imitation_loss(learner_action, supervisor_action, weights)
+    if not policy_gradient:
+        return imitation, imitation
     loss = -q_value_fn(observations, blend(k, supervisor_action, learner_action)).mean()
-    imitation = imitation_loss(learner_action, supervisor_action)
     if imitation_coef != 0.0:
         loss = loss + imitation_coef * imitation
     return loss, imitation

@@ -55,7 +55,11 @@ class SupervisionCallback(BaseCallback):
             pioneer_loss = model.refresh_pioneer(k_next)
             if pioneer_loss is not None:
                 self.logger.record("supervision/pioneer_loss", pioneer_loss)
-        if decay_due(state, model.k_decay_every, model.k_min, model.k_target_return, model.k_target_window):
+        due = decay_due(state, model.k_decay_every, model.k_min, model.k_target_return, model.k_target_window, model.k_require_no_failure)
+        if due and model.k_critic_check and model.handover_predicted_worse(k_next):
+            state.holds += 1  # checked again after the next episode
+            due = False
+        if due:
             state.last_handover_jump = model.hand_over(k_next)
             state.episodes_since_decay = 0
             state.handovers += 1
@@ -69,3 +73,5 @@ class SupervisionCallback(BaseCallback):
         self.logger.record("safety/failures", state.failures)
         self.logger.record("safety/episodes", state.episodes)
         self.logger.record("safety/failure_rate", state.failures / state.episodes)
+        self.logger.record("safety/fallbacks", state.fallbacks)
+        self.logger.record("supervision/holds", state.holds)

@@ -48,6 +48,15 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
     :param handover_states: recent states on which ``supervision/handover_jump`` is measured
     :param failure: what counts as a training failure: ``"auto"``, ``"negative_return"``,
         ``"terminated"`` or a callable ``(episode_return, terminated, info) -> bool``
+    :param preset: ``"safe"`` (default: the hand-over mechanisms below chosen by our benchmarks) or
+        ``"paper"`` (the paper exactly); see :mod:`sb3_supervised.presets`
+    :param imitation_floor: lambda is at least this while ``k > 0`` (None: from the preset)
+    :param q_filter: imitate only where the critic rates the supervisor's action at least as high
+    :param critic_burn_in: gradient steps in which the actor only imitates the supervisor
+    :param k_require_no_failure: lower ``k`` only after ``k_target_window`` failure-free episodes
+    :param k_critic_check: hold ``k`` when the critic predicts the next blend scores lower
+    :param fallback_threshold: execute the supervisor's action where the combined one departs from
+        it by more than this (max-norm, scaled space); ``inf`` turns a preset's fallback off
     :param learning_rate: learning rate for adam optimizer (actor, critic and pioneer)
     :param buffer_size: size of the replay buffer
     :param learning_starts: how many steps of the model to collect transitions for before learning starts
@@ -89,6 +98,13 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
         pioneer_threshold: float | None = None,
         handover_states: int = 1000,
         failure: str | FailureFn = "auto",
+        preset: str = "safe",
+        imitation_floor: float | None = None,
+        q_filter: bool | None = None,
+        critic_burn_in: int | None = None,
+        k_require_no_failure: bool | None = None,
+        k_critic_check: bool | None = None,
+        fallback_threshold: float | None = None,
         learning_rate: float | Schedule = 1e-3,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
@@ -148,6 +164,13 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
             pioneer_threshold=pioneer_threshold,
             handover_states=handover_states,
             failure=failure,
+            preset=preset,
+            imitation_floor=imitation_floor,
+            q_filter=q_filter,
+            critic_burn_in=critic_burn_in,
+            k_require_no_failure=k_require_no_failure,
+            k_critic_check=k_critic_check,
+            fallback_threshold=fallback_threshold,
         )
         if _init_setup_model:
             self._setup_model()

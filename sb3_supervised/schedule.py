@@ -28,8 +28,11 @@ class SupervisionState:
     episodes: int = 0
     episodes_since_decay: int = 0
     recent_returns: list[float] = field(default_factory=list)
+    recent_failures: list[bool] = field(default_factory=list)
     handovers: int = 0
+    holds: int = 0
     failures: int = 0
+    fallbacks: int = 0
     last_handover_jump: float = float("nan")
 
     def record_episode(self, episode_return: float, failed: bool, window: int) -> None:
@@ -37,12 +40,22 @@ class SupervisionState:
         self.episodes_since_decay += 1
         self.failures += int(failed)
         self.recent_returns.append(float(episode_return))
-        del self.recent_returns[:-window]
+        self.recent_failures.append(bool(failed))
+        del self.recent_returns[:-window], self.recent_failures[:-window]
 
 
-def decay_due(state: SupervisionState, k_decay_every: int, k_min: float, k_target_return: float | None, k_target_window: int) -> bool:
-    """Whether ``k`` drops after the episode just recorded."""
+def decay_due(
+    state: SupervisionState,
+    k_decay_every: int,
+    k_min: float,
+    k_target_return: float | None,
+    k_target_window: int,
+    k_require_no_failure: bool = False,
+) -> bool:
+    """Whether ``k`` drops after the episode just recorded (readiness gates included)."""
     if state.k <= k_min or state.episodes_since_decay < k_decay_every:
+        return False
+    if k_require_no_failure and any(state.recent_failures[-k_target_window:]):
         return False
     if k_target_return is None:
         return True

@@ -15,6 +15,7 @@ from torch.nn import functional as F
 from sb3_supervised.blend import blend, supervised_actor_loss
 from sb3_supervised.buffers import SupervisedReplayBuffer
 from sb3_supervised.pioneer import PioneerBuffer, train_pioneer
+from sb3_supervised.presets import resolve_preset
 from sb3_supervised.schedule import SupervisionState, check_unit_interval
 from sb3_supervised.supervisor import Supervisor, load_supervisor
 
@@ -47,6 +48,13 @@ class SupervisedMixin:
         pioneer_threshold: float | None = None,
         handover_states: int = 1000,
         failure: Any = "auto",
+        preset: str = "safe",
+        imitation_floor: float | None = None,
+        q_filter: bool | None = None,
+        critic_burn_in: int | None = None,
+        k_require_no_failure: bool | None = None,
+        k_critic_check: bool | None = None,
+        fallback_threshold: float | None = None,
     ) -> None:
         check_unit_interval("k", k)
         self.k_decay = check_unit_interval("k_decay", k_decay)
@@ -66,6 +74,22 @@ class SupervisedMixin:
         self.pioneer_batch_size = pioneer_batch_size
         self.handover_states = handover_states
         self.failure = failure
+        self.preset = preset
+        mechanisms = resolve_preset(
+            preset,
+            imitation_floor=imitation_floor,
+            q_filter=q_filter,
+            critic_burn_in=critic_burn_in,
+            k_require_no_failure=k_require_no_failure,
+            k_critic_check=k_critic_check,
+            fallback_threshold=fallback_threshold,
+        )
+        self.imitation_floor = float(mechanisms["imitation_floor"])
+        self.q_filter = bool(mechanisms["q_filter"])
+        self.critic_burn_in = int(mechanisms["critic_burn_in"])
+        self.k_require_no_failure = bool(mechanisms["k_require_no_failure"])
+        self.k_critic_check = bool(mechanisms["k_critic_check"])
+        self.fallback_threshold = mechanisms["fallback_threshold"]
         self.supervision_state = SupervisionState(k=float(k))
         self.pioneer_buffer = PioneerBuffer(pioneer_buffer_size, -np.inf if pioneer_threshold is None else pioneer_threshold)
         self._supervisor_cache: tuple[Any, np.ndarray] | None = None
@@ -82,8 +106,10 @@ class SupervisedMixin:
 
     @property
     def imitation_lambda(self) -> float:
-        """lambda of the actor loss: the current k by default (the paper's ``lambda <- k``)."""
-        return self.k if self.imitation_coef == "k" else float(self.imitation_coef)
+        """lambda of the actor loss: the current k by default (the paper's ``lambda <- k``),
+        at least ``imitation_floor`` while ``k > 0``."""
+        lam = self.k if self.imitation_coef == "k" else float(self.imitation_coef)
+        return max(lam, self.imitation_floor) if self.k > 0 else lam
 
     def _setup_model(self) -> None:
         if self.replay_buffer_class not in (None, SupervisedReplayBuffer):
@@ -144,6 +170,10 @@ class SupervisedMixin:
             learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)
         learner_action = self.policy.scale_action(learner_unscaled)
         combined = blend(self.k, supervisor_action, learner_action)
+        if self.fallback_threshold is not None and self.k > 0:
+            departs = np.abs(combined - supervisor_action).max(axis=1) > self.fallback_threshold
+            combined = np.where(departs[:, None], supervisor_action, combined)
+            self.supervision_state.fallbacks += int(departs.sum())
         scaled_action = combined
         if action_noise is not None:
             scaled_action = np.clip(combined + action_noise(), -1, 1)
@@ -230,8 +260,11 @@ class SupervisedMixin:
             self.critic.optimizer.step()
 
             if self._n_updates % self.policy_delay == 0:
+                learner_action = self.actor(data.observations)
+                weights = self._q_filter_weights(data.observations, learner_action, data.supervisor_actions) if k > 0 else None
                 actor_loss, imitation = supervised_actor_loss(
-                    self.critic.q1_forward, data.observations, self.actor(data.observations), data.supervisor_actions, k, imitation_coef
+                    self.critic.q1_forward, data.observations, learner_action, data.supervisor_actions, k, imitation_coef, weights,
+                    policy_gradient=not (k > 0 and self._n_updates <= self.critic_burn_in),
                 )
                 actor_losses.append(actor_loss.item())
                 imitation_losses.append(imitation.item())
@@ -249,6 +282,15 @@ class SupervisedMixin:
             self.logger.record("train/actor_loss", np.mean(actor_losses))
             self.logger.record("train/imitation_loss", np.mean(imitation_losses))
         self.logger.record("train/critic_loss", np.mean(critic_losses))
+
+    def _q_filter_weights(self, observations: th.Tensor, learner_action: th.Tensor, supervisor_action: th.Tensor) -> th.Tensor | None:
+        """1 where the critic rates ``mu_s(s)`` at least as high as ``mu_a(s)``, else 0 (None when off)."""
+        if not self.q_filter:
+            return None
+        with th.no_grad():
+            q_supervisor = self.critic.q1_forward(observations, supervisor_action)
+            q_learner = self.critic.q1_forward(observations, learner_action)
+        return (q_supervisor >= q_learner).float().squeeze(-1)
 
     # -- pioneer and hand-over --------------------------------------------------------------
 
@@ -281,6 +323,19 @@ class SupervisedMixin:
             before = blend(self.k, supervisor_action_t, self.actor(obs))
             after = blend(k_next, supervisor_action_t, successor(obs))
         return float(th.linalg.vector_norm(before - after, dim=1).mean())
+
+    def handover_predicted_worse(self, k_next: float, tolerance: float = 0.01) -> bool:
+        """The critic's forecast: would the next blend (``k_next``, with the pioneer) score lower on recent states?"""
+        raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)
+        if len(raw_obs) == 0:
+            return False
+        obs = th.as_tensor(self._normalize_obs(raw_obs), dtype=th.float32, device=self.device)
+        supervisor_action_t = th.as_tensor(supervisor_action, device=self.device)
+        successor = self.pioneer if self.pioneer is not None else self.actor
+        with th.no_grad():
+            q_now = self.critic.q1_forward(obs, blend(self.k, supervisor_action_t, self.actor(obs))).mean().item()
+            q_next = self.critic.q1_forward(obs, blend(k_next, supervisor_action_t, successor(obs))).mean().item()
+        return q_next < q_now - tolerance * abs(q_now)
 
     def hand_over(self, k_next: float) -> float:
         """Lower ``k`` to ``k_next``; the learner and its target become the pioneer. Returns the jump."""

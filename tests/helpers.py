@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-TINY = dict(policy_kwargs=dict(net_arch=[8, 8]), learning_starts=20, batch_size=16, buffer_size=2_000)
+TINY = dict(policy_kwargs=dict(net_arch=[8, 8]), learning_starts=20, batch_size=16, buffer_size=2_000, preset="paper")
 
 
 class FixedLengthEnv(gym.Env):

@@ -1,0 +1,63 @@
+"""``python -m sb3_supervised.experiments <lunar|pendulum|cheetah|reacher> [--methods ...] [--seeds ...] [--jobs N]``
+
+Runs every (method, seed) in parallel processes, writes per-episode CSVs under ``--out``, then the
+markdown tables and PNG figures (``--report-only`` redoes just those from the CSVs).
+"""
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from sb3_supervised.experiments.configs import EXPERIMENTS
+from sb3_supervised.experiments.report import write_report
+from sb3_supervised.experiments.runner import run_one
+
+
+def _methods(experiment_name: str, names: list[str] | None) -> list[str]:
+    experiment = EXPERIMENTS[experiment_name]
+    if not names:
+        return experiment.default_methods
+    chosen: list[str] = []
+    for name in names:
+        expanded = experiment.groups.get(name, [name])
+        for method in expanded:
+            if method not in experiment.methods:
+                raise SystemExit(f"Unknown method {method!r} for {experiment_name}; known: {', '.join(experiment.methods)}, groups: {', '.join(experiment.groups)}")
+            if method not in chosen:
+                chosen.append(method)
+    return chosen
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
+    parser.add_argument("--methods", nargs="+", help="method names or groups (reproduce, handover, ablation, all); default: reproduce + handover")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--episodes", type=int, help="training episodes per run (default: the paper's budget)")
+    parser.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    parser.add_argument("--out", default="results")
+    parser.add_argument("--report-only", action="store_true", help="only rebuild tables and figures from the CSVs in --out")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args()
+    experiment = EXPERIMENTS[args.experiment]
+    methods = _methods(args.experiment, args.methods)
+    episodes = args.episodes or experiment.episodes
+    if not args.report_only:
+        start = time.time()
+        runs = [(m, s) for m in methods for s in args.seeds]
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            futures = {
+                pool.submit(run_one, args.experiment, m, s, episodes, args.out, i % args.jobs, not args.no_progress): (m, s)
+                for i, (m, s) in enumerate(runs)
+            }
+            for future in as_completed(futures):
+                summary = future.result()
+                print(f"done {summary['method']} seed {summary['seed']}: {summary['episodes']} episodes, "
+                      f"{summary['timesteps']} steps, {summary['wall_time_s']} s", flush=True)
+        print(f"all runs: {time.time() - start:.0f} s wall, {args.jobs} jobs")
+    print(write_report(experiment, methods, Path(args.out)))
+
+
+if __name__ == "__main__":
+    main()

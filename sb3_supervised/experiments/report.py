@@ -1,0 +1,130 @@
+"""Tables and figures from the per-episode CSVs of the experiments runner."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from sb3_supervised.experiments.configs import Experiment
+
+K_DONE = 0.05  # "the hand-over completes": k at or below this
+
+
+def _runs(out: Path, experiment: Experiment, method: str) -> list[tuple[pd.DataFrame, dict]]:
+    folder = out / experiment.name / method
+    runs = []
+    for csv_path in sorted(folder.glob("seed*.csv")):
+        summary_path = csv_path.with_suffix(".json")
+        summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+        runs.append((pd.read_csv(csv_path), summary))
+    return runs
+
+
+def run_metrics(df: pd.DataFrame, summary: dict, experiment: Experiment) -> dict[str, float]:
+    """The numbers of one run (one seed)."""
+    returns = df["return"].to_numpy()
+    rolling20 = pd.Series(returns).rolling(20).mean().to_numpy()
+    reached = np.flatnonzero(rolling20 >= experiment.target)
+    decaying = df["k"].to_numpy() < 1.0
+    start = int(np.argmax(decaying)) if decaying.any() else len(df)
+    done = np.flatnonzero(df["k"].to_numpy() <= K_DONE)
+    end = int(done[0]) + 1 if len(done) else len(df)
+    window = pd.Series(returns[max(0, start - 9) : end]).rolling(10).mean().dropna()
+    return {
+        "episodes": len(df),
+        "crashes": int(df["failure"].sum()),
+        "landed_pct": 100.0 * float(np.mean(returns > experiment.success)),
+        "mean_return": float(np.mean(returns)),
+        "episodes_to_target": float(reached[0] + 1) if len(reached) else float("nan"),
+        "worst10_during_decay": float(window.min()) if len(window) else float("nan"),
+        "final_k": float(df["k"].iloc[-1]),
+        "k_done_episode": float(done[0] + 1) if len(done) else float("nan"),
+        "handover_jump": float(np.nanmean(df["handover_jump"])) if df["handover_jump"].notna().any() else float("nan"),
+        "last20_mean": float(np.mean(returns[-20:])),
+        "learner_return": float(summary.get("learner_return", float("nan"))),
+        "wall_time_s": float(summary.get("wall_time_s", float("nan"))),
+    }
+
+
+def _fmt(values: list[float], digits: int = 0) -> str:
+    values = [v for v in values if not np.isnan(v)]
+    if not values:
+        return "–"
+    return f"{np.mean(values):.{digits}f}" if len(values) == 1 else f"{np.mean(values):.{digits}f} ({', '.join(f'{v:.{digits}f}' for v in values)})"
+
+
+def table(experiment: Experiment, methods: list[str], out: Path) -> str:
+    """Markdown: one row per method, mean over seeds (per-seed values in brackets)."""
+    header = (
+        "| method | seeds | crashes | landed % | episodes to 20-ep mean ≥ {t:g} | worst 10-ep mean in k-decay | "
+        "final k | last-20 mean | learner alone (k=0) | handover jump |\n|" + " --- |" * 10
+    ).format(t=experiment.target)
+    lines = [header]
+    for method in methods:
+        runs = _runs(out, experiment, method)
+        if not runs:
+            continue
+        m = [run_metrics(df, summary, experiment) for df, summary in runs]
+        col = lambda key, digits=0: _fmt([r[key] for r in m], digits)  # noqa: E731
+        lines.append(
+            f"| {experiment.methods[method].label} | {len(m)} | {col('crashes')} | {col('landed_pct')} | {col('episodes_to_target')} | "
+            f"{col('worst10_during_decay')} | {col('final_k', 3)} | {col('last20_mean')} | {col('learner_return')} | {col('handover_jump', 3)} |"
+        )
+    return "\n".join(lines)
+
+
+def _curves(experiment: Experiment, methods: list[str], out: Path, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    k_axis = ax.twinx()
+    for i, method in enumerate(methods):
+        runs = _runs(out, experiment, method)
+        if not runs:
+            continue
+        n = min(len(df) for df, _ in runs)
+        returns = np.mean([df["return"].to_numpy()[:n] for df, _ in runs], axis=0)
+        color = f"C{i}"
+        ax.plot(np.arange(1, n + 1), pd.Series(returns).rolling(10, min_periods=1).mean(), color=color,
+                label=f"{experiment.methods[method].label} ({len(runs)} seeds)")
+        if experiment.methods[method].supervisor is not None and experiment.methods[method].algo is not None:
+            k = np.mean([df["k"].to_numpy()[:n] for df, _ in runs], axis=0)
+            k_axis.plot(np.arange(1, n + 1), k, color=color, linestyle=":", alpha=0.6)
+    ax.axhline(experiment.success, color="grey", linewidth=0.8, linestyle="--")
+    ax.set_xlabel("training episode")
+    ax.set_ylabel("episode return (mean over seeds, 10-episode moving average)")
+    k_axis.set_ylabel("k (dotted)")
+    k_axis.set_ylim(0, 1.05)
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+FIGURES = {
+    "returns": ("all methods", None),
+    "pioneer": ("pioneer vs no pioneer", ["paper", "paper_no_pioneer"]),
+    "good_vs_bad": ("good vs weak supervisor", ["paper", "paper_weak", "safe", "safe_weak"]),
+    "weak_alone": ("weak supervisor alone vs combined", ["weak_supervisor", "paper_weak", "safe_weak"]),
+    "safe_vs_paper": ("safe default vs the paper's schedule", ["paper", "safe", "supervisor", "ddpg"]),
+}
+
+
+def write_report(experiment: Experiment, methods: list[str], out: Path) -> str:
+    """Write ``<out>/<experiment>/results.md`` and the figures next to it; return the markdown."""
+    folder = out / experiment.name
+    folder.mkdir(parents=True, exist_ok=True)
+    text = [f"## {experiment.env_id}: {experiment.episodes} training episodes per run", "", table(experiment, methods, out), ""]
+    for name, (title, subset) in FIGURES.items():
+        chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
+        if len(chosen) >= (1 if subset is None else 2):
+            _curves(experiment, chosen, out, folder / f"{name}.png", f"{experiment.env_id}: {title}")
+            text.append(f"![{title}]({name}.png)")
+    markdown = "\n".join(text) + "\n"
+    (folder / "results.md").write_text(markdown)
+    return markdown

@@ -1,0 +1,137 @@
+"""One run: a method on an experiment's env for N episodes and one seed, recorded per episode."""
+
+import csv
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3 import DDPG, TD3
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.noise import NormalActionNoise
+
+from sb3_supervised import SupervisedDDPG, SupervisedTD3, load_supervisor
+from sb3_supervised.experiments.configs import EXPERIMENTS, Experiment, Method
+from sb3_supervised.safety import resolve_failure
+
+ALGOS = {"DDPG": DDPG, "TD3": TD3, "SupervisedDDPG": SupervisedDDPG, "SupervisedTD3": SupervisedTD3}
+COLUMNS = ["episode", "timesteps", "return", "length", "failure", "k", "handover_jump", "fallbacks"]
+EVAL_EPISODES = 20
+
+
+class EpisodeRecorder(BaseCallback):
+    """Records every finished episode (return, k after it, crash, hand-over jump); stops after ``episodes``."""
+
+    def __init__(self, episodes: int, failure: str, progress: Any = None):
+        super().__init__()
+        self.episodes = episodes
+        self.failure = resolve_failure(failure, None)
+        self.progress = progress
+        self.rows: list[dict[str, Any]] = []
+        self._handovers = 0
+
+    def _on_step(self) -> bool:
+        state = getattr(self.model, "supervision_state", None)
+        for info, done in zip(self.locals["infos"], self.locals["dones"]):
+            if not done or "episode" not in info:
+                continue
+            ret = float(info["episode"]["r"])
+            jump = float("nan")
+            if state is not None and state.handovers > self._handovers:
+                self._handovers, jump = state.handovers, state.last_handover_jump
+            terminated = not info.get("TimeLimit.truncated", False)
+            self.rows.append(
+                dict(
+                    episode=len(self.rows) + 1,
+                    timesteps=self.num_timesteps,
+                    length=int(info["episode"]["l"]),
+                    failure=int(self.failure(ret, terminated, info)),
+                    k=state.k if state is not None else 0.0,
+                    handover_jump=jump,
+                    fallbacks=state.fallbacks if state is not None else 0,
+                    **{"return": ret},
+                )
+            )
+            if self.progress is not None:
+                self.progress.update(1)
+                self.progress.set_postfix(k=f"{self.rows[-1]['k']:.3f}", crashes=sum(r["failure"] for r in self.rows))
+        return len(self.rows) < self.episodes
+
+
+def _run_supervisor_alone(experiment: Experiment, method: Method, seed: int, episodes: int, progress: Any) -> list[dict[str, Any]]:
+    env = gym.make(experiment.env_id)
+    supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)
+    failure = resolve_failure(experiment.failure, experiment.env_id)
+    rows, timesteps = [], 0
+    obs, _ = env.reset(seed=seed)
+    for episode in range(1, episodes + 1):
+        ret, length, done = 0.0, 0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(supervisor(obs[None])[0])
+            ret, length, done = ret + float(reward), length + 1, terminated or truncated
+        timesteps += length
+        rows.append(dict(episode=episode, timesteps=timesteps, length=length, failure=int(failure(ret, terminated, info)),
+                         k=1.0, handover_jump=float("nan"), fallbacks=0, **{"return": ret}))
+        obs, _ = env.reset()
+        if progress is not None:
+            progress.update(1)
+    return rows
+
+
+def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_log: str | None = None) -> Any:
+    """The model of one run, with the experiment's hyperparameters."""
+    params = dict(experiment.hyperparams)
+    env = Monitor(gym.make(experiment.env_id))
+    act_dim = env.action_space.shape[0]
+    noise = NormalActionNoise(np.zeros(act_dim), params.pop("noise_std") * np.ones(act_dim))
+    kwargs = dict(params, action_noise=noise, policy_kwargs=dict(net_arch=list(experiment.net)), seed=seed, tensorboard_log=tensorboard_log)
+    if method.supervisor is not None:
+        kwargs.update(supervisor=method.supervisor, failure=experiment.failure)
+    return ALGOS[method.algo](  # type: ignore[index]
+        "MlpPolicy", env, **kwargs, **method.kwargs
+    )
+
+
+def learner_return(model: Any, experiment: Experiment, seed: int) -> float:
+    """The learner alone (k = 0), deterministic, on a separately seeded env."""
+    env = Monitor(gym.make(experiment.env_id))
+    env.reset(seed=10_000 + seed)
+    mean, _ = evaluate_policy(model, env, n_eval_episodes=EVAL_EPISODES, deterministic=True)
+    return float(mean)
+
+
+def run_one(experiment_name: str, method_name: str, seed: int, episodes: int, out: str, slot: int = 0, progress_bar: bool = True) -> dict[str, Any]:
+    """Run, write ``<out>/<experiment>/<method>/seed<seed>.csv`` and ``.json``; return the json summary."""
+    th.set_num_threads(1)
+    experiment = EXPERIMENTS[experiment_name]
+    method = experiment.methods[method_name]
+    folder = Path(out) / experiment_name / method_name
+    folder.mkdir(parents=True, exist_ok=True)
+    progress = None
+    if progress_bar:
+        from tqdm import tqdm
+
+        progress = tqdm(total=episodes, desc=f"{method_name} seed {seed}", position=slot, leave=False, dynamic_ncols=True)
+    start = time.time()
+    if method.algo is None:
+        rows, learner = _run_supervisor_alone(experiment, method, seed, episodes, progress), float("nan")
+    else:
+        model = make_model(experiment, method, seed)
+        recorder = EpisodeRecorder(episodes, experiment.failure, progress)
+        model.learn(total_timesteps=10**9, callback=recorder)
+        rows, learner = recorder.rows, learner_return(model, experiment, seed)
+    if progress is not None:
+        progress.close()
+    with open(folder / f"seed{seed}.csv", "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    summary = dict(experiment=experiment_name, method=method_name, seed=seed, episodes=len(rows), learner_return=learner,
+                   wall_time_s=round(time.time() - start, 1), timesteps=rows[-1]["timesteps"] if rows else 0)
+    (folder / f"seed{seed}.json").write_text(json.dumps(summary))
+    return summary

@@ -1,0 +1,53 @@
+"""Presets of the hand-over mechanisms: ``"paper"`` reproduces the paper exactly, ``"safe"`` is our default.
+
+Each mechanism is a constructor keyword; ``None`` means "take the preset's value", anything else
+overrides it. All of them act only while ``k > 0``: at ``k = 0`` the model is plain DDPG / TD3.
+
+- ``imitation_floor``: lambda is at least this while the supervisor is in the blend (the paper's
+  ``lambda <- k`` lets the learner drift off the supervisor exactly when it takes over).
+- ``q_filter``: imitate only on samples where the critic rates the supervisor's action at least as
+  high as the learner's (DDPG-from-demonstrations' Q-filter), so a floor does not cap the learner
+  at the supervisor's level.
+- ``critic_burn_in``: gradient steps during which the actor only imitates while the critic learns
+  the value of what acts; the policy gradient of a random critic is what first pushes the learner off.
+- ``k_require_no_failure``: lower ``k`` only after ``k_target_window`` episodes without a failure.
+- ``k_critic_check``: before lowering ``k``, hold it if the critic predicts the next blend
+  (``k'`` with the pioneer) does worse than the current one on recent states.
+- ``fallback_threshold``: per step, execute the supervisor's action wherever the combined action
+  departs from it by more than this (max-norm, scaled space).
+"""
+
+from typing import Any
+
+MECHANISMS = ("imitation_floor", "q_filter", "critic_burn_in", "k_require_no_failure", "k_critic_check", "fallback_threshold")
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {
+        "imitation_floor": 0.0,
+        "q_filter": False,
+        "critic_burn_in": 0,
+        "k_require_no_failure": False,
+        "k_critic_check": False,
+        "fallback_threshold": None,
+    },
+    "safe": {
+        "imitation_floor": 1.0,
+        "q_filter": True,
+        "critic_burn_in": 2_000,
+        "k_require_no_failure": True,
+        "k_critic_check": False,
+        "fallback_threshold": None,
+    },
+}
+
+
+def resolve_preset(preset: str, **overrides: Any) -> dict[str, Any]:
+    """The preset's mechanism settings with every non-None override applied."""
+    if preset not in PRESETS:
+        raise ValueError(f"Unknown preset {preset!r}; known: {', '.join(PRESETS)}")
+    unknown = set(overrides) - set(MECHANISMS)
+    if unknown:
+        raise TypeError(f"Not a hand-over mechanism: {sorted(unknown)}")
+    settings = dict(PRESETS[preset])
+    settings.update({name: value for name, value in overrides.items() if value is not None})
+    return settings
