@@ -1,21 +1,18 @@
 """SupervisedDDPG: DDPG that acts with ``k mu_s + (1 - k) mu_a`` and hands over through a pioneer."""
 
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import torch as th
 from stable_baselines3 import DDPG
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
 
 from sb3_supervised.safety import FailureFn
 from sb3_supervised.supervised import SupervisedMixin
 from sb3_supervised.supervisor import SupervisorSpec
-
-SelfSupervisedDDPG = TypeVar("SelfSupervisedDDPG", bound="SupervisedDDPG")
-
 
 class SupervisedDDPG(SupervisedMixin, DDPG):
     """
@@ -174,21 +171,3 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
         )
         if _init_setup_model:
             self._setup_model()
-
-    def learn(
-        self: SelfSupervisedDDPG,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "SupervisedDDPG",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfSupervisedDDPG:
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )

@@ -219,6 +219,25 @@ class SupervisedMixin:
             callbacks.append(ConvertCallback(callback))
         return super()._init_callback(callbacks, progress_bar)  # type: ignore[misc]
 
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str | None = None,
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ):
+        """SB3's ``learn``; the supervision schedule callback is added by itself. Logs under the class name."""
+        return super().learn(  # type: ignore[misc]
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name or type(self).__name__,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
     def _setup_learn(self, total_timesteps: int, callback: MaybeCallback = None, *args: Any, **kwargs: Any):
         if self.supervisor is None and self.k > 0:
             raise ValueError(

@@ -1,19 +1,16 @@
 """SupervisedTD3: the same supervised method on TD3 (twin critics, target smoothing, policy delay)."""
 
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import torch as th
 from stable_baselines3 import TD3
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
 
 from sb3_supervised.supervised import SupervisedMixin
-
-SelfSupervisedTD3 = TypeVar("SelfSupervisedTD3", bound="SupervisedTD3")
-
 
 class SupervisedTD3(SupervisedMixin, TD3):
     """
@@ -85,21 +82,3 @@ class SupervisedTD3(SupervisedMixin, TD3):
         self._init_supervision(**supervision_kwargs)
         if _init_setup_model:
             self._setup_model()
-
-    def learn(
-        self: SelfSupervisedTD3,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "SupervisedTD3",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfSupervisedTD3:
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )

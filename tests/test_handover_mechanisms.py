@@ -1,0 +1,114 @@
+"""Each hand-over mechanism of the safe preset, against a value computed by hand."""
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_supervised import SupervisedDDPG
+from sb3_supervised.blend import imitation_loss
+from sb3_supervised.presets import PRESETS, resolve_preset
+from sb3_supervised.schedule import SupervisionState, decay_due
+
+from .helpers import TINY, FixedLengthEnv, half_supervisor
+
+
+def make(**kwargs):
+    return SupervisedDDPG("MlpPolicy", FixedLengthEnv(), **{**TINY, "supervisor": half_supervisor, "seed": 0, **kwargs})
+
+
+def test_presets_and_overrides():
+    assert resolve_preset("paper") == PRESETS["paper"]
+    assert resolve_preset("safe", q_filter=False)["q_filter"] is False
+    assert resolve_preset("safe", imitation_floor=None)["imitation_floor"] == PRESETS["safe"]["imitation_floor"]
+    with pytest.raises(ValueError, match="Unknown preset 'fast'"):
+        make(preset="fast")
+    paper = make(preset="paper")
+    assert (paper.imitation_floor, paper.q_filter, paper.critic_burn_in, paper.k_require_no_failure, paper.k_critic_check, paper.fallback_threshold) == (
+        0.0, False, 0, False, False, None,
+    )
+    assert SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor).preset == "safe"
+
+
+def test_imitation_floor_only_while_k_positive():
+    model = make(imitation_floor=0.8, k=0.5)
+    assert model.imitation_lambda == 0.8
+    model.k = 0.9
+    assert model.imitation_lambda == 0.9
+    model.k = 0.0
+    assert model.imitation_lambda == 0.0
+
+
+def test_weighted_imitation_loss_by_hand():
+    learner = th.tensor([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
+    supervisor = th.zeros(3, 2)
+    weights = th.tensor([1.0, 0.0, 1.0])
+    assert imitation_loss(learner, supervisor, weights).item() == pytest.approx(0.5 * (1.0 + 0.0 + 2.0) / 3)
+
+
+def test_q_filter_mask_is_where_the_critic_prefers_the_supervisor():
+    model = make(q_filter=True, k=0.5)
+    obs = th.as_tensor(np.random.default_rng(0).normal(size=(64, 3)), dtype=th.float32)
+    learner = model.actor(obs).detach()
+    supervisor = th.full((64, 2), 0.5)
+    weights = model._q_filter_weights(obs, learner, supervisor)
+    with th.no_grad():
+        expected = (model.critic.q1_forward(obs, supervisor) >= model.critic.q1_forward(obs, learner)).float().squeeze(-1)
+    assert th.equal(weights, expected)
+    assert make(q_filter=False)._q_filter_weights(obs, learner, supervisor) is None
+
+
+def test_critic_burn_in_trains_the_actor_on_imitation_only():
+    model = make(critic_burn_in=2, k=0.5, k_decay=0.0, learning_starts=1000)
+    model.learn(40)
+    model.train(gradient_steps=1, batch_size=16)  # update 1 <= 2: imitation alone
+    logged = model.logger.name_to_value
+    assert logged["train/actor_loss"] == pytest.approx(logged["train/imitation_loss"])
+    model.train(gradient_steps=2, batch_size=16)  # updates 2 and 3: the last one has the policy gradient
+    logged = model.logger.name_to_value
+    assert model._n_updates == 3
+    assert logged["train/actor_loss"] != pytest.approx(logged["train/imitation_loss"])
+
+
+def test_no_failure_gate():
+    state = SupervisionState(k=1.0)
+    for failed in (False, True, False, False):
+        state.record_episode(1.0, failed, window=3)
+    assert decay_due(state, 4, 0.0, None, 3, k_require_no_failure=False)
+    assert not decay_due(state, 4, 0.0, None, 3, k_require_no_failure=True)  # a failure in the last 3
+    state.record_episode(1.0, False, window=3)
+    assert decay_due(state, 4, 0.0, None, 3, k_require_no_failure=True)
+
+
+@pytest.mark.parametrize("failure, expected_k", [("terminated", 1.0), ("negative_return", 0.94**3)])
+def test_no_failure_gate_in_training(failure, expected_k):
+    # every FixedLengthEnv episode terminates: a failure under "terminated", not under "negative_return"
+    model = make(k_require_no_failure=True, k_decay_every=2, k_target_window=2, failure=failure)
+    model.learn(30)  # 6 episodes
+    assert model.k == pytest.approx(expected_k)
+
+
+def test_critic_check_by_hand_and_holding():
+    model = make(k_critic_check=True, k_decay_every=2, pioneer=False)
+    model.learn(10)
+    obs, supervisor_action = model.replay_buffer.recent(1000)
+    obs_t, sup_t = th.as_tensor(obs), th.as_tensor(supervisor_action)
+    with th.no_grad():
+        learner = model.actor(obs_t)
+        q_now = model.critic.q1_forward(obs_t, model.k * sup_t + (1 - model.k) * learner).mean().item()
+        q_next = model.critic.q1_forward(obs_t, 0.5 * sup_t + 0.5 * learner).mean().item()
+    assert model.handover_predicted_worse(0.5) == (q_next < q_now - 0.01 * abs(q_now))
+    k = model.k
+    model.handover_predicted_worse = lambda k_next: True
+    model.learn(20, reset_num_timesteps=False)
+    assert model.k == k and model.supervision_state.holds == 3  # due from the 2nd of 4 episodes on, held each time
+
+
+def test_fallback_executes_the_supervisor_where_the_blend_departs():
+    model = make(fallback_threshold=0.0, k=0.5, k_decay=0.0, learning_starts=1000)
+    model.learn(20)
+    np.testing.assert_array_equal(model.replay_buffer.actions[:20, 0], 0.5)
+    assert model.supervision_state.fallbacks == 20
+    wide = make(fallback_threshold=10.0, k=0.5, k_decay=0.0, learning_starts=1000)
+    wide.learn(20)
+    assert wide.supervision_state.fallbacks == 0
+    assert not np.allclose(wide.replay_buffer.actions[:20, 0], 0.5)
