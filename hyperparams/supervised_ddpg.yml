@@ -1,0 +1,94 @@
+# SupervisedDDPG (sb3_supervised) in RL Baselines3 Zoo format:
+#   python -m sb3_supervised.zoo train --algo supervised_ddpg --env LunarLanderContinuous-v3
+# (this file is the default -conf of the supervised algorithms; supervised_td3 reads it too).
+#
+# DDPG settings are the zoo's hyperparams/ddpg.yml (td3.yml for the MuJoCo block, whose v4
+# entries are used for v5). The supervisor is a spec string (a yml cannot hold a callable):
+# "builtin:<name>", a path to a saved SB3 zip, or "zoo:<rl_zoo3 run folder>". The supervision
+# schedule is flat keyword arguments of SupervisedDDPG (README: "Schedule and pioneer keywords").
+# The zoo's learning_starts is kept: during the warm-up the combined policy acts (random
+# actions only at k = 0), it only delays the gradient updates.
+
+# Tiny and fast (a few seconds): for tests and smoke runs, not for results
+Pendulum-v1:
+  n_timesteps: 400
+  policy: 'MlpPolicy'
+  gamma: 0.98
+  buffer_size: 10000
+  learning_starts: 100
+  batch_size: 64
+  noise_type: 'normal'
+  noise_std: 0.1
+  gradient_steps: 1
+  train_freq: 1
+  learning_rate: !!float 1e-3
+  policy_kwargs: "dict(net_arch=[16, 16])"
+  supervisor: "builtin:pendulum"
+  failure: terminated          # Pendulum never terminates: no crash can happen
+  k: 1.0
+  k_decay: 0.5
+  k_decay_every: 1
+  imitation_coef: k
+  pioneer_gradient_steps: 10
+  pioneer_batch_size: 64
+  pioneer_buffer_size: 10000
+
+LunarLanderContinuous-v3:
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  gamma: 0.98
+  buffer_size: 200000
+  learning_starts: 10000
+  noise_type: 'normal'
+  noise_std: 0.1
+  gradient_steps: 1
+  train_freq: 1
+  learning_rate: !!float 1e-3
+  policy_kwargs: "dict(net_arch=[400, 300])"
+  supervisor: "builtin:lunar_lander"
+  failure: negative_return     # the paper's crash: an episode with a negative return
+  k: 1.0
+  k_decay: 0.06
+  k_decay_every: 4
+  imitation_coef: k
+  pioneer_gradient_steps: 50
+  pioneer_batch_size: 256
+  pioneer_buffer_size: 50000
+
+# === MuJoCo (the zoo's HalfCheetah-v4 defaults) ===
+HalfCheetah-v5: &mujoco-defaults
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  learning_starts: 10000
+  noise_type: 'normal'
+  noise_std: 0.1
+  train_freq: 1
+  gradient_steps: 1
+  learning_rate: !!float 1e-3
+  batch_size: 256
+  policy_kwargs: "dict(net_arch=[400, 300])"
+  supervisor: "builtin:half_cheetah_weak"   # a weak gait: hand over fast
+  failure: terminated
+  k: 1.0
+  k_decay: 0.04
+  k_decay_every: 4
+  imitation_coef: k
+  pioneer_gradient_steps: 50
+  pioneer_batch_size: 256
+  pioneer_buffer_size: 50000
+
+InvertedPendulum-v5:
+  <<: *mujoco-defaults
+  n_timesteps: !!float 1e5
+  supervisor: "builtin:inverted_pendulum"
+  failure: terminated          # the pole fell
+  k_decay: 0.1
+  k_decay_every: 2             # episodes are up to 1000 steps: few of them in 1e5 steps
+
+Reacher-v5:
+  <<: *mujoco-defaults
+  n_timesteps: !!float 3e5
+  supervisor: "builtin:reacher"
+  failure: terminated          # Reacher only truncates (50 steps): no crash
+  k_decay: 0.03
+  k_decay_every: 20            # 50-step episodes: thousands of them
