@@ -46,6 +46,7 @@ def supervised_actor_loss(
     imitation_coef: float,
     weights: th.Tensor | None = None,
     policy_gradient: bool = True,
+    normalize_q: bool = False,
 ) -> tuple[th.Tensor, th.Tensor]:
     """
     Actor loss: ``-mean Q(s, mu_c(s)) + lambda * 1/2 mean ||mu_a(s) - mu_s(s)||^2``.
@@ -61,12 +62,16 @@ def supervised_actor_loss(
     :param imitation_coef: lambda, the weight of the imitation term
     :param weights: per-sample weights of the imitation term (Q-filter), None for all ones
     :param policy_gradient: False during critic burn-in: the loss is the imitation term alone (weight 1)
+    :param normalize_q: divide the Q term by the batch's mean ``|Q|`` (a constant), as TD3+BC does,
+        so that lambda weighs imitation against a policy gradient of scale 1 whatever the reward scale
     :return: the scalar loss and its imitation term (before lambda)
     """
     imitation = imitation_loss(learner_action, supervisor_action, weights)
     if not policy_gradient:
         return imitation, imitation
-    loss = -q_value_fn(observations, blend(k, supervisor_action, learner_action)).mean()
+    q_values = q_value_fn(observations, blend(k, supervisor_action, learner_action))
+    scale = q_values.abs().mean().detach().clamp_min(1e-6) if normalize_q else 1.0
+    loss = -q_values.mean() / scale
     if imitation_coef != 0.0:
         loss = loss + imitation_coef * imitation
     return loss, imitation

@@ -52,8 +52,9 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
     :param critic_burn_in: gradient steps in which the actor only imitates the supervisor
     :param k_require_no_failure: lower ``k`` only after ``k_target_window`` failure-free episodes
     :param k_critic_check: hold ``k`` when the critic predicts the next blend scores lower
-    :param fallback_threshold: execute the supervisor's action where the combined one departs from
-        it by more than this (max-norm, scaled space); ``inf`` turns a preset's fallback off
+    :param fallback_threshold: keep the executed action within this distance of the supervisor's,
+        per dimension (scaled space), while ``k > 0``; ``inf`` turns a preset's fallback off
+    :param normalize_q: divide the actor's Q term by its batch mean ``|Q|`` (TD3+BC) while ``k > 0``
     :param learning_rate: learning rate for adam optimizer (actor, critic and pioneer)
     :param buffer_size: size of the replay buffer
     :param learning_starts: how many steps of the model to collect transitions for before learning starts
@@ -102,6 +103,7 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
         k_require_no_failure: bool | None = None,
         k_critic_check: bool | None = None,
         fallback_threshold: float | None = None,
+        normalize_q: bool | None = None,
         learning_rate: float | Schedule = 1e-3,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
@@ -168,6 +170,7 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
             k_require_no_failure=k_require_no_failure,
             k_critic_check=k_critic_check,
             fallback_threshold=fallback_threshold,
+            normalize_q=normalize_q,
         )
         if _init_setup_model:
             self._setup_model()

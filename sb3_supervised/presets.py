@@ -13,13 +13,15 @@ overrides it. All of them act only while ``k > 0``: at ``k = 0`` the model is pl
 - ``k_require_no_failure``: lower ``k`` only after ``k_target_window`` episodes without a failure.
 - ``k_critic_check``: before lowering ``k``, hold it if the critic predicts the next blend
   (``k'`` with the pioneer) does worse than the current one on recent states.
-- ``fallback_threshold``: per step, execute the supervisor's action wherever the combined action
-  departs from it by more than this (max-norm, scaled space).
+- ``fallback_threshold``: per step, the executed action is kept within this distance of the
+  supervisor's, per action dimension (scaled space): the combined action is projected onto that box.
+- ``normalize_q``: divide the actor's Q term by the batch mean ``|Q|`` (TD3+BC), so the imitation
+  weight means the same on every reward scale; without it a Q of a few hundred drowns lambda = 1.
 """
 
 from typing import Any
 
-MECHANISMS = ("imitation_floor", "q_filter", "critic_burn_in", "k_require_no_failure", "k_critic_check", "fallback_threshold")
+MECHANISMS = ("imitation_floor", "q_filter", "critic_burn_in", "k_require_no_failure", "k_critic_check", "fallback_threshold", "normalize_q")
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {
@@ -29,6 +31,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "k_require_no_failure": False,
         "k_critic_check": False,
         "fallback_threshold": None,
+        "normalize_q": False,
     },
     "safe": {
         "imitation_floor": 1.0,
@@ -36,7 +39,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "critic_burn_in": 2_000,
         "k_require_no_failure": True,
         "k_critic_check": False,
-        "fallback_threshold": None,
+        "fallback_threshold": 0.3,
+        "normalize_q": True,
     },
 }
 

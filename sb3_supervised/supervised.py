@@ -55,6 +55,7 @@ class SupervisedMixin:
         k_require_no_failure: bool | None = None,
         k_critic_check: bool | None = None,
         fallback_threshold: float | None = None,
+        normalize_q: bool | None = None,
     ) -> None:
         check_unit_interval("k", k)
         self.k_decay = check_unit_interval("k_decay", k_decay)
@@ -83,7 +84,9 @@ class SupervisedMixin:
             k_require_no_failure=k_require_no_failure,
             k_critic_check=k_critic_check,
             fallback_threshold=fallback_threshold,
+            normalize_q=normalize_q,
         )
+        self.normalize_q = bool(mechanisms["normalize_q"])
         self.imitation_floor = float(mechanisms["imitation_floor"])
         self.q_filter = bool(mechanisms["q_filter"])
         self.critic_burn_in = int(mechanisms["critic_burn_in"])
@@ -171,8 +174,10 @@ class SupervisedMixin:
         learner_action = self.policy.scale_action(learner_unscaled)
         combined = blend(self.k, supervisor_action, learner_action)
         if self.fallback_threshold is not None and self.k > 0:
-            departs = np.abs(combined - supervisor_action).max(axis=1) > self.fallback_threshold
-            combined = np.where(departs[:, None], supervisor_action, combined)
+            # project onto the box of half-width `fallback_threshold` around the supervisor's action
+            bound = self.fallback_threshold
+            departs = np.abs(combined - supervisor_action).max(axis=1) > bound
+            combined = supervisor_action + np.clip(combined - supervisor_action, -bound, bound)
             self.supervision_state.fallbacks += int(departs.sum())
         scaled_action = combined
         if action_noise is not None:
@@ -284,6 +289,7 @@ class SupervisedMixin:
                 actor_loss, imitation = supervised_actor_loss(
                     self.critic.q1_forward, data.observations, learner_action, data.supervisor_actions, k, imitation_coef, weights,
                     policy_gradient=not (k > 0 and self._n_updates <= self.critic_burn_in),
+                    normalize_q=self.normalize_q and k > 0,
                 )
                 actor_losses.append(actor_loss.item())
                 imitation_losses.append(imitation.item())

@@ -5,7 +5,7 @@ import pytest
 import torch as th
 
 from sb3_supervised import SupervisedDDPG
-from sb3_supervised.blend import imitation_loss
+from sb3_supervised.blend import imitation_loss, supervised_actor_loss
 from sb3_supervised.presets import PRESETS, resolve_preset
 from sb3_supervised.schedule import SupervisionState, decay_due
 
@@ -23,8 +23,8 @@ def test_presets_and_overrides():
     with pytest.raises(ValueError, match="Unknown preset 'fast'"):
         make(preset="fast")
     paper = make(preset="paper")
-    assert (paper.imitation_floor, paper.q_filter, paper.critic_burn_in, paper.k_require_no_failure, paper.k_critic_check, paper.fallback_threshold) == (
-        0.0, False, 0, False, False, None,
+    assert (paper.imitation_floor, paper.q_filter, paper.critic_burn_in, paper.k_require_no_failure, paper.k_critic_check, paper.fallback_threshold, paper.normalize_q) == (
+        0.0, False, 0, False, False, None, False,
     )
     assert SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor).preset == "safe"
 
@@ -103,6 +103,23 @@ def test_critic_check_by_hand_and_holding():
     assert model.k == k and model.supervision_state.holds == 3  # due from the 2nd of 4 episodes on, held each time
 
 
+def test_normalized_q_term_by_hand():
+    obs = th.zeros(4, 3)
+    learner = th.tensor([[0.1, 0.2], [0.3, 0.4], [-0.1, 0.0], [0.5, -0.5]], requires_grad=True)
+    supervisor = th.zeros(4, 2)
+
+    def q_value(_, action):
+        return (-100.0 + 10.0 * action.sum(dim=1, keepdim=True))
+
+    loss, imitation = supervised_actor_loss(q_value, obs, learner, supervisor, 0.5, 1.0, normalize_q=True)
+    q = q_value(obs, 0.5 * learner.detach())
+    expected = -q.mean() / q.abs().mean() + imitation.item()
+    assert loss.item() == pytest.approx(expected.item())
+    loss.backward()
+    # d/da of -Q/mean|Q| is -(0.5 * 10) / (4 * mean|Q|) per element (the scale is a constant), plus imitation's a / 4
+    np.testing.assert_allclose(learner.grad.numpy(), (-5.0 / (4 * q.abs().mean()) + learner.detach() / 4).numpy(), rtol=1e-5)
+
+
 def test_fallback_executes_the_supervisor_where_the_blend_departs():
     model = make(fallback_threshold=0.0, k=0.5, k_decay=0.0, learning_starts=1000)
     model.learn(20)
@@ -112,3 +129,11 @@ def test_fallback_executes_the_supervisor_where_the_blend_departs():
     wide.learn(20)
     assert wide.supervision_state.fallbacks == 0
     assert not np.allclose(wide.replay_buffer.actions[:20, 0], 0.5)
+    # in between, the executed action is the blend projected onto the box around the supervisor
+    box = make(fallback_threshold=0.05, k=0.5, k_decay=0.0, learning_starts=1000)
+    box.learn(20)
+    rb = box.replay_buffer
+    learner = box.policy.scale_action(box.predict(rb.observations[:20, 0], deterministic=True)[0])
+    expected = 0.5 + np.clip(0.5 * 0.5 + 0.5 * learner - 0.5, -0.05, 0.05)
+    np.testing.assert_allclose(rb.actions[:20, 0], expected, atol=1e-6)
+    assert box.supervision_state.fallbacks == int((np.abs(0.5 * learner - 0.25) > 0.05).any(axis=1).sum())
