@@ -15,7 +15,8 @@ def test_metrics_by_hand():
     experiment = EXPERIMENTS["lunar"]
     returns = [250.0] * 20 + [-50.0, 100.0, 210.0] + [220.0] * 17
     k = [1.0] * 4 + list(np.linspace(0.9, 0.01, 36))
-    df = pd.DataFrame({"return": returns, "failure": [r < 0 for r in returns], "k": k, "handover_jump": [0.1, 0.3] + [np.nan] * 38})
+    df = pd.DataFrame({"return": returns, "failure": [r < 0 for r in returns], "k": k, "handover_jump": [0.1, 0.3] + [np.nan] * 38,
+                       "timesteps": np.arange(1, 41) * 100, "fallbacks": np.arange(40) * 10})
     m = run_metrics(df, {"learner_return": 180.0}, experiment)
     assert m["crashes"] == 1
     assert m["landed_pct"] == pytest.approx(100 * 38 / 40)
@@ -24,6 +25,7 @@ def test_metrics_by_hand():
     windows = pd.Series(returns).rolling(10).mean()
     assert m["worst10_during_decay"] == pytest.approx(windows[13:].min())
     assert m["handover_jump"] == pytest.approx(0.2)
+    assert m["fallback_pct_last50"] == pytest.approx(10.0)  # 10 fallbacks per 100-step episode
     assert m["k_done_episode"] == 39 and m["learner_return"] == 180.0  # linspace reaches 0.05 at its 35th value
 
 

@@ -42,9 +42,16 @@ def run_metrics(df: pd.DataFrame, summary: dict, experiment: Experiment) -> dict
         "k_done_episode": float(done[0] + 1) if len(done) else float("nan"),
         "handover_jump": float(np.nanmean(df["handover_jump"])) if df["handover_jump"].notna().any() else float("nan"),
         "last20_mean": float(np.mean(returns[-20:])),
+        "fallback_pct_last50": _fallback_pct(df.tail(51)),
         "learner_return": float(summary.get("learner_return", float("nan"))),
         "wall_time_s": float(summary.get("wall_time_s", float("nan"))),
     }
+
+
+def _fallback_pct(df: pd.DataFrame) -> float:
+    """Share of env steps whose executed action the fallback changed, over the rows given."""
+    steps = df["timesteps"].iloc[-1] - df["timesteps"].iloc[0]
+    return 100.0 * float(df["fallbacks"].iloc[-1] - df["fallbacks"].iloc[0]) / steps if steps > 0 else float("nan")
 
 
 def _fmt(values: list[float], digits: int = 0) -> str:
@@ -58,7 +65,7 @@ def table(experiment: Experiment, methods: list[str], out: Path) -> str:
     """Markdown: one row per method, mean over seeds (per-seed values in brackets)."""
     header = (
         "| method | seeds | crashes | landed % | episodes to 20-ep mean ≥ {t:g} | worst 10-ep mean in k-decay | "
-        "final k | last-20 mean | learner alone (k=0) | handover jump |\n|" + " --- |" * 10
+        "final k | last-20 mean | learner alone (k=0) | handover jump | fallback % (last 50 ep) |\n|" + " --- |" * 11
     ).format(t=experiment.target)
     lines = [header]
     for method in methods:
@@ -69,7 +76,8 @@ def table(experiment: Experiment, methods: list[str], out: Path) -> str:
         col = lambda key, digits=0: _fmt([r[key] for r in m], digits)  # noqa: E731
         lines.append(
             f"| {experiment.methods[method].label} | {len(m)} | {col('crashes')} | {col('landed_pct')} | {col('episodes_to_target')} | "
-            f"{col('worst10_during_decay')} | {col('final_k', 3)} | {col('last20_mean')} | {col('learner_return')} | {col('handover_jump', 3)} |"
+            f"{col('worst10_during_decay')} | {col('final_k', 3)} | {col('last20_mean')} | {col('learner_return')} | {col('handover_jump', 3)} | "
+            f"{col('fallback_pct_last50', 1)} |"
         )
     return "\n".join(lines)
 
