@@ -1,0 +1,238 @@
+"""RL Zoo integration: hyperparams/supervised_ddpg.yml, ``python -m sb3_supervised.zoo train|enjoy``, the saved run.
+
+Training runs are tiny (Pendulum-v1, a few hundred steps, one torch thread) and go to tmp_path.
+The helpers here are shared by the other test_zoo_* modules.
+"""
+
+import argparse
+import inspect
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip("rl_zoo3")
+
+from sb3_supervised import SupervisedDDPG  # noqa: E402
+from sb3_supervised.controllers import BUILTIN_SUPERVISORS  # noqa: E402
+from sb3_supervised.supervisor import detect_algorithm  # noqa: E402
+from sb3_supervised.zoo import HYPERPARAMS_DIR, main, prepare_train_argv, register  # noqa: E402
+
+HYPERPARAMS_FILE = Path(__file__).resolve().parent.parent / "hyperparams" / "supervised_ddpg.yml"
+# One torch thread: the CI box has few cores and workers run side by side
+FAST = ["--num-threads", "1", "--verbose", "1"]
+
+
+def run_module(module: str, *args: str, cwd: Path, timeout: float = 180) -> str:
+    """``python -m module args`` in ``cwd``; fails the test with the output's tail unless it exits 0."""
+    process = subprocess.run(
+        [sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=subprocess_env()
+    )
+    output = process.stdout + process.stderr
+    assert process.returncode == 0, f"python -m {module} {' '.join(args)} exited {process.returncode}:\n{output[-4000:]}"
+    return output
+
+
+def subprocess_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("OMP_NUM_THREADS", "1")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def zoo(*args: str, cwd: Path, timeout: float = 180) -> str:
+    return run_module("sb3_supervised.zoo", *args, cwd=cwd, timeout=timeout)
+
+
+def run_folder(root: Path, algo: str = "supervised_ddpg", env: str = "Pendulum-v1", run_id: int = 1) -> Path:
+    return root / "logs" / algo / f"{env}_{run_id}"
+
+
+# -- the hyperparameters file -------------------------------------------------------------------
+
+ENTRIES = {
+    "Pendulum-v1": "builtin:pendulum",
+    "LunarLanderContinuous-v3": "builtin:lunar_lander",
+    "InvertedPendulum-v5": "builtin:inverted_pendulum",
+    "HalfCheetah-v5": "builtin:half_cheetah_weak",
+    "Reacher-v5": "builtin:reacher",
+}
+# Keys the zoo consumes itself before building the model
+ZOO_KEYS = {"n_timesteps", "noise_type", "noise_std", "normalize", "n_envs", "env_wrapper", "frame_stack", "callback"}
+
+
+def load_hyperparams() -> dict:
+    with open(HYPERPARAMS_FILE) as file:
+        return yaml.safe_load(file)
+
+
+def test_hyperparams_file_is_the_default_conf():
+    assert HYPERPARAMS_FILE.is_file()
+    assert HYPERPARAMS_DIR == HYPERPARAMS_FILE.parent
+
+
+@pytest.mark.parametrize("env_id", list(ENTRIES))
+def test_hyperparams_entry(env_id):
+    entry = load_hyperparams()[env_id]
+    assert entry["supervisor"] == ENTRIES[env_id]  # a spec string, not an object
+    assert entry["policy"] == "MlpPolicy"
+    assert isinstance(entry["k_decay"], float) and isinstance(entry["k_decay_every"], int)  # flat schedule keys
+    constructor = set(inspect.signature(SupervisedDDPG.__init__).parameters)
+    unknown = set(entry) - constructor - ZOO_KEYS
+    assert not unknown, f"{env_id}: keys SupervisedDDPG does not take: {unknown}"
+    if env_id.startswith("LunarLander"):
+        assert entry["failure"] == "negative_return"
+    if env_id == "Pendulum-v1":
+        assert entry["n_timesteps"] <= 1000 and entry["policy_kwargs"] == "dict(net_arch=[16, 16])"
+        assert "pendulum" in BUILTIN_SUPERVISORS
+
+
+@pytest.mark.parametrize("env_id", list(ENTRIES))
+def test_hyperparams_entry_builds_a_model_through_the_zoo(env_id, tmp_path):
+    """The zoo's own preprocessing (schedules, noise, policy_kwargs) turns each entry into a SupervisedDDPG."""
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    name = ENTRIES[env_id].split(":", 1)[1]
+    if name not in BUILTIN_SUPERVISORS:
+        pytest.skip(f"builtin:{name} is not in sb3_supervised.controllers yet")
+    register()
+    manager = ExperimentManager(
+        argparse.Namespace(),
+        "supervised_ddpg",
+        env_id,
+        str(tmp_path / "logs"),
+        n_timesteps=10,
+        eval_freq=-1,
+        hyperparams={"buffer_size": 100, "pioneer_buffer_size": 100},
+        config=str(HYPERPARAMS_FILE),
+        device="cpu",
+        verbose=0,
+    )
+    model, saved = manager.setup_experiment()
+    try:
+        assert isinstance(model, SupervisedDDPG)
+        assert model.supervisor_spec == ENTRIES[env_id] and model.supervisor is not None
+        assert model.action_noise is not None and model.k == 1.0
+        assert saved["supervisor"] == ENTRIES[env_id]
+    finally:
+        model.env.close()
+
+
+# -- train, load, enjoy ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """One zoo run of SupervisedDDPG on Pendulum-v1: 300 steps, one finished episode."""
+    root = tmp_path_factory.mktemp("zoo_train")
+    output = zoo("train", "--algo", "supervised_ddpg", "--env", "Pendulum-v1", "-n", "300", "-f", "logs", "--seed", "0", "--eval-freq", "-1", *FAST, cwd=root)
+    return root, output
+
+
+def test_train_lands_in_the_zoo_layout(trained):
+    root, output = trained
+    folder = run_folder(root)
+    assert (folder / "Pendulum-v1.zip").is_file()
+    for name in ("args.yml", "config.yml", "command.txt"):
+        assert (folder / "Pendulum-v1" / name).is_file(), name
+    assert str(HYPERPARAMS_FILE) in output  # "Loading hyperparameters from: ..."
+    config = yaml.load((folder / "Pendulum-v1" / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
+    assert config["supervisor"] == "builtin:pendulum" and config["k_decay"] == 0.5
+    args = yaml.load((folder / "Pendulum-v1" / "args.yml").read_text(), Loader=yaml.UnsafeLoader)
+    assert args["algo"] == "supervised_ddpg" and args["seed"] == 0 and args["n_timesteps"] == 300
+    assert args["failure_penalty"] == 0.0 and args["multi_objective"] is False
+    assert "sb3_supervised.zoo" in (folder / "Pendulum-v1" / "command.txt").read_text()
+
+
+def test_saved_zip_loads_with_supervised_ddpg(trained):
+    root, _ = trained
+    path = run_folder(root) / "Pendulum-v1.zip"
+    assert detect_algorithm(str(path)) is SupervisedDDPG
+    model = SupervisedDDPG.load(path, device="cpu")
+    assert model.num_timesteps == 300
+    assert model.supervisor_spec == "builtin:pendulum" and model.supervisor is not None
+    assert model.supervision_state.episodes == 1  # 200-step episodes
+    assert model.k == pytest.approx(0.5)  # k_decay 0.5 after every episode
+    assert model.policy.actor.mu[0].out_features == 16
+    action, _ = model.predict(model.observation_space.sample(), deterministic=True)
+    assert action.shape == (1,)
+
+
+def test_enjoy_replays_the_trained_model(trained):
+    root, _ = trained
+    output = zoo("enjoy", "--algo", "supervised_ddpg", "--env", "Pendulum-v1", "-f", "logs", "--no-render", "-n", "210", "--deterministic", "--num-threads", "1", cwd=root)
+    assert f"Loading {os.path.join('logs', 'supervised_ddpg', 'Pendulum-v1_1', 'Pendulum-v1.zip')}" in output
+    assert "Episode Reward" in output and "1 Episodes" in output
+
+
+def test_second_train_gets_the_next_run_id(trained, tmp_path):
+    root, _ = trained
+    shutil.copytree(root / "logs", tmp_path / "logs")
+    zoo("train", "--algo", "supervised_ddpg", "--env", "Pendulum-v1", "-n", "50", "-f", "logs", "--eval-freq", "-1",
+        "-params", "learning_starts:10", "k_decay:0.25", *FAST, cwd=tmp_path)  # fmt: skip
+    model = SupervisedDDPG.load(run_folder(tmp_path, run_id=2) / "Pendulum-v1.zip", device="cpu")
+    assert model.k_decay == 0.25 and model.num_timesteps == 50
+
+
+# -- the entry itself -------------------------------------------------------------------------------
+
+
+def test_argv_gets_the_default_conf_for_supervised_algos():
+    argv, options = prepare_train_argv(["--algo", "supervised_ddpg", "--env", "Pendulum-v1"])
+    assert argv[-2:] == ["--conf-file", str(HYPERPARAMS_FILE)]
+    assert options.failure_penalty == 0.0 and not options.multi_objective
+    for given in (["-conf", "mine.yml"], ["--conf-file", "mine.yml"], ["--conf-file=mine.yml"]):
+        argv, _ = prepare_train_argv(["--algo", "supervised_ddpg", *given])
+        assert "mine.yml" in " ".join(argv) and str(HYPERPARAMS_FILE) not in argv
+    argv, _ = prepare_train_argv(["--algo", "td3", "--env", "Pendulum-v1"])  # zoo algorithms: the zoo's own file
+    assert argv == ["--algo", "td3", "--env", "Pendulum-v1"]
+
+
+def test_argv_for_optimize():
+    argv, options = prepare_train_argv(
+        ["--algo", "supervised_ddpg", "-f", "runs", "--study-name", "s", "--failure-penalty", "2.5", "--n-trials", "3"], optimize=True
+    )
+    assert "-optimize" in argv and "--failure-penalty" not in argv and options.failure_penalty == 2.5
+    assert argv[argv.index("--storage") + 1] == os.path.join("runs", "supervised_ddpg", "s.log")  # the embedded journal
+    argv, options = prepare_train_argv(["--algo", "supervised_ddpg", "--storage", "x.log", "--multi-objective", "-optimize"], optimize=True)
+    assert argv.count("-optimize") == 1 and argv[argv.index("--storage") + 1] == "x.log" and options.multi_objective
+    argv, _ = prepare_train_argv(["--algo", "supervised_ddpg"], optimize=True)
+    assert "--storage" not in argv  # no study name: in memory, as in the zoo
+    with pytest.raises(SystemExit):
+        prepare_train_argv(["--failure-penalty", "1", "--multi-objective"])
+    with pytest.raises(SystemExit):
+        prepare_train_argv(["--failure-penalty", "-1"])
+
+
+def test_main_usage_and_unknown_command(capsys):
+    assert main([]) == 2
+    assert main(["--help"]) == 0
+    assert "train" in capsys.readouterr().out
+    assert main(["fly"]) == 2
+    assert "Unknown command 'fly'" in capsys.readouterr().err
+
+
+def test_registration():
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
+    from rl_zoo3.utils import ALGOS
+
+    from sb3_supervised import SupervisedTD3
+    from sb3_supervised.zoo_sampler import sample_supervised_ddpg_params
+
+    register()
+    register()  # idempotent
+    assert ALGOS["supervised_ddpg"] is SupervisedDDPG and ALGOS["supervised_td3"] is SupervisedTD3
+    assert HYPERPARAMS_SAMPLER["supervised_ddpg"] is sample_supervised_ddpg_params
+    assert "supervised_ddpg" in HYPERPARAMS_CONVERTER and ALGOS["td3"].__name__ == "TD3"
+
+
+def test_console_script():
+    script = Path(sys.executable).parent / "sb3-supervised-zoo"
+    if not script.exists():
+        pytest.skip("the package is not installed with its console scripts (pip install -e .)")
+    process = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=60)
+    assert process.returncode == 0 and "optimize" in process.stdout
