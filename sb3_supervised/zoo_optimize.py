@@ -69,7 +69,7 @@ def _retry(make: Callable[[], T], what: str, attempts: int = 5, delay: float = 0
         except (sqlalchemy_exc.SQLAlchemyError, optuna.exceptions.StorageInternalError) as error:
             if attempt == attempts - 1:
                 raise
-            warnings.warn(f"{what} failed ({type(error).__name__}), retrying: {error}", stacklevel=2)
+            warnings.warn(f"{what} failed ({type(error).__name__}: {str(error).splitlines()[0]}), retrying", stacklevel=2)
             time.sleep(delay * (attempt + 1) * (1 + np.random.rand()))
     raise AssertionError("unreachable")
 
@@ -166,6 +166,12 @@ class SupervisedExperimentManager(ExperimentManager):
         """Whether the algorithm is one of ours (it keeps a supervision state with failure counts)."""
         algo = ALGOS.get(self.algo)
         return isinstance(algo, type) and issubclass(algo, SupervisedMixin)
+
+    def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> Any:
+        """``-i model.zip``: the saved ``k`` continues the schedule, unless ``-params k:...`` sets it."""
+        if self.supervised and "k" not in (self.custom_hyperparams or {}):
+            hyperparams = {key: value for key, value in hyperparams.items() if key != "k"}
+        return super()._load_pretrained_agent(hyperparams, env)
 
     # -- storage ----------------------------------------------------------------------------
 

@@ -65,7 +65,7 @@ def _latest_checkpoint(folder: str) -> str | None:
     def steps(path: str) -> int:
         return int(path.split("_")[-2])
 
-    checkpoints = [path for path in glob.glob(os.path.join(folder, "rl_model_*_steps.zip")) if path.split("_")[-2].isdigit()]
+    checkpoints = [path for path in glob.glob(os.path.join(glob.escape(folder), "rl_model_*_steps.zip")) if path.split("_")[-2].isdigit()]
     return max(checkpoints, key=steps) if checkpoints else None
 
 
@@ -174,7 +174,11 @@ def zoo_supervisor_files(spec: str) -> tuple[str, str | None]:
     if run.algo is not None:
         from sb3_supervised.supervisor import detect_algorithm
 
-        expected = zoo_algorithm_class(run.algo)
+        try:
+            expected = zoo_algorithm_class(run.algo)
+        except ValueError as error:  # an algorithm this install does not know: the zip still tells
+            warnings.warn(str(error), stacklevel=2)
+            return run.model_path, run.vec_normalize_path
         detected = detect_algorithm(run.model_path)
         if detected is not expected:
             warnings.warn(

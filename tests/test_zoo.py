@@ -91,10 +91,11 @@ def test_hyperparams_entry(env_id):
         assert "pendulum" in BUILTIN_SUPERVISORS
 
 
-@pytest.mark.parametrize("env_id", list(ENTRIES))
-def test_hyperparams_entry_builds_a_model_through_the_zoo(env_id, tmp_path):
+@pytest.mark.parametrize(("algo", "env_id"), [("supervised_ddpg", env_id) for env_id in ENTRIES] + [("supervised_td3", "Pendulum-v1")])
+def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path):
     """The zoo's own preprocessing (schedules, noise, policy_kwargs) turns each entry into a SupervisedDDPG."""
     from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.utils import ALGOS
 
     name = ENTRIES[env_id].split(":", 1)[1]
     if name not in BUILTIN_SUPERVISORS:
@@ -102,7 +103,7 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(env_id, tmp_path):
     register()
     manager = ExperimentManager(
         argparse.Namespace(),
-        "supervised_ddpg",
+        algo,
         env_id,
         str(tmp_path / "logs"),
         n_timesteps=10,
@@ -114,7 +115,7 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(env_id, tmp_path):
     )
     model, saved = manager.setup_experiment()
     try:
-        assert isinstance(model, SupervisedDDPG)
+        assert type(model) is ALGOS[algo]
         assert model.supervisor_spec == ENTRIES[env_id] and model.supervisor is not None
         assert model.action_noise is not None and model.k == 1.0
         assert saved["supervisor"] == ENTRIES[env_id]
@@ -169,13 +170,15 @@ def test_enjoy_replays_the_trained_model(trained):
     assert "Episode Reward" in output and "1 Episodes" in output
 
 
-def test_second_train_gets_the_next_run_id(trained, tmp_path):
+def test_continue_training_keeps_the_schedule(trained, tmp_path):
+    """``-i <zip>``: a new run (id 2) from the saved model; its k, not the yml's initial one, carries on."""
     root, _ = trained
     shutil.copytree(root / "logs", tmp_path / "logs")
     zoo("train", "--algo", "supervised_ddpg", "--env", "Pendulum-v1", "-n", "50", "-f", "logs", "--eval-freq", "-1",
-        "-params", "learning_starts:10", "k_decay:0.25", *FAST, cwd=tmp_path)  # fmt: skip
+        "-i", str(run_folder(tmp_path) / "Pendulum-v1.zip"), "-params", "k_decay:0.25", *FAST, cwd=tmp_path)  # fmt: skip
     model = SupervisedDDPG.load(run_folder(tmp_path, run_id=2) / "Pendulum-v1.zip", device="cpu")
-    assert model.k_decay == 0.25 and model.num_timesteps == 50
+    assert model.k_decay == 0.25 and model.num_timesteps == 50  # the zoo restarts the step count
+    assert model.k == pytest.approx(0.5) and model.supervision_state.episodes == 1
 
 
 # -- the entry itself -------------------------------------------------------------------------------

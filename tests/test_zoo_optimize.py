@@ -51,6 +51,19 @@ def test_sampler_is_the_ddpg_space_plus_the_schedule():
         assert ("action_noise" in hyperparams) == (frozen.params["noise_type"] is not None)
 
 
+def test_td3_sampler_is_the_td3_space_plus_the_schedule():
+    from sb3_supervised import SupervisedTD3
+    from sb3_supervised.zoo_sampler import convert_supervised_td3_params, sample_supervised_td3_params
+
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=1))
+    trial = study.ask()
+    hyperparams = sample_supervised_td3_params(trial, 1, 1, NO_HER)
+    assert set(trial.params) == DDPG_PARAMS | set(SUPERVISION_PARAMS)
+    assert set(SUPERVISION_PARAMS) <= set(convert_supervised_td3_params(trial.params))
+    model = SupervisedTD3("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", device="cpu", buffer_size=100, **hyperparams)
+    assert model.policy_delay == 2 and model.k_decay == hyperparams["k_decay"]
+
+
 def test_sampled_hyperparams_build_a_model():
     for _, hyperparams in sampled_trials(3):
         model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", device="cpu", buffer_size=100, **hyperparams)

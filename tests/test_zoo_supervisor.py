@@ -113,3 +113,19 @@ def test_zoo_supervisor_through_the_zoo_entry(td3_run, tmp_path):
     assert model.supervision_state.episodes == 1
     obs = observations(4)
     np.testing.assert_allclose(model.supervisor(obs), expected_actions(td3_run, obs), atol=1e-6)
+
+
+def test_args_yml_algorithm_is_checked_against_the_zip(td3_run, tmp_path):
+    folder = tmp_path / "Pendulum-v1_1"
+    shutil.copytree(td3_run, folder)
+    args = folder / "Pendulum-v1" / "args.yml"
+    text = args.read_text()
+    assert "- td3\n" in text
+    args.write_text(text.replace("- td3\n", "- ddpg\n", 1))
+    with pytest.warns(UserWarning, match="says ddpg .DDPG., the zip looks like TD3"):
+        assert zoo_supervisor_files(str(folder))[0] == str(folder / "Pendulum-v1.zip")
+    args.write_text(text.replace("- td3\n", "- my_algo\n", 1))
+    with pytest.warns(UserWarning, match="unknown algorithm 'my_algo'"):
+        supervisor = load_supervisor(f"zoo:{folder}")
+    obs = observations(4)
+    np.testing.assert_allclose(supervisor(obs), expected_actions(folder, obs), atol=1e-6)
