@@ -105,12 +105,12 @@ def detect_algorithm(path: str) -> type[BaseAlgorithm]:
     return candidates[0]
 
 
-def _from_path(path: str, spec: str, vec_normalize_path: str | None = None) -> Supervisor:
+def _from_path(path: str, spec: str, vec_normalize_path: str | None = None, algo: type[BaseAlgorithm] | None = None) -> Supervisor:
     if not os.path.exists(path) and os.path.exists(path + ".zip"):
         path += ".zip"
     if not os.path.isfile(path):
         raise FileNotFoundError(f"Supervisor file not found: {path!r} (from supervisor spec {spec!r})")
-    algo = detect_algorithm(path)
+    algo = algo or detect_algorithm(path)
     load_kwargs: dict[str, Any] = {"device": "cpu"}
     model = algo.load(path, **load_kwargs)
     obs_normalizer = None
@@ -128,10 +128,15 @@ def _from_string(spec: str) -> Supervisor:
             raise ValueError(f"Unknown built-in supervisor {name!r}; known: {sorted(BUILTIN_SUPERVISORS)}")
         return Supervisor(BUILTIN_SUPERVISORS[name], spec=spec)
     if spec.startswith("zoo:"):
-        from sb3_supervised.zoo_supervisor import zoo_supervisor_files
+        from sb3_supervised.zoo_supervisor import zoo_supervisor_algorithm, zoo_supervisor_files
 
-        model_path, vec_normalize_path = zoo_supervisor_files(spec[len("zoo:") :])
-        return _from_path(model_path, spec, vec_normalize_path)
+        folder = spec[len("zoo:") :]
+        model_path, vec_normalize_path = zoo_supervisor_files(folder)
+        try:
+            algo = zoo_supervisor_algorithm(folder)
+        except ValueError:  # an algorithm rl_zoo3 does not know: zoo_supervisor_files warned, read it from the zip
+            algo = None
+        return _from_path(model_path, spec, vec_normalize_path, algo=algo)
     return _from_path(spec, spec)
 
 
