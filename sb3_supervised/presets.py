@@ -33,13 +33,16 @@ PRESETS: dict[str, dict[str, Any]] = {
         "fallback_threshold": None,
         "normalize_q": False,
     },
+    # chosen on LunarLander (README, "Safe hand-over"): normalised Q with Q-filtered imitation at
+    # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-failure
+    # gate holds k after a crash. Burn-in and the fallback did not pay for themselves there.
     "safe": {
         "imitation_floor": 1.0,
         "q_filter": True,
-        "critic_burn_in": 2_000,
+        "critic_burn_in": 0,
         "k_require_no_failure": True,
         "k_critic_check": False,
-        "fallback_threshold": 0.3,
+        "fallback_threshold": None,
         "normalize_q": True,
     },
 }

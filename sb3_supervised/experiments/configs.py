@@ -52,6 +52,7 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any]) -> dict[str,
         _supervised("paper+qnorm", "paper + normalised Q, Q-filtered imitation floor 1", good, imitation_floor=1.0, q_filter=True, normalize_q=True, **schedule),
         _supervised("paper+td3", "paper on TD3 (twin critics)", good, algo="SupervisedTD3", **schedule),
         _supervised("safe_td3", "safe default on TD3", good, preset="safe", algo="SupervisedTD3", **schedule),
+        _supervised("safe+fallback", "safe + critic burn-in + fallback 0.3", good, preset="safe", critic_burn_in=2_000, fallback_threshold=0.3, **schedule),
     ]
     if weak is not None:
         methods += [
@@ -65,7 +66,7 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any]) -> dict[str,
 def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
     paper = [m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods]
     safe = [m for m in ("safe", "safe_weak") if m in methods]
-    ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe_td3"]
+    ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
     return {"reproduce": paper, "handover": safe, "ablation": ablation, "all": list(methods)}
 
 
