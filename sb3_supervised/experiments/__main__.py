@@ -39,13 +39,16 @@ def main() -> None:
     parser.add_argument("--out", default="results")
     parser.add_argument("--report-only", action="store_true", help="only rebuild tables and figures from the CSVs in --out")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--skip-existing", action="store_true", help="skip runs whose CSV is already in --out")
     args = parser.parse_args()
     experiment = EXPERIMENTS[args.experiment]
     methods = _methods(args.experiment, args.methods)
     episodes = args.episodes or experiment.episodes
     if not args.report_only:
         start = time.time()
-        runs = [(m, s) for m in methods for s in args.seeds]
+        runs = [(m, s) for s in args.seeds for m in methods]  # seed-major: every method gets seed 0 first
+        if args.skip_existing:
+            runs = [(m, s) for m, s in runs if not (Path(args.out) / args.experiment / m / f"seed{s}.csv").exists()]
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
             futures = {
                 pool.submit(run_one, args.experiment, m, s, episodes, args.out, i % args.jobs, not args.no_progress): (m, s)
