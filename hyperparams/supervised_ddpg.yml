@@ -38,7 +38,7 @@ LunarLanderContinuous-v3:
   policy: 'MlpPolicy'
   gamma: 0.98
   buffer_size: 200000
-  learning_starts: 10000
+  learning_starts: 1000        # not the zoo's 10000: k decays during the warm-up (10 steps of it in 40 episodes)
   noise_type: 'normal'
   noise_std: 0.1
   gradient_steps: 1
@@ -47,6 +47,7 @@ LunarLanderContinuous-v3:
   policy_kwargs: "dict(net_arch=[400, 300])"
   supervisor: "builtin:lunar_lander"
   failure: negative_return     # the paper's crash: an episode with a negative return
+  preset: safe                 # the safe hand-over (README); "paper" reproduces the paper exactly
   k: 1.0
   k_decay: 0.06
   k_decay_every: 4
@@ -69,6 +70,7 @@ HalfCheetah-v5: &mujoco-defaults
   policy_kwargs: "dict(net_arch=[400, 300])"
   supervisor: "builtin:half_cheetah_weak"   # a weak gait: hand over fast
   failure: terminated
+  preset: safe
   k: 1.0
   k_decay: 0.04
   k_decay_every: 4
