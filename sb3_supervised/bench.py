@@ -37,6 +37,7 @@ def overhead(args: argparse.Namespace) -> None:
         "DDPG (SB3)": (DDPG, {}),
         "SupervisedDDPG, pioneer on": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander"}),
         "SupervisedDDPG, pioneer off": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "pioneer": False}),
+        "SupervisedDDPG, paper preset, pioneer on": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "preset": "paper"}),
     }
     times: dict[str, list[float]] = {name: [] for name in variants}
     for repeat in range(args.repeats):
@@ -57,7 +58,7 @@ def overhead(args: argparse.Namespace) -> None:
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(6, 3))
-        ax.barh(list(ratios), list(ratios.values()), color=["grey", "tab:pink", "tab:blue"])
+        ax.barh(list(ratios), list(ratios.values()), color=["grey", "tab:pink", "tab:blue", "tab:green"])
         ax.axvline(1.10, color="red", linestyle="--", label="target 1.10")
         ax.set_xlabel("wall time per env step / DDPG's")
         ax.legend()

@@ -44,9 +44,9 @@ def supervised_actor_loss(
     supervisor_action: th.Tensor,
     k: float,
     imitation_coef: float,
-    weights: th.Tensor | None = None,
     policy_gradient: bool = True,
     normalize_q: bool = False,
+    q_filter: bool = False,
 ) -> tuple[th.Tensor, th.Tensor]:
     """
     Actor loss: ``-mean Q(s, mu_c(s)) + lambda * 1/2 mean ||mu_a(s) - mu_s(s)||^2``.
@@ -60,16 +60,22 @@ def supervised_actor_loss(
     :param supervisor_action: scaled ``mu_s(s)``, a constant
     :param k: combination factor
     :param imitation_coef: lambda, the weight of the imitation term
-    :param weights: per-sample weights of the imitation term (Q-filter), None for all ones
     :param policy_gradient: False during critic burn-in: the loss is the imitation term alone (weight 1)
     :param normalize_q: divide the Q term by the batch's mean ``|Q|`` (a constant), as TD3+BC does,
         so that lambda weighs imitation against a policy gradient of scale 1 whatever the reward scale
+    :param q_filter: imitate only on samples where ``Q(s, mu_s(s)) >= Q(s, mu_c(s))``: where the
+        critic rates the supervisor's action at least as high as the executed blend
     :return: the scalar loss and its imitation term (before lambda)
     """
-    imitation = imitation_loss(learner_action, supervisor_action, weights)
     if not policy_gradient:
+        imitation = imitation_loss(learner_action, supervisor_action)
         return imitation, imitation
     q_values = q_value_fn(observations, blend(k, supervisor_action, learner_action))
+    weights = None
+    if q_filter:
+        with th.no_grad():
+            weights = (q_value_fn(observations, supervisor_action) >= q_values).float().squeeze(-1)
+    imitation = imitation_loss(learner_action, supervisor_action, weights)
     scale = q_values.abs().mean().detach().clamp_min(1e-6) if normalize_q else 1.0
     loss = -q_values.mean() / scale
     if imitation_coef != 0.0:

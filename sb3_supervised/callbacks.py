@@ -2,7 +2,8 @@
 
 Per finished episode, per environment of a VecEnv (DESIGN.md):
 1. the episode's ``(s, mu_s(s), mu_c(s))`` go to the pioneer buffer ``R_p`` if its return reaches ``r_p``;
-2. the pioneer is refreshed from the learner and fitted on ``R_p`` at the next ``k``;
+2. the pioneer is refreshed from the learner and fitted on ``R_p`` at the next ``k`` (only after
+   the episodes that lower ``k``: any other fit is overwritten by the next refresh before it is used);
 3. when the schedule lowers ``k``, the learner (and its target) become the pioneer.
 Training failures and the hand-over jump are logged alongside.
 """
@@ -47,15 +48,19 @@ class SupervisionCallback(BaseCallback):
         terminated = not info.get("TimeLimit.truncated", False)
         state.record_episode(episode_return, self._failure(episode_return, terminated, info), model.k_target_window)
         k_next = next_k(state.k, model.k_decay, model.k_min)
+        due = decay_due(state, model.k_decay_every, model.k_min, model.k_target_return, model.k_target_window, model.k_require_no_failure)
         if model.pioneer is not None:
             steps = self._episodes[env_idx]
             if steps:
                 obs, supervisor_action, combined = (np.stack(column) for column in zip(*steps))
                 model.pioneer_buffer.add_episode(episode_return, obs, supervisor_action, combined)
-            pioneer_loss = model.refresh_pioneer(k_next)
-            if pioneer_loss is not None:
-                self.logger.record("supervision/pioneer_loss", pioneer_loss)
-        due = decay_due(state, model.k_decay_every, model.k_min, model.k_target_return, model.k_target_window, model.k_require_no_failure)
+            # The pioneer is refreshed from the learner and fitted only when it is about to replace it:
+            # one fitted after an episode without a hand-over would be overwritten by the next refresh
+            # before any use, so this is the paper's per-episode refresh without the wasted fits.
+            if due:
+                pioneer_loss = model.refresh_pioneer(k_next)
+                if pioneer_loss is not None:
+                    self.logger.record("supervision/pioneer_loss", pioneer_loss)
         if due and model.k_critic_check and model.handover_predicted_worse(k_next):
             state.holds += 1  # checked again after the next episode
             due = False

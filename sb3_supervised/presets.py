@@ -6,8 +6,9 @@ overrides it. All of them act only while ``k > 0``: at ``k = 0`` the model is pl
 - ``imitation_floor``: lambda is at least this while the supervisor is in the blend (the paper's
   ``lambda <- k`` lets the learner drift off the supervisor exactly when it takes over).
 - ``q_filter``: imitate only on samples where the critic rates the supervisor's action at least as
-  high as the learner's (DDPG-from-demonstrations' Q-filter), so a floor does not cap the learner
-  at the supervisor's level.
+  high as the executed blend's (DDPG-from-demonstrations' Q-filter), so a floor does not cap the
+  learner at the supervisor's level. (The blend, not the learner alone: it is what acts, and its
+  Q is already computed for the policy term, so the filter costs one critic pass, not two.)
 - ``critic_burn_in``: gradient steps during which the actor only imitates while the critic learns
   the value of what acts; the policy gradient of a random critic is what first pushes the learner off.
 - ``k_require_no_failure``: lower ``k`` only after ``k_target_window`` episodes without a failure.

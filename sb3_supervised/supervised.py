@@ -284,12 +284,16 @@ class SupervisedMixin:
             self.critic.optimizer.step()
 
             if self._n_updates % self.policy_delay == 0:
-                learner_action = self.actor(data.observations)
-                weights = self._q_filter_weights(data.observations, learner_action, data.supervisor_actions) if k > 0 else None
                 actor_loss, imitation = supervised_actor_loss(
-                    self.critic.q1_forward, data.observations, learner_action, data.supervisor_actions, k, imitation_coef, weights,
+                    self.critic.q1_forward,
+                    data.observations,
+                    self.actor(data.observations),
+                    data.supervisor_actions,
+                    k,
+                    imitation_coef,
                     policy_gradient=not (k > 0 and self._n_updates <= self.critic_burn_in),
                     normalize_q=self.normalize_q and k > 0,
+                    q_filter=self.q_filter and k > 0,
                 )
                 actor_losses.append(actor_loss.item())
                 imitation_losses.append(imitation.item())
@@ -307,15 +311,6 @@ class SupervisedMixin:
             self.logger.record("train/actor_loss", np.mean(actor_losses))
             self.logger.record("train/imitation_loss", np.mean(imitation_losses))
         self.logger.record("train/critic_loss", np.mean(critic_losses))
-
-    def _q_filter_weights(self, observations: th.Tensor, learner_action: th.Tensor, supervisor_action: th.Tensor) -> th.Tensor | None:
-        """1 where the critic rates ``mu_s(s)`` at least as high as ``mu_a(s)``, else 0 (None when off)."""
-        if not self.q_filter:
-            return None
-        with th.no_grad():
-            q_supervisor = self.critic.q1_forward(observations, supervisor_action)
-            q_learner = self.critic.q1_forward(observations, learner_action)
-        return (q_supervisor >= q_learner).float().squeeze(-1)
 
     # -- pioneer and hand-over --------------------------------------------------------------
 

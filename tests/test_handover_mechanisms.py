@@ -45,16 +45,23 @@ def test_weighted_imitation_loss_by_hand():
     assert imitation_loss(learner, supervisor, weights).item() == pytest.approx(0.5 * (1.0 + 0.0 + 2.0) / 3)
 
 
-def test_q_filter_mask_is_where_the_critic_prefers_the_supervisor():
-    model = make(q_filter=True, k=0.5)
-    obs = th.as_tensor(np.random.default_rng(0).normal(size=(64, 3)), dtype=th.float32)
-    learner = model.actor(obs).detach()
-    supervisor = th.full((64, 2), 0.5)
-    weights = model._q_filter_weights(obs, learner, supervisor)
-    with th.no_grad():
-        expected = (model.critic.q1_forward(obs, supervisor) >= model.critic.q1_forward(obs, learner)).float().squeeze(-1)
-    assert th.equal(weights, expected)
-    assert make(q_filter=False)._q_filter_weights(obs, learner, supervisor) is None
+def test_q_filter_imitates_where_the_critic_prefers_the_supervisor():
+    obs = th.zeros(4, 1)
+    learner = th.tensor([[0.5], [-0.5], [0.2], [-0.2]], requires_grad=True)
+    supervisor = th.zeros(4, 1)
+
+    def q_value(_, action):  # Q peaks at action 0.1: the supervisor (0) beats the blend where it is farther
+        return -((action - 0.1) ** 2)
+
+    k = 0.5
+    _, imitation = supervised_actor_loss(q_value, obs, learner, supervisor, k, 1.0, q_filter=True)
+    combined = k * 0.0 + (1 - k) * learner.detach()
+    mask = (-(0.0 - 0.1) ** 2 >= -((combined - 0.1) ** 2)).float().squeeze(-1)  # [1, 1, 0, 1]
+    assert mask.tolist() == [1.0, 1.0, 0.0, 1.0]
+    expected = 0.5 * (mask * (learner.detach() ** 2).squeeze(-1)).mean()
+    assert imitation.item() == pytest.approx(expected.item())
+    _, unfiltered = supervised_actor_loss(q_value, obs, learner, supervisor, k, 1.0, q_filter=False)
+    assert unfiltered.item() == pytest.approx(0.5 * (learner.detach() ** 2).mean().item())
 
 
 def test_critic_burn_in_trains_the_actor_on_imitation_only():
