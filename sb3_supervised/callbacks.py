@@ -12,7 +12,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_supervised.safety import FailureFn, resolve_failure
-from sb3_supervised.schedule import decay_due, next_k
+from sb3_supervised.schedule import decay_due, next_k, record_decay
 
 
 class SupervisionCallback(BaseCallback):
@@ -48,7 +48,10 @@ class SupervisionCallback(BaseCallback):
         terminated = not info.get("TimeLimit.truncated", False)
         state.record_episode(episode_return, self._failure(episode_return, terminated, info), model.k_target_window)
         k_next = next_k(state.k, model.k_decay, model.k_min)
-        due = decay_due(state, model.k_decay_every, model.k_min, model.k_target_return, model.k_target_window, model.k_require_no_failure)
+        due = decay_due(
+            state, model.k_decay_every, model.k_min, model.k_target_return, model.k_target_window,
+            model.k_require_no_failure, model.k_require_no_worse,
+        )
         if model.pioneer is not None:
             steps = self._episodes[env_idx]
             if steps:
@@ -65,9 +68,7 @@ class SupervisionCallback(BaseCallback):
             state.holds += 1  # checked again after the next episode
             due = False
         if due:
-            state.last_handover_jump = model.hand_over(k_next)
-            state.episodes_since_decay = 0
-            state.handovers += 1
+            record_decay(state, model.hand_over(k_next))
             self.logger.record("supervision/handover_jump", state.last_handover_jump)
         self._episodes[env_idx] = []
         self._returns[env_idx] = 0.0

@@ -51,6 +51,8 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
     :param q_filter: imitate only where the critic rates the supervisor's action at least as high
     :param critic_burn_in: gradient steps in which the actor only imitates the supervisor
     :param k_require_no_failure: lower ``k`` only after ``k_target_window`` failure-free episodes
+    :param k_require_no_worse: lower ``k`` only while the failure rate of the last ``k_target_window``
+        episodes is at most the rate of all episodes before the previous decay
     :param k_critic_check: hold ``k`` when the critic predicts the next blend scores lower
     :param fallback_threshold: keep the executed action within this distance of the supervisor's,
         per dimension (scaled space), while ``k > 0``; ``inf`` turns a preset's fallback off
@@ -101,6 +103,7 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
         q_filter: bool | None = None,
         critic_burn_in: int | None = None,
         k_require_no_failure: bool | None = None,
+        k_require_no_worse: bool | None = None,
         k_critic_check: bool | None = None,
         fallback_threshold: float | None = None,
         normalize_q: bool | None = None,
@@ -168,6 +171,7 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
             q_filter=q_filter,
             critic_burn_in=critic_burn_in,
             k_require_no_failure=k_require_no_failure,
+            k_require_no_worse=k_require_no_worse,
             k_critic_check=k_critic_check,
             fallback_threshold=fallback_threshold,
             normalize_q=normalize_q,

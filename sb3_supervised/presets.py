@@ -12,6 +12,10 @@ overrides it. All of them act only while ``k > 0``: at ``k = 0`` the model is pl
 - ``critic_burn_in``: gradient steps during which the actor only imitates while the critic learns
   the value of what acts; the policy gradient of a random critic is what first pushes the learner off.
 - ``k_require_no_failure``: lower ``k`` only after ``k_target_window`` episodes without a failure.
+- ``k_require_no_worse``: lower ``k`` only while the failure rate of the last ``k_target_window``
+  episodes is at most the rate of all episodes before the previous decay. With a good supervisor
+  (no failures) it is the no-failure gate; with a weak one it does not let the supervisor's own
+  crashes hold the supervisor in control (the no-failure gate did: k stuck at 0.33, 54 crashes).
 - ``k_critic_check``: before lowering ``k``, hold it if the critic predicts the next blend
   (``k'`` with the pioneer) does worse than the current one on recent states.
 - ``fallback_threshold``: per step, the executed action is kept within this distance of the
@@ -22,7 +26,10 @@ overrides it. All of them act only while ``k > 0``: at ``k = 0`` the model is pl
 
 from typing import Any
 
-MECHANISMS = ("imitation_floor", "q_filter", "critic_burn_in", "k_require_no_failure", "k_critic_check", "fallback_threshold", "normalize_q")
+MECHANISMS = (
+    "imitation_floor", "q_filter", "critic_burn_in", "k_require_no_failure", "k_require_no_worse", "k_critic_check",
+    "fallback_threshold", "normalize_q",
+)
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {
@@ -30,18 +37,20 @@ PRESETS: dict[str, dict[str, Any]] = {
         "q_filter": False,
         "critic_burn_in": 0,
         "k_require_no_failure": False,
+        "k_require_no_worse": False,
         "k_critic_check": False,
         "fallback_threshold": None,
         "normalize_q": False,
     },
     # chosen on LunarLander (README, "Safe hand-over"): normalised Q with Q-filtered imitation at
-    # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-failure
-    # gate holds k after a crash. Burn-in and the fallback did not pay for themselves there.
+    # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-worse
+    # gate holds k while crashes are above the rate at the higher k's. Burn-in and the fallback did not pay for themselves there.
     "safe": {
         "imitation_floor": 1.0,
         "q_filter": True,
         "critic_burn_in": 0,
-        "k_require_no_failure": True,
+        "k_require_no_failure": False,
+        "k_require_no_worse": True,
         "k_critic_check": False,
         "fallback_threshold": None,
         "normalize_q": True,

@@ -32,6 +32,7 @@ class SupervisionState:
     handovers: int = 0
     holds: int = 0
     failures: int = 0
+    baseline_failure_rate: float | None = None  # failures / episodes before the last decay
     fallbacks: int = 0
     last_handover_jump: float = float("nan")
 
@@ -44,6 +45,14 @@ class SupervisionState:
         del self.recent_returns[:-window], self.recent_failures[:-window]
 
 
+def record_decay(state: SupervisionState, handover_jump: float) -> None:
+    """Book a decay step (``k`` already lowered): counters, and the failure rate so far as the no-worse gate's baseline."""
+    state.baseline_failure_rate = state.failures / state.episodes
+    state.last_handover_jump = handover_jump
+    state.episodes_since_decay = 0
+    state.handovers += 1
+
+
 def decay_due(
     state: SupervisionState,
     k_decay_every: int,
@@ -51,12 +60,17 @@ def decay_due(
     k_target_return: float | None,
     k_target_window: int,
     k_require_no_failure: bool = False,
+    k_require_no_worse: bool = False,
 ) -> bool:
     """Whether ``k`` drops after the episode just recorded (readiness gates included)."""
     if state.k <= k_min or state.episodes_since_decay < k_decay_every:
         return False
-    if k_require_no_failure and any(state.recent_failures[-k_target_window:]):
+    recent_failures = state.recent_failures[-k_target_window:]
+    if k_require_no_failure and any(recent_failures):
         return False
+    if k_require_no_worse and state.baseline_failure_rate is not None:
+        if sum(recent_failures) / len(recent_failures) > state.baseline_failure_rate:
+            return False
     if k_target_return is None:
         return True
     recent = state.recent_returns[-k_target_window:]

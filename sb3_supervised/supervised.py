@@ -53,6 +53,7 @@ class SupervisedMixin:
         q_filter: bool | None = None,
         critic_burn_in: int | None = None,
         k_require_no_failure: bool | None = None,
+        k_require_no_worse: bool | None = None,
         k_critic_check: bool | None = None,
         fallback_threshold: float | None = None,
         normalize_q: bool | None = None,
@@ -82,6 +83,7 @@ class SupervisedMixin:
             q_filter=q_filter,
             critic_burn_in=critic_burn_in,
             k_require_no_failure=k_require_no_failure,
+            k_require_no_worse=k_require_no_worse,
             k_critic_check=k_critic_check,
             fallback_threshold=fallback_threshold,
             normalize_q=normalize_q,
@@ -91,6 +93,7 @@ class SupervisedMixin:
         self.q_filter = bool(mechanisms["q_filter"])
         self.critic_burn_in = int(mechanisms["critic_burn_in"])
         self.k_require_no_failure = bool(mechanisms["k_require_no_failure"])
+        self.k_require_no_worse = bool(mechanisms["k_require_no_worse"])
         self.k_critic_check = bool(mechanisms["k_critic_check"])
         self.fallback_threshold = mechanisms["fallback_threshold"]
         self.supervision_state = SupervisionState(k=float(k))

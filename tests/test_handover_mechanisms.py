@@ -7,7 +7,7 @@ import torch as th
 from sb3_supervised import SupervisedDDPG
 from sb3_supervised.blend import imitation_loss, supervised_actor_loss
 from sb3_supervised.presets import PRESETS, resolve_preset
-from sb3_supervised.schedule import SupervisionState, decay_due
+from sb3_supervised.schedule import SupervisionState, decay_due, record_decay
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
@@ -23,9 +23,8 @@ def test_presets_and_overrides():
     with pytest.raises(ValueError, match="Unknown preset 'fast'"):
         make(preset="fast")
     paper = make(preset="paper")
-    assert (paper.imitation_floor, paper.q_filter, paper.critic_burn_in, paper.k_require_no_failure, paper.k_critic_check, paper.fallback_threshold, paper.normalize_q) == (
-        0.0, False, 0, False, False, None, False,
-    )
+    assert (paper.imitation_floor, paper.q_filter, paper.critic_burn_in, paper.k_require_no_failure, paper.k_require_no_worse,
+            paper.k_critic_check, paper.fallback_threshold, paper.normalize_q) == (0.0, False, 0, False, False, False, None, False)
     assert SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor).preset == "safe"
 
 
@@ -86,12 +85,31 @@ def test_no_failure_gate():
     assert decay_due(state, 4, 0.0, None, 3, k_require_no_failure=True)
 
 
+def test_no_worse_gate_compares_with_the_rate_before_the_last_decay():
+    state = SupervisionState(k=1.0)
+    for failed in (True, False, False, False):  # 1 failure in 4 at k = 1
+        state.record_episode(1.0, failed, window=4)
+    assert decay_due(state, 4, 0.0, None, 4, k_require_no_worse=True)  # no baseline yet
+    record_decay(state, 0.1)
+    assert state.baseline_failure_rate == 0.25 and state.handovers == 1 and state.episodes_since_decay == 0
+    for failed in (True, True, False, False):  # 2 in the last 4: worse than 0.25
+        state.record_episode(1.0, failed, window=4)
+    assert not decay_due(state, 4, 0.0, None, 4, k_require_no_worse=True)
+    assert decay_due(state, 4, 0.0, None, 4, k_require_no_worse=False)
+    state.record_episode(1.0, False, window=4)  # last 4: 1 failure = 0.25, no worse
+    assert decay_due(state, 4, 0.0, None, 4, k_require_no_worse=True)
+
+
 @pytest.mark.parametrize("failure, expected_k", [("terminated", 1.0), ("negative_return", 0.94**3)])
 def test_no_failure_gate_in_training(failure, expected_k):
     # every FixedLengthEnv episode terminates: a failure under "terminated", not under "negative_return"
     model = make(k_require_no_failure=True, k_decay_every=2, k_target_window=2, failure=failure)
     model.learn(30)  # 6 episodes
     assert model.k == pytest.approx(expected_k)
+    # the no-worse gate lets a constant failure rate through: 1.0 before, 1.0 now
+    no_worse = make(k_require_no_worse=True, k_decay_every=2, k_target_window=2, failure=failure)
+    no_worse.learn(30)
+    assert no_worse.k == pytest.approx(0.94**3)
 
 
 def test_critic_check_by_hand_and_holding():
