@@ -38,6 +38,7 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes")
     parser.add_argument("--out", default="results")
     parser.add_argument("--report-only", action="store_true", help="only rebuild tables and figures from the CSVs in --out")
+    parser.add_argument("--report-name", default="results", help="name of the markdown report (and prefix of its figures)")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--skip-existing", action="store_true", help="skip runs whose CSV is already in --out")
     args = parser.parse_args()
@@ -59,7 +60,7 @@ def main() -> None:
                 print(f"done {summary['method']} seed {summary['seed']}: {summary['episodes']} episodes, "
                       f"{summary['timesteps']} steps, {summary['wall_time_s']} s", flush=True)
         print(f"all runs: {time.time() - start:.0f} s wall, {args.jobs} jobs")
-    print(write_report(experiment, methods, Path(args.out)))
+    print(write_report(experiment, methods, Path(args.out), args.report_name))
 
 
 if __name__ == "__main__":

@@ -123,16 +123,17 @@ FIGURES = {
 }
 
 
-def write_report(experiment: Experiment, methods: list[str], out: Path) -> str:
-    """Write ``<out>/<experiment>/results.md`` and the figures next to it; return the markdown."""
+def write_report(experiment: Experiment, methods: list[str], out: Path, name: str = "results") -> str:
+    """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return the markdown."""
     folder = out / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
     text = [f"## {experiment.env_id}: {experiment.episodes} training episodes per run", "", table(experiment, methods, out), ""]
-    for name, (title, subset) in FIGURES.items():
+    prefix = "" if name == "results" else f"{name}_"
+    for figure, (title, subset) in FIGURES.items():
         chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
         if len(chosen) >= (1 if subset is None else 2):
-            _curves(experiment, chosen, out, folder / f"{name}.png", f"{experiment.env_id}: {title}")
-            text.append(f"![{title}]({name}.png)")
+            _curves(experiment, chosen, out, folder / f"{prefix}{figure}.png", f"{experiment.env_id}: {title}")
+            text.append(f"![{title}]({prefix}{figure}.png)")
     markdown = "\n".join(text) + "\n"
-    (folder / "results.md").write_text(markdown)
+    (folder / f"{name}.md").write_text(markdown)
     return markdown
