@@ -17,7 +17,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_supervised.controllers import BUILTIN_SUPERVISORS
+from sb3_supervised.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
 
 SupervisorSpec = Union["Supervisor", BaseAlgorithm, BasePolicy, Callable[[np.ndarray], np.ndarray], str]
 
@@ -124,8 +124,10 @@ def _from_path(path: str, spec: str, vec_normalize_path: str | None = None, algo
 def _from_string(spec: str) -> Supervisor:
     if spec.startswith(BUILTIN_PREFIX):
         name = spec[len(BUILTIN_PREFIX) :]
+        if name in BUILTIN_MODELS:  # a saved model shipped as package data: the same path a user's zip takes
+            return _from_path(BUILTIN_MODELS[name], spec)
         if name not in BUILTIN_SUPERVISORS:
-            raise ValueError(f"Unknown built-in supervisor {name!r}; known: {sorted(BUILTIN_SUPERVISORS)}")
+            raise ValueError(f"Unknown built-in supervisor {name!r}; known: {sorted([*BUILTIN_SUPERVISORS, *BUILTIN_MODELS])}")
         return Supervisor(BUILTIN_SUPERVISORS[name], spec=spec)
     if spec.startswith("zoo:"):
         from sb3_supervised.zoo_supervisor import zoo_supervisor_algorithm, zoo_supervisor_files
