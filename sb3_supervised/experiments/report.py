@@ -104,7 +104,7 @@ def _curves(experiment: Experiment, methods: list[str], out: Path, path: Path, t
             k_axis.plot(np.arange(1, n + 1), k, color=color, linestyle=":", alpha=0.6)
     ax.axhline(experiment.success, color="grey", linewidth=0.8, linestyle="--")
     ax.set_xlabel("training episode")
-    ax.set_ylabel("episode return (mean over seeds, 10-episode moving average)")
+    ax.set_ylabel("return (mean over seeds, 10-ep average)")
     k_axis.set_ylabel("k (dotted)")
     k_axis.set_ylim(0, 1.05)
     ax.set_title(title)
