@@ -130,4 +130,11 @@ BUILTIN_MODELS: dict[str, str] = {
     # TD3 policy trained by scripts/train_half_cheetah_supervisor.py (seed 0); loaded like a user's saved zip
     "half_cheetah_weak": os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "half_cheetah_weak.zip"),
 }
-"""Built-in supervisors that are saved SB3 models (package data) rather than functions: name -> zip path."""
+"""
+Built-in supervisors that are saved SB3 models (package data) rather than functions: name -> zip path.
+
+``half_cheetah_weak``: the paper's partly trained HalfCheetah supervisor (about 4300). SB3 TD3, seed 0,
+net_arch [128, 128], stopped at 80 000 steps, the first evaluation past 4000 (10 episodes: 4288.5).
+Over 100 episodes (seeds 0..99) on HalfCheetah-v5, deterministic: mean return 4433.1 (std 560.8,
+median 4550, 4 episodes below 3000, worst 971); HalfCheetah never terminates, so no failures.
+"""

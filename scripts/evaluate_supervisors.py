@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from sb3_supervised.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
 from sb3_supervised.supervisor import load_supervisor
@@ -60,6 +61,7 @@ def main() -> None:
     parser.add_argument("names", nargs="*", help="supervisors to measure (default: all)")
     parser.add_argument("-n", "--episodes", type=int, default=100)
     args = parser.parse_args()
+    torch.set_num_threads(1)  # the saved-model supervisors: one thread is fastest for batch-1 inference
     names = args.names or [n for n in SUPERVISOR_ENVS if n in BUILTIN_SUPERVISORS or (n in BUILTIN_MODELS and os.path.exists(BUILTIN_MODELS[n]))]
     print(f"{'supervisor':<24} {'env':<26} {'episodes':>8} {'mean':>9} {'std':>8} {'min':>9} {'failures':>9} {'time':>7}")
     for name in names:

@@ -6,6 +6,7 @@ import os
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 from sb3_supervised.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
 from sb3_supervised.supervisor import load_supervisor, load_supervisor_for_env
@@ -82,9 +83,21 @@ def test_reacher_reaches():
 
 @pytest.mark.skipif(not os.path.exists(BUILTIN_MODELS["half_cheetah_weak"]), reason="half_cheetah_weak.zip not built")
 def test_half_cheetah_weak_loads_as_a_saved_model_and_runs():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # batch-1 inference of a small MLP: extra threads only contend
+    try:
+        _check_half_cheetah_weak()
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _check_half_cheetah_weak():
     env = gym.make("HalfCheetah-v5")
     supervisor = load_supervisor_for_env(BUILTIN_MODELS["half_cheetah_weak"], env)
     obs = env.reset(seed=0)[0][None]
     np.testing.assert_array_equal(supervisor(obs), supervisor(obs))
     returns, _ = run_episodes(supervisor, "HalfCheetah-v5", 1)
-    assert returns[0] > 3000
+    assert returns[0] > 3000  # seed 0: 4359; 100 episodes: 4433
+    by_name = load_supervisor_for_env("builtin:half_cheetah_weak", env)
+    assert by_name.spec == "builtin:half_cheetah_weak"
+    np.testing.assert_allclose(by_name(obs), supervisor(obs), rtol=1e-6)
