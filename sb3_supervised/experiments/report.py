@@ -127,7 +127,9 @@ def write_report(experiment: Experiment, methods: list[str], out: Path, name: st
     """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return the markdown."""
     folder = out / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
-    text = [f"## {experiment.env_id}: {experiment.episodes} training episodes per run", "", table(experiment, methods, out), ""]
+    lengths = sorted({len(df) for m in methods for df, _ in _runs(out, experiment, m)})
+    budget = "/".join(str(n) for n in lengths) if lengths else str(experiment.episodes)
+    text = [f"## {experiment.env_id}: {budget} training episodes per run", "", table(experiment, methods, out), ""]
     prefix = "" if name == "results" else f"{name}_"
     for figure, (title, subset) in FIGURES.items():
         chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
