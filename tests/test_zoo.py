@@ -18,7 +18,7 @@ import yaml
 pytest.importorskip("rl_zoo3")
 
 from sb3_supervised import SupervisedDDPG  # noqa: E402
-from sb3_supervised.controllers import BUILTIN_SUPERVISORS  # noqa: E402
+from sb3_supervised.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS  # noqa: E402
 from sb3_supervised.supervisor import detect_algorithm  # noqa: E402
 from sb3_supervised.zoo import HYPERPARAMS_DIR, main, prepare_train_argv, register  # noqa: E402
 
@@ -98,8 +98,7 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path
     from rl_zoo3.utils import ALGOS
 
     name = ENTRIES[env_id].split(":", 1)[1]
-    if name not in BUILTIN_SUPERVISORS:
-        pytest.skip(f"builtin:{name} is not in sb3_supervised.controllers yet")
+    assert name in BUILTIN_SUPERVISORS or name in BUILTIN_MODELS, f"builtin:{name} is not a built-in supervisor"
     register()
     manager = ExperimentManager(
         argparse.Namespace(),
