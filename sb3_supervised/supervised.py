@@ -334,30 +334,36 @@ class SupervisedMixin:
             self._normalize_obs,
         )
 
-    def handover_jump(self, k_next: float) -> float:
-        """Mean ``||mu_c,before(s) - mu_c,after(s)||`` over the last ``handover_states`` states."""
+    def _recent_states(self) -> tuple[th.Tensor, th.Tensor] | None:
+        """The last ``handover_states`` states (normalised) and their scaled supervisor actions, as tensors."""
         raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)
         if len(raw_obs) == 0:
-            return 0.0
+            return None
         obs = th.as_tensor(self._normalize_obs(raw_obs), dtype=th.float32, device=self.device)
-        supervisor_action_t = th.as_tensor(supervisor_action, device=self.device)
+        return obs, th.as_tensor(supervisor_action, device=self.device)
+
+    def handover_jump(self, k_next: float) -> float:
+        """Mean ``||mu_c,before(s) - mu_c,after(s)||`` over the last ``handover_states`` states."""
+        recent = self._recent_states()
+        if recent is None:
+            return 0.0
+        obs, supervisor_action = recent
         successor = self.pioneer if self.pioneer is not None else self.actor
         with th.no_grad():
-            before = blend(self.k, supervisor_action_t, self.actor(obs))
-            after = blend(k_next, supervisor_action_t, successor(obs))
+            before = blend(self.k, supervisor_action, self.actor(obs))
+            after = blend(k_next, supervisor_action, successor(obs))
         return float(th.linalg.vector_norm(before - after, dim=1).mean())
 
     def handover_predicted_worse(self, k_next: float, tolerance: float = 0.01) -> bool:
         """The critic's forecast: would the next blend (``k_next``, with the pioneer) score lower on recent states?"""
-        raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)
-        if len(raw_obs) == 0:
+        recent = self._recent_states()
+        if recent is None:
             return False
-        obs = th.as_tensor(self._normalize_obs(raw_obs), dtype=th.float32, device=self.device)
-        supervisor_action_t = th.as_tensor(supervisor_action, device=self.device)
+        obs, supervisor_action = recent
         successor = self.pioneer if self.pioneer is not None else self.actor
         with th.no_grad():
-            q_now = self.critic.q1_forward(obs, blend(self.k, supervisor_action_t, self.actor(obs))).mean().item()
-            q_next = self.critic.q1_forward(obs, blend(k_next, supervisor_action_t, successor(obs))).mean().item()
+            q_now = self.critic.q1_forward(obs, blend(self.k, supervisor_action, self.actor(obs))).mean().item()
+            q_next = self.critic.q1_forward(obs, blend(k_next, supervisor_action, successor(obs))).mean().item()
         return q_next < q_now - tolerance * abs(q_now)
 
     def hand_over(self, k_next: float) -> float:
