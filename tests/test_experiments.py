@@ -30,12 +30,23 @@ def test_metrics_by_hand():
 
 
 def test_tiny_run_writes_csv_summary_table_and_figures(tmp_path):
-    for method in ("supervisor", "paper"):
+    for method in ("supervisor", "paper", "safe"):
         summary = run_one("lunar", method, seed=0, episodes=2, out=str(tmp_path), progress_bar=False)
         assert summary["episodes"] == 2
     df = pd.read_csv(tmp_path / "lunar" / "paper" / "seed0.csv")
     assert list(df["episode"]) == [1, 2] and (df["k"] == 1.0).all()
     assert not np.isnan(json.loads((tmp_path / "lunar" / "paper" / "seed0.json").read_text())["learner_return"])
-    markdown = write_report(EXPERIMENTS["lunar"], ["supervisor", "paper"], tmp_path)
+    markdown = write_report(EXPERIMENTS["lunar"], ["supervisor", "paper", "safe"], tmp_path)
     assert "| good supervisor alone | 1 |" in markdown
-    assert (tmp_path / "lunar" / "returns.png").exists()
+    assert (tmp_path / "lunar" / "returns.png").exists() and (tmp_path / "lunar" / "safe_vs_paper.png").exists()
+    # no weak-supervisor run, so no good-vs-weak figure (it would only repeat paper vs safe)
+    assert not (tmp_path / "lunar" / "good_vs_bad.png").exists()
+
+
+def test_cheetah_labels_name_its_supervisor_weak():
+    cheetah = EXPERIMENTS["cheetah"]
+    assert cheetah.methods["supervisor"].label == "weak supervisor alone"
+    assert cheetah.methods["safe"].label == "safe default: weak supervisor"
+    assert cheetah.methods["supervisor"].supervisor == "builtin:half_cheetah_weak"
+    assert EXPERIMENTS["lunar"].methods["paper"].label == "paper: good supervisor + pioneer"
+    assert "safe_no_pioneer" in cheetah.default_methods and cheetah.methods["safe_no_pioneer"].kwargs["pioneer"] is False

@@ -34,14 +34,16 @@ def _supervised(name: str, label: str, supervisor: str, preset: str = "paper", a
     return Method(name, label, algo, supervisor, {"preset": preset, **kwargs})
 
 
-def _methods(good: str, weak: str | None, schedule: dict[str, Any]) -> dict[str, Method]:
+def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str = "good") -> dict[str, Method]:
+    """``quality`` names the main supervisor in the labels (HalfCheetah's only one is a weak TD3)."""
     methods = [
         Method("ddpg", "DDPG (no supervisor)", "DDPG"),
         Method("td3", "TD3 (no supervisor)", "TD3"),
-        Method("supervisor", "good supervisor alone", None, good),
-        _supervised("paper", "paper: good supervisor + pioneer", good, **schedule),
-        _supervised("paper_no_pioneer", "paper: good supervisor, no pioneer", good, pioneer=False, **schedule),
-        _supervised("safe", "safe default: good supervisor", good, preset="safe", **schedule),
+        Method("supervisor", f"{quality} supervisor alone", None, good),
+        _supervised("paper", f"paper: {quality} supervisor + pioneer", good, **schedule),
+        _supervised("paper_no_pioneer", f"paper: {quality} supervisor, no pioneer", good, pioneer=False, **schedule),
+        _supervised("safe", f"safe default: {quality} supervisor", good, preset="safe", **schedule),
+        _supervised("safe_no_pioneer", f"safe default: {quality} supervisor, no pioneer", good, preset="safe", pioneer=False, **schedule),
         # the ablation: the paper preset plus one mechanism at a time
         _supervised("paper+floor", "paper + imitation floor 1", good, imitation_floor=1.0, **schedule),
         _supervised("paper+qfilter", "paper + Q-filtered imitation, floor 1", good, imitation_floor=1.0, q_filter=True, **schedule),
@@ -66,14 +68,14 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any]) -> dict[str,
 
 def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
     paper = [m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods]
-    safe = [m for m in ("safe", "safe_weak") if m in methods]
+    safe = [m for m in ("safe", "safe_no_pioneer", "safe_weak") if m in methods]
     ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
     return {"reproduce": paper, "handover": safe, "ablation": ablation, "all": list(methods)}
 
 
 def _experiment(name: str, env_id: str, episodes: int, success: float, target: float, failure: str, hyperparams: dict[str, Any],
-                good: str, weak: str | None, schedule: dict[str, Any]) -> Experiment:
-    methods = _methods(good, weak, schedule)
+                good: str, weak: str | None, schedule: dict[str, Any], quality: str = "good") -> Experiment:
+    methods = _methods(good, weak, schedule, quality)
     groups = _groups(methods)
     return Experiment(name, env_id, episodes, success, target, failure, hyperparams, methods, groups, groups["reproduce"] + groups["handover"])
 
@@ -94,7 +96,7 @@ EXPERIMENTS: dict[str, Experiment] = {
     "cheetah": _experiment(
         "cheetah", "HalfCheetah-v5", 300, 4800.0, 4800.0, "terminated",
         dict(gamma=0.98, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1),
-        "builtin:half_cheetah_weak", None, dict(k_decay=0.10, k_decay_every=5),
+        "builtin:half_cheetah_weak", None, dict(k_decay=0.10, k_decay_every=5), quality="weak",
     ),
     "reacher": _experiment(
         "reacher", "Reacher-v5", 350, -3.75, -3.75, "terminated",

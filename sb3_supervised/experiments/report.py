@@ -114,12 +114,13 @@ def _curves(experiment: Experiment, methods: list[str], out: Path, path: Path, t
     plt.close(fig)
 
 
+# name: (title, methods or None for all, the figure is drawn only if one of these has runs)
 FIGURES = {
-    "returns": ("all methods", None),
-    "pioneer": ("pioneer vs no pioneer", ["paper", "paper_no_pioneer"]),
-    "good_vs_bad": ("good vs weak supervisor", ["paper", "paper_weak", "safe", "safe_weak"]),
-    "weak_alone": ("weak supervisor alone vs combined", ["weak_supervisor", "paper_weak", "safe_weak"]),
-    "safe_vs_paper": ("safe default vs the paper's schedule", ["paper", "safe", "supervisor", "ddpg"]),
+    "returns": ("all methods", None, None),
+    "pioneer": ("pioneer vs no pioneer", ["paper", "paper_no_pioneer", "safe", "safe_no_pioneer"], None),
+    "good_vs_bad": ("good vs weak supervisor", ["paper", "paper_weak", "safe", "safe_weak"], ["paper_weak", "safe_weak"]),
+    "weak_alone": ("weak supervisor alone vs combined", ["weak_supervisor", "paper_weak", "safe_weak"], ["weak_supervisor"]),
+    "safe_vs_paper": ("safe default vs the paper's schedule", ["paper", "safe", "supervisor", "ddpg"], None),
 }
 
 
@@ -131,9 +132,9 @@ def write_report(experiment: Experiment, methods: list[str], out: Path, name: st
     budget = "/".join(str(n) for n in lengths) if lengths else str(experiment.episodes)
     text = [f"## {experiment.env_id}: {budget} training episodes per run", "", table(experiment, methods, out), ""]
     prefix = "" if name == "results" else f"{name}_"
-    for figure, (title, subset) in FIGURES.items():
+    for figure, (title, subset, needs) in FIGURES.items():
         chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
-        if len(chosen) >= (1 if subset is None else 2):
+        if len(chosen) >= (1 if subset is None else 2) and (needs is None or any(m in chosen for m in needs)):
             _curves(experiment, chosen, out, folder / f"{prefix}{figure}.png", f"{experiment.env_id}: {title}")
             text.append(f"![{title}]({prefix}{figure}.png)")
     markdown = "\n".join(text) + "\n"
