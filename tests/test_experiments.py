@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from sb3_supervised import SupervisedDDPG
 from sb3_supervised.experiments.configs import EXPERIMENTS
 from sb3_supervised.experiments.report import run_metrics, write_report
 from sb3_supervised.experiments.runner import run_one
@@ -35,7 +36,11 @@ def test_tiny_run_writes_csv_summary_table_and_figures(tmp_path):
         assert summary["episodes"] == 2
     df = pd.read_csv(tmp_path / "lunar" / "paper" / "seed0.csv")
     assert list(df["episode"]) == [1, 2] and (df["k"] == 1.0).all()
-    assert not np.isnan(json.loads((tmp_path / "lunar" / "paper" / "seed0.json").read_text())["learner_return"])
+    summary = json.loads((tmp_path / "lunar" / "paper" / "seed0.json").read_text())
+    assert len(summary["learner_returns"]) == 20 and summary["learner_return"] == pytest.approx(np.mean(summary["learner_returns"]))
+    model = SupervisedDDPG.load(tmp_path / "lunar" / "paper" / "seed0.zip")  # the learner is kept, its supervisor re-resolved
+    assert model.supervisor_spec == "builtin:lunar_lander" and model.k == 1.0
+    assert not (tmp_path / "lunar" / "supervisor" / "seed0.zip").exists()
     markdown = write_report(EXPERIMENTS["lunar"], ["supervisor", "paper", "safe"], tmp_path)
     assert "| good supervisor alone | 1 |" in markdown
     assert (tmp_path / "lunar" / "returns.png").exists() and (tmp_path / "lunar" / "safe_vs_paper.png").exists()

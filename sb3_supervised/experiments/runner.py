@@ -97,12 +97,12 @@ def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_lo
     )
 
 
-def learner_return(model: Any, experiment: Experiment, seed: int) -> float:
-    """The learner alone (k = 0), deterministic, on a separately seeded env."""
+def learner_returns(model: Any, experiment: Experiment, seed: int) -> list[float]:
+    """The learner alone (k = 0), deterministic, on a separately seeded env: one return per episode."""
     env = Monitor(gym.make(experiment.env_id))
     env.reset(seed=10_000 + seed)
-    mean, _ = evaluate_policy(model, env, n_eval_episodes=EVAL_EPISODES, deterministic=True)
-    return float(mean)
+    returns, _ = evaluate_policy(model, env, n_eval_episodes=EVAL_EPISODES, deterministic=True, return_episode_rewards=True)
+    return [float(r) for r in returns]
 
 
 def run_one(experiment_name: str, method_name: str, seed: int, episodes: int, out: str, slot: int = 0, progress_bar: bool = True) -> dict[str, Any]:
@@ -119,19 +119,21 @@ def run_one(experiment_name: str, method_name: str, seed: int, episodes: int, ou
         progress = tqdm(total=episodes, desc=f"{method_name} seed {seed}", position=slot, leave=False, dynamic_ncols=True)
     start = time.time()
     if method.algo is None:
-        rows, learner = _run_supervisor_alone(experiment, method, seed, episodes, progress), float("nan")
+        rows, learner = _run_supervisor_alone(experiment, method, seed, episodes, progress), []
     else:
         model = make_model(experiment, method, seed)
         recorder = EpisodeRecorder(episodes, experiment.failure, progress)
         model.learn(total_timesteps=10**9, callback=recorder)
-        rows, learner = recorder.rows, learner_return(model, experiment, seed)
+        model.save(folder / f"seed{seed}.zip")  # the trained learner, to replay or to use as a supervisor
+        rows, learner = recorder.rows, learner_returns(model, experiment, seed)
     if progress is not None:
         progress.close()
     with open(folder / f"seed{seed}.csv", "w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
-    summary = dict(experiment=experiment_name, method=method_name, seed=seed, episodes=len(rows), learner_return=learner,
+    summary = dict(experiment=experiment_name, method=method_name, seed=seed, episodes=len(rows),
+                   learner_return=float(np.mean(learner)) if learner else float("nan"), learner_returns=learner,
                    wall_time_s=round(time.time() - start, 1), timesteps=rows[-1]["timesteps"] if rows else 0)
     (folder / f"seed{seed}.json").write_text(json.dumps(summary))
     return summary
