@@ -48,6 +48,8 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
     :param preset: ``"safe"`` (default: the hand-over mechanisms below chosen by our benchmarks) or
         ``"paper"`` (the paper exactly); see :mod:`sb3_supervised.presets`
     :param imitation_floor: lambda is at least this while ``k > 0`` (None: from the preset)
+    :param imitation_release_k: below this ``k`` the floor fades in proportion to ``k``, so that a
+        finished hand-over does not keep the learner anchored to the supervisor (0: never)
     :param q_filter: imitate only where the critic rates the supervisor's action at least as high
     :param critic_burn_in: gradient steps in which the actor only imitates the supervisor
     :param k_require_no_failure: lower ``k`` only after ``k_target_window`` failure-free episodes
@@ -107,6 +109,7 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
         k_critic_check: bool | None = None,
         fallback_threshold: float | None = None,
         normalize_q: bool | None = None,
+        imitation_release_k: float | None = None,
         learning_rate: float | Schedule = 1e-3,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
@@ -175,6 +178,7 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
             k_critic_check=k_critic_check,
             fallback_threshold=fallback_threshold,
             normalize_q=normalize_q,
+            imitation_release_k=imitation_release_k,
         )
         if _init_setup_model:
             self._setup_model()

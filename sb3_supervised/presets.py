@@ -5,6 +5,9 @@ overrides it. All of them act only while ``k > 0``: at ``k = 0`` the model is pl
 
 - ``imitation_floor``: lambda is at least this while the supervisor is in the blend (the paper's
   ``lambda <- k`` lets the learner drift off the supervisor exactly when it takes over).
+- ``imitation_release_k``: below this ``k`` the floor fades in proportion to ``k`` (``floor * k /
+  imitation_release_k``): the floor protects the hand-over, and once it is done (k small) it no
+  longer anchors the learner to a supervisor it could outgrow. 0 keeps the full floor while k > 0.
 - ``q_filter``: imitate only on samples where the critic rates the supervisor's action at least as
   high as the executed blend's (DDPG-from-demonstrations' Q-filter), so a floor does not cap the
   learner at the supervisor's level. (The blend, not the learner alone: it is what acts, and its
@@ -28,7 +31,7 @@ from typing import Any
 
 MECHANISMS = (
     "imitation_floor", "q_filter", "critic_burn_in", "k_require_no_failure", "k_require_no_worse", "k_critic_check",
-    "fallback_threshold", "normalize_q",
+    "fallback_threshold", "normalize_q", "imitation_release_k",
 )
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -41,6 +44,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "k_critic_check": False,
         "fallback_threshold": None,
         "normalize_q": False,
+        "imitation_release_k": 0.0,
     },
     # chosen on LunarLander (README, "Safe hand-over"): normalised Q with Q-filtered imitation at
     # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-worse
@@ -54,6 +58,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "k_critic_check": False,
         "fallback_threshold": None,
         "normalize_q": True,
+        "imitation_release_k": 0.0,
     },
 }
 

@@ -57,6 +57,7 @@ class SupervisedMixin:
         k_critic_check: bool | None = None,
         fallback_threshold: float | None = None,
         normalize_q: bool | None = None,
+        imitation_release_k: float | None = None,
     ) -> None:
         check_unit_interval("k", k)
         self.k_decay = check_unit_interval("k_decay", k_decay)
@@ -87,9 +88,11 @@ class SupervisedMixin:
             k_critic_check=k_critic_check,
             fallback_threshold=fallback_threshold,
             normalize_q=normalize_q,
+            imitation_release_k=imitation_release_k,
         )
         self.normalize_q = bool(mechanisms["normalize_q"])
         self.imitation_floor = float(mechanisms["imitation_floor"])
+        self.imitation_release_k = check_unit_interval("imitation_release_k", float(mechanisms["imitation_release_k"]))
         self.q_filter = bool(mechanisms["q_filter"])
         self.critic_burn_in = int(mechanisms["critic_burn_in"])
         self.k_require_no_failure = bool(mechanisms["k_require_no_failure"])
@@ -113,9 +116,14 @@ class SupervisedMixin:
     @property
     def imitation_lambda(self) -> float:
         """lambda of the actor loss: the current k by default (the paper's ``lambda <- k``),
-        at least ``imitation_floor`` while ``k > 0``."""
+        at least ``imitation_floor`` while ``k > 0`` (faded by ``k / imitation_release_k`` below that k)."""
         lam = self.k if self.imitation_coef == "k" else float(self.imitation_coef)
-        return max(lam, self.imitation_floor) if self.k > 0 else lam
+        if self.k <= 0:
+            return lam
+        floor = self.imitation_floor
+        if self.k < self.imitation_release_k:
+            floor *= self.k / self.imitation_release_k
+        return max(lam, floor)
 
     def _setup_model(self) -> None:
         if self.replay_buffer_class not in (None, SupervisedReplayBuffer):

@@ -37,6 +37,19 @@ def test_imitation_floor_only_while_k_positive():
     assert model.imitation_lambda == 0.0
 
 
+def test_imitation_floor_fades_below_the_release_k():
+    model = make(imitation_floor=1.0, imitation_release_k=0.05, k=0.5)
+    assert model.imitation_lambda == 1.0
+    model.k = 0.02
+    assert model.imitation_lambda == pytest.approx(1.0 * 0.02 / 0.05)
+    model.k = 0.001
+    assert model.imitation_lambda == pytest.approx(0.02)
+    model.k = 0.0
+    assert model.imitation_lambda == 0.0
+    with pytest.raises(ValueError, match="imitation_release_k"):
+        make(imitation_release_k=1.5)
+
+
 def test_weighted_imitation_loss_by_hand():
     learner = th.tensor([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
     supervisor = th.zeros(3, 2)

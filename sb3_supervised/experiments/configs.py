@@ -43,6 +43,8 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         _supervised("paper", f"paper: {quality} supervisor + pioneer", good, **schedule),
         _supervised("paper_no_pioneer", f"paper: {quality} supervisor, no pioneer", good, pioneer=False, **schedule),
         _supervised("safe", f"safe default: {quality} supervisor", good, preset="safe", **schedule),
+        _supervised("safe+release", f"safe default, floor released below k = 0.05: {quality} supervisor", good, preset="safe",
+                    imitation_release_k=0.05, **schedule),
         _supervised("safe_no_pioneer", f"safe default: {quality} supervisor, no pioneer", good, preset="safe", pioneer=False, **schedule),
         # the ablation: the paper preset plus one mechanism at a time
         _supervised("paper+floor", "paper + imitation floor 1", good, imitation_floor=1.0, **schedule),
@@ -62,6 +64,8 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             Method("weak_supervisor", "weak supervisor alone", None, weak),
             _supervised("paper_weak", "paper: weak supervisor + pioneer", weak, **schedule),
             _supervised("safe_weak", "safe default: weak supervisor", weak, preset="safe", **schedule),
+            _supervised("safe_weak+release", "safe default, floor released below k = 0.05: weak supervisor", weak, preset="safe",
+                        imitation_release_k=0.05, **schedule),
         ]
     return {method.name: method for method in methods}
 
