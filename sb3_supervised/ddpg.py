@@ -10,9 +10,9 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
 
-from sb3_supervised.safety import FailureFn
-from sb3_supervised.supervised import SupervisedMixin
-from sb3_supervised.supervisor import SupervisorSpec
+from sb3_supervised.common.safety import FailureFn
+from sb3_supervised.common.supervised import SupervisedMixin
+from sb3_supervised.common.supervisor import SupervisorSpec
 
 class SupervisedDDPG(SupervisedMixin, DDPG):
     """
@@ -46,7 +46,7 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
     :param failure: what counts as a training failure: ``"auto"``, ``"negative_return"``,
         ``"terminated"`` or a callable ``(episode_return, terminated, info) -> bool``
     :param preset: ``"safe"`` (default: the hand-over mechanisms below chosen by our benchmarks) or
-        ``"paper"`` (the paper exactly); see :mod:`sb3_supervised.presets`
+        ``"paper"`` (the paper exactly); see :mod:`sb3_supervised.common.presets`
     :param imitation_floor: lambda is at least this while ``k > 0`` (None: from the preset)
     :param imitation_release_k: below this ``k`` the floor fades in proportion to ``k``, so that a
         finished hand-over does not keep the learner anchored to the supervisor (0: never)

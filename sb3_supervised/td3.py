@@ -10,7 +10,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
 
-from sb3_supervised.supervised import SupervisedMixin
+from sb3_supervised.common.supervised import SupervisedMixin
 
 class SupervisedTD3(SupervisedMixin, TD3):
     """

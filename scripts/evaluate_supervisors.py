@@ -17,8 +17,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from sb3_supervised.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
-from sb3_supervised.supervisor import load_supervisor
+from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
+from sb3_supervised.common.supervisor import load_supervisor
 
 # name -> (env id, failure kind)
 SUPERVISOR_ENVS: dict[str, tuple[str, str]] = {

@@ -24,7 +24,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
 
-DEFAULT_OUT = os.path.join(os.path.dirname(__file__), "..", "sb3_supervised", "data", "half_cheetah_weak.zip")
+DEFAULT_OUT = os.path.join(os.path.dirname(__file__), "..", "sb3_supervised", "common", "data", "half_cheetah_weak.zip")
 
 
 def evaluate(model: TD3, env: gym.Env, n_episodes: int) -> list[float]:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from sb3_supervised.blend import blend, imitation_loss, pioneer_loss, supervised_actor_loss
+from sb3_supervised.common.blend import blend, imitation_loss, pioneer_loss, supervised_actor_loss
 
 
 @pytest.mark.parametrize(

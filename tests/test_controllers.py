@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from sb3_supervised.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
-from sb3_supervised.supervisor import load_supervisor, load_supervisor_for_env
+from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
+from sb3_supervised.common.supervisor import load_supervisor, load_supervisor_for_env
 
 ENVS = {
     "lunar_lander": "LunarLanderContinuous-v3",

@@ -5,9 +5,9 @@ import pytest
 import torch as th
 
 from sb3_supervised import SupervisedDDPG
-from sb3_supervised.blend import imitation_loss, supervised_actor_loss
-from sb3_supervised.presets import PRESETS, resolve_preset
-from sb3_supervised.schedule import SupervisionState, decay_due, record_decay
+from sb3_supervised.common.blend import imitation_loss, supervised_actor_loss
+from sb3_supervised.common.presets import PRESETS, resolve_preset
+from sb3_supervised.common.schedule import SupervisionState, decay_due, record_decay
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 

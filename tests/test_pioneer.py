@@ -5,8 +5,8 @@ import pytest
 import torch as th
 
 from sb3_supervised import SupervisedDDPG
-from sb3_supervised.blend import blend
-from sb3_supervised.pioneer import PioneerBuffer
+from sb3_supervised.common.blend import blend
+from sb3_supervised.common.pioneer import PioneerBuffer
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 

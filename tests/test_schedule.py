@@ -5,7 +5,7 @@ import pytest
 import torch as th
 
 from sb3_supervised import SupervisedDDPG
-from sb3_supervised.schedule import SupervisionState, decay_due, next_k
+from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 

@@ -8,8 +8,8 @@ from sb3_contrib import TQC
 from stable_baselines3 import DDPG, SAC, TD3
 
 from sb3_supervised import SupervisedDDPG, Supervisor, load_supervisor
-from sb3_supervised.controllers import lunar_lander
-from sb3_supervised.supervisor import detect_algorithm
+from sb3_supervised.common.controllers import lunar_lander
+from sb3_supervised.common.supervisor import detect_algorithm
 
 
 def test_builtin_lunar_lander_matches_gymnasium_heuristic():

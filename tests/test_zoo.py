@@ -18,8 +18,8 @@ import yaml
 pytest.importorskip("rl_zoo3")
 
 from sb3_supervised import SupervisedDDPG  # noqa: E402
-from sb3_supervised.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS  # noqa: E402
-from sb3_supervised.supervisor import detect_algorithm  # noqa: E402
+from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS  # noqa: E402
+from sb3_supervised.common.supervisor import detect_algorithm  # noqa: E402
 from sb3_supervised.zoo import HYPERPARAMS_DIR, main, prepare_train_argv, register  # noqa: E402
 
 HYPERPARAMS_FILE = Path(__file__).resolve().parent.parent / "hyperparams" / "supervised_ddpg.yml"
@@ -223,7 +223,7 @@ def test_registration():
     from rl_zoo3.utils import ALGOS
 
     from sb3_supervised import SupervisedTD3
-    from sb3_supervised.zoo_sampler import sample_supervised_ddpg_params
+    from sb3_supervised.zoo.sampler import sample_supervised_ddpg_params
 
     register()
     register()  # idempotent

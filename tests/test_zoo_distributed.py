@@ -19,7 +19,7 @@ pytest.importorskip("rl_zoo3")
 
 from optuna.trial import TrialState  # noqa: E402
 
-from sb3_supervised.zoo_optimize import make_storage  # noqa: E402
+from sb3_supervised.zoo.optimize import make_storage  # noqa: E402
 from tests.test_zoo import FAST, subprocess_env  # noqa: E402
 
 PG_URL_FILE = Path(os.environ.get("SB3_SUPERVISED_PG_URL_FILE", "/tmp/sb3_supervised_pg_url"))

@@ -12,8 +12,8 @@ from optuna.trial import TrialState  # noqa: E402
 
 from sb3_supervised import SupervisedDDPG  # noqa: E402
 from sb3_supervised.zoo import register  # noqa: E402
-from sb3_supervised.zoo_optimize import failure_aware_value, make_storage, manager_class, objective_description  # noqa: E402
-from sb3_supervised.zoo_sampler import (  # noqa: E402
+from sb3_supervised.zoo.optimize import failure_aware_value, make_storage, manager_class, objective_description  # noqa: E402
+from sb3_supervised.zoo.sampler import (  # noqa: E402
     IMITATION_COEFS,
     SUPERVISION_PARAMS,
     convert_supervised_ddpg_params,
@@ -53,7 +53,7 @@ def test_sampler_is_the_ddpg_space_plus_the_schedule():
 
 def test_td3_sampler_is_the_td3_space_plus_the_schedule():
     from sb3_supervised import SupervisedTD3
-    from sb3_supervised.zoo_sampler import convert_supervised_td3_params, sample_supervised_td3_params
+    from sb3_supervised.zoo.sampler import convert_supervised_td3_params, sample_supervised_td3_params
 
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=1))
     trial = study.ask()

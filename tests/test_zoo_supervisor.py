@@ -12,7 +12,7 @@ pytest.importorskip("rl_zoo3")
 from stable_baselines3 import TD3  # noqa: E402
 
 from sb3_supervised import SupervisedDDPG, load_supervisor  # noqa: E402
-from sb3_supervised.zoo_supervisor import zoo_run, zoo_supervisor_algorithm, zoo_supervisor_files  # noqa: E402
+from sb3_supervised.zoo.folder import zoo_run, zoo_supervisor_algorithm, zoo_supervisor_files  # noqa: E402
 from tests.test_zoo import FAST, run_folder, run_module, zoo  # noqa: E402
 
 

@@ -17,7 +17,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_supervised import SupervisedDDPG, SupervisedTD3, load_supervisor
 from sb3_supervised.experiments.configs import EXPERIMENTS, Experiment, Method
-from sb3_supervised.safety import resolve_failure
+from sb3_supervised.common.safety import resolve_failure
 
 ALGOS = {"DDPG": DDPG, "TD3": TD3, "SupervisedDDPG": SupervisedDDPG, "SupervisedTD3": SupervisedTD3}
 COLUMNS = ["episode", "timesteps", "return", "length", "failure", "k", "handover_jump", "fallbacks"]

@@ -16,7 +16,7 @@ What it adds:
   command share it;
 * two flags of its own, taken out before the zoo parses the rest: ``--failure-penalty P``
   (objective ``mean_reward - P * training failures``) and ``--multi-objective`` (objectives
-  ``(mean_reward, failures)``), see :mod:`sb3_supervised.zoo_optimize`.
+  ``(mean_reward, failures)``), see :mod:`sb3_supervised.zoo.optimize`.
 
 The same is installed as the console script ``sb3-supervised-zoo``.
 """
@@ -28,7 +28,7 @@ from pathlib import Path
 
 COMMANDS = ("train", "enjoy", "optimize")
 SUPERVISED_ALGOS = ("supervised_ddpg", "supervised_td3")
-HYPERPARAMS_DIR = Path(__file__).resolve().parent.parent / "hyperparams"
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
 
 USAGE = f"""usage: python -m sb3_supervised.zoo {{{",".join(COMMANDS)}}} [rl_zoo3 flags]
 
@@ -51,7 +51,7 @@ def register() -> None:
 
     from sb3_supervised.ddpg import SupervisedDDPG
     from sb3_supervised.td3 import SupervisedTD3
-    from sb3_supervised.zoo_sampler import register_samplers
+    from sb3_supervised.zoo.sampler import register_samplers
 
     ALGOS.update({"supervised_ddpg": SupervisedDDPG, "supervised_td3": SupervisedTD3})
     register_samplers()
@@ -125,7 +125,7 @@ def train(argv: Sequence[str], optimize: bool = False) -> None:
     """rl_zoo3's ``train`` with the supervised algorithms and the failure-aware manager."""
     import rl_zoo3.train
 
-    from sb3_supervised.zoo_optimize import manager_class
+    from sb3_supervised.zoo.optimize import manager_class
 
     argv, options = prepare_train_argv(argv, optimize)
     register()

@@ -172,7 +172,7 @@ def zoo_supervisor_files(spec: str) -> tuple[str, str | None]:
     """
     run = zoo_run(spec)
     if run.algo is not None:
-        from sb3_supervised.supervisor import detect_algorithm
+        from sb3_supervised.common.supervisor import detect_algorithm
 
         try:
             expected = zoo_algorithm_class(run.algo)

@@ -11,7 +11,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.td3.policies import Actor
 
-from sb3_supervised.blend import pioneer_loss
+from sb3_supervised.common.blend import pioneer_loss
 
 
 class PioneerBuffer:
@@ -82,7 +82,7 @@ def train_pioneer(
     normalize_obs: Callable[[np.ndarray], np.ndarray],
 ) -> float | None:
     """
-    Fit the pioneer on ``R_p`` with :func:`~sb3_supervised.blend.pioneer_loss` at ``k_next``.
+    Fit the pioneer on ``R_p`` with :func:`~sb3_supervised.common.blend.pioneer_loss` at ``k_next``.
 
     :return: mean loss over the steps, or None when ``R_p`` holds less than one batch
     """

@@ -45,7 +45,7 @@ from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_supervised.supervised import SupervisedMixin
+from sb3_supervised.common.supervised import SupervisedMixin
 
 T = TypeVar("T")
 

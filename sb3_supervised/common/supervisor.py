@@ -17,7 +17,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_supervised.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
+from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
 
 SupervisorSpec = Union["Supervisor", BaseAlgorithm, BasePolicy, Callable[[np.ndarray], np.ndarray], str]
 
@@ -130,7 +130,7 @@ def _from_string(spec: str) -> Supervisor:
             raise ValueError(f"Unknown built-in supervisor {name!r}; known: {sorted([*BUILTIN_SUPERVISORS, *BUILTIN_MODELS])}")
         return Supervisor(BUILTIN_SUPERVISORS[name], spec=spec)
     if spec.startswith("zoo:"):
-        from sb3_supervised.zoo_supervisor import zoo_supervisor_algorithm, zoo_supervisor_files
+        from sb3_supervised.zoo.folder import zoo_supervisor_algorithm, zoo_supervisor_files
 
         folder = spec[len("zoo:") :]
         model_path, vec_normalize_path = zoo_supervisor_files(folder)

@@ -4,7 +4,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_supervised.blend import blend
+from sb3_supervised.common.blend import blend
 
 
 class CombinedPolicy:

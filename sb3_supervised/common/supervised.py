@@ -12,12 +12,12 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
-from sb3_supervised.blend import blend, supervised_actor_loss
-from sb3_supervised.buffers import SupervisedReplayBuffer
-from sb3_supervised.pioneer import PioneerBuffer, train_pioneer
-from sb3_supervised.presets import resolve_preset
-from sb3_supervised.schedule import SupervisionState, check_unit_interval
-from sb3_supervised.supervisor import Supervisor, load_supervisor
+from sb3_supervised.common.blend import blend, supervised_actor_loss
+from sb3_supervised.common.buffers import SupervisedReplayBuffer
+from sb3_supervised.common.pioneer import PioneerBuffer, train_pioneer
+from sb3_supervised.common.presets import resolve_preset
+from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
+from sb3_supervised.common.supervisor import Supervisor, load_supervisor
 
 
 class SupervisedMixin:
@@ -224,7 +224,7 @@ class SupervisedMixin:
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         """``learn()`` runs the supervision schedule first, then the user's callbacks."""
-        from sb3_supervised.callbacks import SupervisionCallback
+        from sb3_supervised.common.callbacks import SupervisionCallback
 
         callbacks: list[BaseCallback] = [SupervisionCallback()]
         if isinstance(callback, list):

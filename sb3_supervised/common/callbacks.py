@@ -11,8 +11,8 @@ Training failures and the hand-over jump are logged alongside.
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_supervised.safety import FailureFn, resolve_failure
-from sb3_supervised.schedule import decay_due, next_k, record_decay
+from sb3_supervised.common.safety import FailureFn, resolve_failure
+from sb3_supervised.common.schedule import decay_due, next_k, record_decay
 
 
 class SupervisionCallback(BaseCallback):

@@ -1,0 +1,5 @@
+import sys
+
+from sb3_supervised.zoo.entry import main
+
+sys.exit(main())
