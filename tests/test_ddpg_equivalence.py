@@ -13,8 +13,17 @@ def pendulum_supervisor(obs: np.ndarray) -> np.ndarray:
     return np.clip(-2.0 * obs[:, 2:3], -2, 2).astype(np.float32)
 
 
+@pytest.fixture(scope="module")
+def zip_supervisor(tmp_path_factory) -> str:
+    """A saved TD3 (seed 0): loading it through SB3's ``TD3.load`` would re-seed every RNG with 0."""
+    path = tmp_path_factory.mktemp("supervisor") / "td3.zip"
+    TD3("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]), seed=0).save(path)
+    return str(path)
+
+
 @pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3)])
-def test_same_parameters_as_sb3_after_the_same_steps(ours, theirs):
+@pytest.mark.parametrize("supervisor", ["callable", "zip"])
+def test_same_parameters_as_sb3_after_the_same_steps(ours, theirs, supervisor, zip_supervisor):
     common = dict(
         policy_kwargs=dict(net_arch=[16, 16]),
         learning_starts=50,
@@ -25,7 +34,8 @@ def test_same_parameters_as_sb3_after_the_same_steps(ours, theirs):
     # one after the other: construction seeds the global RNGs that learn() then draws from
     reference = theirs("MlpPolicy", "Pendulum-v1", **common).learn(450)  # 2 episodes of 200 steps and part of a third
     common["action_noise"] = NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))
-    model = ours("MlpPolicy", "Pendulum-v1", supervisor=pendulum_supervisor, k=0.0, imitation_coef=0.0, pioneer=False, **common)
+    spec = pendulum_supervisor if supervisor == "callable" else zip_supervisor
+    model = ours("MlpPolicy", "Pendulum-v1", supervisor=spec, k=0.0, imitation_coef=0.0, pioneer=False, **common)
     model.learn(450)
     assert model.num_timesteps == reference.num_timesteps == 450
     ref_params, params = reference.policy.state_dict(), model.policy.state_dict()

@@ -1,4 +1,4 @@
-"""Every supervisor form resolves to the same controller; saved zips are loaded with the right algorithm."""
+"""Every supervisor form resolves to the same controller; a saved zip loads as its policy alone, touching no RNG."""
 
 import gymnasium as gym
 import numpy as np
@@ -9,7 +9,11 @@ from stable_baselines3 import DDPG, SAC, TD3
 
 from sb3_supervised import SupervisedDDPG, Supervisor, load_supervisor
 from sb3_supervised.common.controllers import lunar_lander
-from sb3_supervised.common.supervisor import detect_algorithm
+import random
+
+import torch as th
+
+from sb3_supervised.common.supervisor import load_policy
 
 
 def test_builtin_lunar_lander_matches_gymnasium_heuristic():
@@ -50,9 +54,9 @@ def pendulum_models(tmp_path_factory):
 
 
 @pytest.mark.parametrize("algo", [TD3, DDPG, SAC, TQC])
-def test_saved_zip_is_loaded_with_its_algorithm(pendulum_models, algo):
+def test_saved_zip_is_loaded_as_its_policy(pendulum_models, algo):
     model, path = pendulum_models[algo]
-    assert detect_algorithm(path + ".zip") is algo
+    assert type(load_policy(path + ".zip")) is type(model.policy)
     env = gym.make("Pendulum-v1")
     obs = np.random.default_rng(0).uniform(-1, 1, (5, 3)).astype(np.float32)
     expected = model.predict(obs, deterministic=True)[0]
@@ -76,7 +80,6 @@ def test_supervised_model_as_the_next_supervisor(tmp_path):
     first = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor=lambda o: np.zeros((len(o), 1), np.float32), policy_kwargs=dict(net_arch=[8]), learning_starts=10)
     first.learn(20)
     first.save(tmp_path / "first")
-    assert detect_algorithm(str(tmp_path / "first.zip")) is SupervisedDDPG
     second = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor=str(tmp_path / "first.zip"), policy_kwargs=dict(net_arch=[8]))
     obs = np.zeros((1, 3), np.float32)
     np.testing.assert_allclose(second.supervisor(obs), first.predict(obs, deterministic=True)[0], atol=1e-6)
@@ -85,3 +88,18 @@ def test_supervised_model_as_the_next_supervisor(tmp_path):
 def test_not_a_supervisor():
     with pytest.raises(TypeError, match="Cannot use int as a supervisor"):
         load_supervisor(3)
+
+
+def global_rng_draws() -> tuple:
+    return random.random(), np.random.rand(), th.rand(1).item()
+
+
+@pytest.mark.parametrize("algo", [TD3, SAC])
+def test_loading_a_zip_touches_no_rng(pendulum_models, algo):
+    """SB3's ``Algorithm.load`` re-seeds the global RNGs with the saved seed (0 here): a supervisor must not."""
+    _, path = pendulum_models[algo]
+    random.seed(123), np.random.seed(123), th.manual_seed(123)
+    expected = global_rng_draws()
+    random.seed(123), np.random.seed(123), th.manual_seed(123)
+    load_supervisor(path)
+    assert global_rng_draws() == expected

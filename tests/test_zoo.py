@@ -19,7 +19,6 @@ pytest.importorskip("rl_zoo3")
 
 from sb3_supervised import SupervisedDDPG  # noqa: E402
 from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS  # noqa: E402
-from sb3_supervised.common.supervisor import detect_algorithm  # noqa: E402
 from sb3_supervised.zoo import HYPERPARAMS_DIR, main, prepare_train_argv, register  # noqa: E402
 
 HYPERPARAMS_FILE = Path(__file__).resolve().parent.parent / "hyperparams" / "supervised_ddpg.yml"
@@ -151,7 +150,6 @@ def test_train_lands_in_the_zoo_layout(trained):
 def test_saved_zip_loads_with_supervised_ddpg(trained):
     root, _ = trained
     path = run_folder(root) / "Pendulum-v1.zip"
-    assert detect_algorithm(str(path)) is SupervisedDDPG
     model = SupervisedDDPG.load(path, device="cpu")
     assert model.num_timesteps == 300
     assert model.supervisor_spec == "builtin:pendulum" and model.supervisor is not None

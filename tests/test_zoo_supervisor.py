@@ -12,7 +12,7 @@ pytest.importorskip("rl_zoo3")
 from stable_baselines3 import TD3  # noqa: E402
 
 from sb3_supervised import SupervisedDDPG, load_supervisor  # noqa: E402
-from sb3_supervised.zoo.folder import zoo_run, zoo_supervisor_algorithm, zoo_supervisor_files  # noqa: E402
+from sb3_supervised.zoo.folder import zoo_run, zoo_supervisor_files  # noqa: E402
 from tests.test_zoo import FAST, run_folder, run_module, zoo  # noqa: E402
 
 
@@ -45,7 +45,6 @@ def test_zoo_folder_resolves_to_model_and_vecnormalize(td3_run):
     model_path, vec_normalize_path = zoo_supervisor_files(str(td3_run))
     assert model_path == str(td3_run / "Pendulum-v1.zip")
     assert vec_normalize_path == str(td3_run / "Pendulum-v1" / "vecnormalize.pkl")
-    assert zoo_supervisor_algorithm(str(td3_run)) is TD3  # from args.yml
     run = zoo_run(str(td3_run) + "/")
     assert run.algo == "td3" and run.env_id == "Pendulum-v1" and run.args["seed"] == 0
 
@@ -115,17 +114,15 @@ def test_zoo_supervisor_through_the_zoo_entry(td3_run, tmp_path):
     np.testing.assert_allclose(model.supervisor(obs), expected_actions(td3_run, obs), atol=1e-6)
 
 
-def test_args_yml_algorithm_is_checked_against_the_zip(td3_run, tmp_path):
+def test_args_yml_algorithm_is_informative_only(td3_run, tmp_path):
+    """The policy is rebuilt from the class in the zip: whatever args.yml names, the same controller loads."""
     folder = tmp_path / "Pendulum-v1_1"
     shutil.copytree(td3_run, folder)
     args = folder / "Pendulum-v1" / "args.yml"
     text = args.read_text()
     assert "- td3\n" in text
-    args.write_text(text.replace("- td3\n", "- ddpg\n", 1))
-    with pytest.warns(UserWarning, match="says ddpg .DDPG., the zip looks like TD3"):
-        assert zoo_supervisor_files(str(folder))[0] == str(folder / "Pendulum-v1.zip")
-    args.write_text(text.replace("- td3\n", "- my_algo\n", 1))
-    with pytest.warns(UserWarning, match="unknown algorithm 'my_algo'"):
-        supervisor = load_supervisor(f"zoo:{folder}")
     obs = observations(4)
-    np.testing.assert_allclose(supervisor(obs), expected_actions(folder, obs), atol=1e-6)
+    for algo in ("ddpg", "my_algo"):
+        args.write_text(text.replace("- td3\n", f"- {algo}\n", 1))
+        assert zoo_run(str(folder)).algo == algo
+        np.testing.assert_allclose(load_supervisor(f"zoo:{folder}")(obs), expected_actions(folder, obs), atol=1e-6)

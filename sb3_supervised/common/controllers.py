@@ -126,6 +126,17 @@ BUILTIN_SUPERVISORS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "reacher": reacher,
 }
 
+# name -> (the environment it was written for, its observation size): checked before training
+BUILTIN_ENVS: dict[str, tuple[str, int]] = {
+    "lunar_lander": ("LunarLanderContinuous-v3", 8),
+    "lunar_lander_weak": ("LunarLanderContinuous-v3", 8),
+    "pendulum": ("Pendulum-v1", 3),
+    "inverted_pendulum": ("InvertedPendulum-v5", 4),
+    "inverted_pendulum_weak": ("InvertedPendulum-v5", 4),
+    "reacher": ("Reacher-v5", 10),
+    "half_cheetah_weak": ("HalfCheetah-v5", 17),
+}
+
 BUILTIN_MODELS: dict[str, str] = {
     # TD3 policy trained by scripts/train_half_cheetah_supervisor.py (seed 0); loaded like a user's saved zip
     "half_cheetah_weak": os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "half_cheetah_weak.zip"),

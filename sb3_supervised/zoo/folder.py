@@ -11,12 +11,11 @@ rl_zoo3 saves a run as::
         <EnvName>/vecnormalize.pkl the VecNormalize statistics (when ``normalize`` was on)
 
 The spec may also name one zip inside such a folder (``zoo:logs/td3/Pendulum-v1_1/best_model.zip``).
-Nothing here imports rl_zoo3: a run folder copied from another machine is enough.
+Nothing here imports rl_zoo3 or an algorithm: a run folder copied from another machine is enough.
 """
 
 import glob
 import os
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -139,51 +138,12 @@ def zoo_run(spec: str) -> ZooRun:
     )
 
 
-def zoo_algorithm_class(algo: str) -> type:
-    """The class rl_zoo3 registers under ``algo`` (``td3``, ``tqc``, ``supervised_ddpg``, ...)."""
-    from sb3_supervised.ddpg import SupervisedDDPG
-    from sb3_supervised.td3 import SupervisedTD3
-
-    own = {"supervised_ddpg": SupervisedDDPG, "supervised_td3": SupervisedTD3}
-    if algo in own:
-        return own[algo]
-    try:
-        from rl_zoo3.utils import ALGOS
-    except ImportError:
-        import stable_baselines3 as sb3
-
-        ALGOS = {name.lower(): getattr(sb3, name) for name in ("A2C", "DDPG", "DQN", "PPO", "SAC", "TD3")}
-    if algo not in ALGOS:
-        raise ValueError(f"zoo supervisor: unknown algorithm {algo!r} in args.yml; known: {sorted(ALGOS) + sorted(own)}")
-    return ALGOS[algo]
-
-
-def zoo_supervisor_algorithm(spec: str) -> type | None:
-    """The algorithm class named by the run's ``args.yml`` (None when the folder has none)."""
-    run = zoo_run(spec)
-    return None if run.algo is None else zoo_algorithm_class(run.algo)
-
-
 def zoo_supervisor_files(spec: str) -> tuple[str, str | None]:
     """
     ``(model_zip, vecnormalize_pkl or None)`` of a zoo run folder, for ``load_supervisor("zoo:<folder>")``.
 
-    When ``args.yml`` names an algorithm, the zip is checked to have been saved by it.
+    The policy is rebuilt from the class stored in the zip, so the algorithm named in ``args.yml``
+    (``run.algo``) is informative only: an algorithm this install does not know loads all the same.
     """
     run = zoo_run(spec)
-    if run.algo is not None:
-        from sb3_supervised.common.supervisor import detect_algorithm
-
-        try:
-            expected = zoo_algorithm_class(run.algo)
-        except ValueError as error:  # an algorithm this install does not know: the zip still tells
-            warnings.warn(str(error), stacklevel=2)
-            return run.model_path, run.vec_normalize_path
-        detected = detect_algorithm(run.model_path)
-        if detected is not expected:
-            warnings.warn(
-                f"zoo supervisor: args.yml of {run.folder!r} says {run.algo} ({expected.__name__}), the zip looks like "
-                f"{detected.__name__}; it is loaded as {detected.__name__}",
-                stacklevel=2,
-            )
     return run.model_path, run.vec_normalize_path
