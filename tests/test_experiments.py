@@ -12,22 +12,46 @@ from sb3_supervised.experiments.report import run_metrics, write_report
 from sb3_supervised.experiments.runner import run_one
 
 
+def _run(returns: list[float], k: list[float]) -> pd.DataFrame:
+    """A hand-made run as the runner writes it: ``k`` is the k *after* each episode."""
+    n = len(returns)
+    return pd.DataFrame({"return": returns, "failure": [r < 0 for r in returns], "k": k, "handover_jump": [np.nan] * n,
+                         "timesteps": np.arange(1, n + 1) * 100, "fallbacks": np.zeros(n)})
+
+
 def test_metrics_by_hand():
     experiment = EXPERIMENTS["lunar"]
     returns = [250.0] * 20 + [-50.0, 100.0, 210.0] + [220.0] * 17
-    k = [1.0] * 4 + list(np.linspace(0.9, 0.01, 36))
-    df = pd.DataFrame({"return": returns, "failure": [r < 0 for r in returns], "k": k, "handover_jump": [0.1, 0.3] + [np.nan] * 38,
-                       "timesteps": np.arange(1, 41) * 100, "fallbacks": np.arange(40) * 10})
+    # k after each episode: 1 after episodes 1-21, 0.9 ... 0.1 after 22-30, 0.05 after 31, 0.02 after 32-40
+    k = [1.0] * 21 + [0.9 - 0.1 * i for i in range(9)] + [0.05] + [0.02] * 9
+    df = _run(returns, k)
+    df["handover_jump"] = [0.1, 0.3] + [np.nan] * 38
+    df["fallbacks"] = np.arange(40) * 10
     m = run_metrics(df, {"learner_return": 180.0}, experiment)
     assert m["crashes"] == 1
     assert m["landed_pct"] == pytest.approx(100 * 38 / 40)
     assert m["episodes_to_target"] == 20  # the first 20 episodes average 250
-    # worst 10-episode window during the decay (k < 1 from episode 5): episodes 14-23 or later
-    windows = pd.Series(returns).rolling(10).mean()
-    assert m["worst10_during_decay"] == pytest.approx(windows[13:].min())
+    # Episode 22 (return 100) lowered k to 0.9 but was played at k = 1, as was episode 21 (-50): the decay's first
+    # episode is 23 (210). k reaches 0.05 after episode 31, so the last episode of the decay is 32, the first played
+    # at k <= 0.05. Episodes 23-32 are one 10-episode window: (210 + 9 * 220) / 10 = 219.
+    assert m["worst10_during_decay"] == pytest.approx(219.0)
     assert m["handover_jump"] == pytest.approx(0.2)
     assert m["fallback_pct_last50"] == pytest.approx(10.0)  # 10 fallbacks per 100-step episode
-    assert m["k_done_episode"] == 39 and m["learner_return"] == 180.0  # linspace reaches 0.05 at its 35th value
+    assert m["k_done_episode"] == 31 and m["learner_return"] == 180.0  # k <= 0.05 after episode 31
+
+
+def test_decay_window_bounds_and_short_decay():
+    experiment = EXPERIMENTS["lunar"]
+    returns = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]  # each episode its own bit: the sum names the window
+    # played at k = 1, 1, 1, 0.5, 0.05, 0, 0: the decay is episodes 4 and 5, fewer than 10, so their mean
+    m = run_metrics(_run(returns, [1.0, 1.0, 0.5, 0.05, 0.0, 0.0, 0.0]), {}, experiment)
+    assert m["worst10_during_decay"] == pytest.approx((8.0 + 16.0) / 2)
+    # a decay that never reaches 0.05 lasts to the end: episodes 3-7
+    m = run_metrics(_run(returns, [1.0, 0.5, 0.4, 0.3, 0.2, 0.1, 0.1]), {}, experiment)
+    assert m["worst10_during_decay"] == pytest.approx((4.0 + 8.0 + 16.0 + 32.0 + 64.0) / 5)
+    # no decay: k stays 1 (the supervisor alone) or 0 (plain DDPG, no schedule)
+    for k in (1.0, 0.0):
+        assert np.isnan(run_metrics(_run(returns, [k] * 7), {}, experiment)["worst10_during_decay"])
 
 
 def test_tiny_run_writes_csv_summary_table_and_figures(tmp_path):

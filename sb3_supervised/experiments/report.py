@@ -22,22 +22,30 @@ def _runs(out: Path, experiment: Experiment, method: str) -> list[tuple[pd.DataF
 
 
 def run_metrics(df: pd.DataFrame, summary: dict, experiment: Experiment) -> dict[str, float]:
-    """The numbers of one run (one seed)."""
+    """The numbers of one run (one seed), one row of the results table.
+
+    ``worst10_during_decay`` is the lowest 10-episode mean over the episodes of :func:`decay_returns`
+    (the mean of them all when the decay lasted fewer than 10 episodes; nan without a decay).
+    ``k_done_episode`` is the episode after which k is first at or below ``K_DONE``.
+
+    :param df: the run's per-episode CSV
+    :param summary: the run's json summary (``learner_return``, ``wall_time_s``)
+    :param experiment: the experiment it belongs to (``target``, ``success``)
+    :return: metric name -> value, nan where the run has none
+    """
     returns = df["return"].to_numpy()
     rolling20 = pd.Series(returns).rolling(20).mean().to_numpy()
     reached = np.flatnonzero(rolling20 >= experiment.target)
-    decaying = df["k"].to_numpy() < 1.0
-    start = int(np.argmax(decaying)) if decaying.any() else len(df)
     done = np.flatnonzero(df["k"].to_numpy() <= K_DONE)
-    end = int(done[0]) + 1 if len(done) else len(df)
-    window = pd.Series(returns[max(0, start - 9) : end]).rolling(10).mean().dropna()
+    decay = decay_returns(returns, df["k"].to_numpy())
+    worst10 = pd.Series(decay).rolling(min(10, len(decay))).mean().min() if len(decay) else float("nan")
     return {
         "episodes": len(df),
         "crashes": int(df["failure"].sum()),
         "landed_pct": 100.0 * float(np.mean(returns > experiment.success)),
         "mean_return": float(np.mean(returns)),
         "episodes_to_target": float(reached[0] + 1) if len(reached) else float("nan"),
-        "worst10_during_decay": float(window.min()) if len(window) else float("nan"),
+        "worst10_during_decay": float(worst10),
         "final_k": float(df["k"].iloc[-1]),
         "k_done_episode": float(done[0] + 1) if len(done) else float("nan"),
         "handover_jump": float(np.nanmean(df["handover_jump"])) if df["handover_jump"].notna().any() else float("nan"),
@@ -46,6 +54,28 @@ def run_metrics(df: pd.DataFrame, summary: dict, experiment: Experiment) -> dict
         "learner_return": float(summary.get("learner_return", float("nan"))),
         "wall_time_s": float(summary.get("wall_time_s", float("nan"))),
     }
+
+
+def decay_returns(returns: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """The returns of the episodes played during the k-decay, for the worst-window metric.
+
+    The CSV's ``k`` column is k *after* each episode: the runner's recorder runs after the schedule
+    callback, which may already have lowered k at the end of that episode. So episode ``i`` was played
+    at ``k[i - 1]`` (the first at the initial k), and the decay's episodes are from the row after the
+    first row with ``k < 1`` (the first episode played at k < 1) to the row after the first row with
+    ``k <= K_DONE`` (the first episode played at k <= K_DONE), inclusive; to the end if k never gets there.
+    A run whose k never changes (plain DDPG / TD3 record 0, the supervisor alone 1) has no decay.
+
+    :param returns: the return of each episode
+    :param k: the CSV's ``k`` column, k after each episode
+    :return: the decay's returns, in order (empty without a decay)
+    """
+    if len(k) == 0 or np.all(k == k[0]) or not np.any(k < 1.0):
+        return returns[:0]
+    start = int(np.argmax(k < 1.0)) + 1
+    done = np.flatnonzero(k <= K_DONE)
+    end = int(done[0]) + 2 if len(done) else len(returns)
+    return returns[start:end]
 
 
 def _fallback_pct(df: pd.DataFrame) -> float:
