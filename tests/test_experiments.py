@@ -8,7 +8,7 @@ import pytest
 
 from sb3_supervised import SupervisedDDPG
 from sb3_supervised.experiments.configs import EXPERIMENTS
-from sb3_supervised.experiments.report import run_metrics, write_report
+from sb3_supervised.experiments.report import _fmt, run_metrics, table, write_report
 from sb3_supervised.experiments.runner import run_one
 
 
@@ -52,6 +52,30 @@ def test_decay_window_bounds_and_short_decay():
     # no decay: k stays 1 (the supervisor alone) or 0 (plain DDPG, no schedule)
     for k in (1.0, 0.0):
         assert np.isnan(run_metrics(_run(returns, [k] * 7), {}, experiment)["worst10_during_decay"])
+
+
+def test_fmt_shows_seeds_without_a_value():
+    nan = float("nan")
+    assert _fmt([nan, 198.0, nan]) == "198* (–, 198, –)"  # not "198", as if all three seeds had reached it
+    assert _fmt([190.0, nan, 211.0]) == "200* (190, –, 211)"
+    assert _fmt([190.0, 210.0]) == "200 (190, 210)"
+    assert _fmt([0.0123], 3) == "0.012"
+    assert _fmt([nan]) == "–"
+    assert _fmt([nan, nan]) == "–"
+
+
+def test_table_marks_partial_means_with_a_footnote(tmp_path):
+    experiment = EXPERIMENTS["lunar"]
+    folder = tmp_path / "lunar" / "paper"
+    folder.mkdir(parents=True)
+    for seed, returns in enumerate([[100.0] * 20, [250.0] * 20, [150.0] * 20]):  # only seed 1 reaches 200
+        _run(returns, [1.0] * 20).to_csv(folder / f"seed{seed}.csv", index=False)
+    markdown = table(experiment, ["paper"], tmp_path)
+    assert "| paper: good supervisor + pioneer | 3 | 0 (0, 0, 0) | 33 (0, 100, 0) | 20* (–, 20, –) | – |" in markdown
+    assert markdown.endswith("|\n\n\\* mean over the seeds that have a value, – : no value (e.g. the target never reached)")
+    (folder / "seed0.csv").unlink()
+    (folder / "seed2.csv").unlink()
+    assert "*" not in table(experiment, ["paper"], tmp_path)
 
 
 def test_tiny_run_writes_csv_summary_table_and_figures(tmp_path):

@@ -9,6 +9,8 @@ import pandas as pd
 from sb3_supervised.experiments.configs import Experiment
 
 K_DONE = 0.05  # "the hand-over completes": k at or below this
+PARTIAL = "*"  # marks a mean over fewer seeds than the row has
+FOOTNOTE = "\\* mean over the seeds that have a value, – : no value (e.g. the target never reached)"
 
 
 def _runs(out: Path, experiment: Experiment, method: str) -> list[tuple[pd.DataFrame, dict]]:
@@ -85,30 +87,54 @@ def _fallback_pct(df: pd.DataFrame) -> float:
 
 
 def _fmt(values: list[float], digits: int = 0) -> str:
-    values = [v for v in values if not np.isnan(v)]
-    if not values:
+    """One table cell: the mean over the seeds, then each seed's value in brackets.
+
+    A seed without a value (nan: the target never reached, no k-decay, ...) shows as ``–``, and the mean
+    of the others is marked ``*`` (see ``FOOTNOTE``) so that it does not read as the mean of all seeds.
+
+    :param values: one value per seed, nan where the seed has none
+    :param digits: decimals to print
+    :return: ``"198 (190, 206)"``, ``"198* (–, 198, –)"``, ``"198"`` for one seed, ``"–"`` when no seed has a value
+    """
+    present = [v for v in values if not np.isnan(v)]
+    if not present:
         return "–"
-    return f"{np.mean(values):.{digits}f}" if len(values) == 1 else f"{np.mean(values):.{digits}f} ({', '.join(f'{v:.{digits}f}' for v in values)})"
+    mean = f"{np.mean(present):.{digits}f}"
+    if len(values) == 1:
+        return mean
+    mark = PARTIAL if len(present) < len(values) else ""
+    seeds = ", ".join("–" if np.isnan(v) else f"{v:.{digits}f}" for v in values)
+    return f"{mean}{mark} ({seeds})"
+
+
+# (metric, decimals) of the table's columns after method and seeds
+TABLE_COLUMNS = [("crashes", 0), ("landed_pct", 0), ("episodes_to_target", 0), ("worst10_during_decay", 0), ("final_k", 3),
+           ("last20_mean", 0), ("learner_return", 0), ("handover_jump", 3), ("fallback_pct_last50", 1)]
 
 
 def table(experiment: Experiment, methods: list[str], out: Path) -> str:
-    """Markdown: one row per method, mean over seeds (per-seed values in brackets)."""
+    """Markdown: one row per method, mean over seeds (per-seed values in brackets), then ``FOOTNOTE`` if a mean is partial.
+
+    :param experiment: the experiment whose runs to read
+    :param methods: the methods to show, in order (those without runs are left out)
+    :param out: the runner's output folder
+    :return: the markdown table
+    """
     header = (
         "| method | seeds | crashes | landed % | episodes to 20-ep mean ≥ {t:g} | worst 10-ep mean in k-decay | "
         "final k | last-20 mean | learner alone (k=0) | handover jump | fallback % (last 50 ep) |\n|" + " --- |" * 11
     ).format(t=experiment.target)
-    lines = [header]
+    lines, partial = [header], False
     for method in methods:
         runs = _runs(out, experiment, method)
         if not runs:
             continue
-        m = [run_metrics(df, summary, experiment) for df, summary in runs]
-        col = lambda key, digits=0: _fmt([r[key] for r in m], digits)  # noqa: E731
-        lines.append(
-            f"| {experiment.methods[method].label} | {len(m)} | {col('crashes')} | {col('landed_pct')} | {col('episodes_to_target')} | "
-            f"{col('worst10_during_decay')} | {col('final_k', 3)} | {col('last20_mean')} | {col('learner_return')} | {col('handover_jump', 3)} | "
-            f"{col('fallback_pct_last50', 1)} |"
-        )
+        metrics = [run_metrics(df, summary, experiment) for df, summary in runs]
+        cells = [_fmt([m[key] for m in metrics], digits) for key, digits in TABLE_COLUMNS]
+        partial = partial or any(PARTIAL in cell for cell in cells)
+        lines.append(f"| {experiment.methods[method].label} | {len(metrics)} | " + " | ".join(cells) + " |")
+    if partial:
+        lines += ["", FOOTNOTE]  # a blank line first, or markdown would read the footnote as one more row
     return "\n".join(lines)
 
 
