@@ -1,10 +1,12 @@
 """Benchmarks. ``python -m sb3_supervised.bench overhead`` times SupervisedDDPG against SB3's DDPG.
 
 Both run the same env, network and hyperparameters in the same process, interleaved over repeats
-(the machine is noisy: compare the ratio, not the absolute speeds). Prints a table and writes a plot.
+(the machine is noisy: compare the ratio, not the absolute speeds). Prints a markdown table, writes the
+same to ``--markdown`` (for the README to paste verbatim) and a plot to ``--plot``.
 """
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -15,12 +17,16 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_supervised import SupervisedDDPG
 
+ENV_ID = "LunarLanderContinuous-v3"
+BASELINE = "DDPG (SB3)"
+
 
 def _time_per_step(algo: type, steps: int, seed: int, net: list[int], **kwargs) -> float:
+    """Wall time per env step of ``steps`` steps of ``learn`` on ``ENV_ID``, construction excluded."""
     model = algo(
         "MlpPolicy",
-        "LunarLanderContinuous-v3",
-        policy_kwargs=dict(net_arch=net),
+        ENV_ID,
+        policy_kwargs={"net_arch": net},
         action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)),
         learning_starts=100,
         seed=seed,
@@ -31,11 +37,35 @@ def _time_per_step(algo: type, steps: int, seed: int, net: list[int], **kwargs) 
     return (time.perf_counter() - start) / steps
 
 
+def overhead_table(times: dict[str, list[float]], env_id: str, net: list[int], steps: int, repeats: int) -> str:
+    """The markdown that ``bench overhead`` prints and writes: a line naming the setup, then one row per variant.
+
+    :param times: variant label -> seconds per env step in each repeat, in the order of the rows;
+        the ratios divide by ``times[BASELINE]`` repeat by repeat
+    :param env_id: the env timed
+    :param net: the hidden layers of actor and critic
+    :param steps: env steps per repeat
+    :param repeats: repeats per variant
+    :return: the markdown, without a final newline
+    """
+    base = np.array(times[BASELINE])
+    lines = [
+        f"{env_id}, net {'x'.join(map(str, net))}, {steps} steps x {repeats} repeats (interleaved), 1 torch thread",
+        "",
+        "| variant | ms / env step (median) | ratio to DDPG (median of per-repeat ratios) |",
+        "| --- | --- | --- |",
+    ]
+    for name, values in times.items():
+        lines.append(f"| {name} | {1000 * np.median(values):.2f} | {np.median(np.array(values) / base):.3f} |")
+    return "\n".join(lines)
+
+
 def overhead(args: argparse.Namespace) -> None:
+    """Time the variants interleaved over ``args.repeats``; print the table, write it to ``args.markdown``, plot to ``args.plot``."""
     th.set_num_threads(1)
     variants = {
-        "DDPG (SB3)": (DDPG, {}),
-        "SupervisedDDPG, pioneer on": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander"}),
+        BASELINE: (DDPG, {}),
+        "SupervisedDDPG, default (safe preset, pioneer on)": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander"}),
         "SupervisedDDPG, pioneer off": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "pioneer": False}),
         "SupervisedDDPG, paper preset, pioneer on": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "preset": "paper"}),
     }
@@ -43,14 +73,14 @@ def overhead(args: argparse.Namespace) -> None:
     for repeat in range(args.repeats):
         for name, (algo, kwargs) in variants.items():
             times[name].append(_time_per_step(algo, args.steps, repeat, args.net, **kwargs))
-    base = np.array(times["DDPG (SB3)"])
-    print(f"LunarLanderContinuous-v3, net {args.net}, {args.steps} steps x {args.repeats} repeats, 1 torch thread")
-    print(f"| variant | ms / env step (median) | ratio to DDPG (median of per-repeat ratios) |")
-    print(f"| --- | --- | --- |")
-    ratios = {}
-    for name, values in times.items():
-        ratios[name] = float(np.median(np.array(values) / base))
-        print(f"| {name} | {1000 * np.median(values):.3f} | {ratios[name]:.3f} |")
+    markdown = overhead_table(times, ENV_ID, args.net, args.steps, args.repeats)
+    print(markdown)
+    if args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(markdown + "\n")
+        print(f"markdown: {args.markdown}", file=sys.stderr)
+    base = np.array(times[BASELINE])
+    ratios = {name: float(np.median(np.array(values) / base)) for name, values in times.items()}
     if args.plot:
         import matplotlib
 
@@ -65,7 +95,7 @@ def overhead(args: argparse.Namespace) -> None:
         fig.tight_layout()
         Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(args.plot, dpi=100)
-        print(f"plot: {args.plot}")
+        print(f"plot: {args.plot}", file=sys.stderr)
 
 
 def main() -> None:
@@ -75,7 +105,8 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=5000)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--net", type=int, nargs="+", default=[256, 256])
-    p.add_argument("--plot", default="results/bench_overhead.png")
+    p.add_argument("--plot", default="results/bench_overhead.png", help="'' for none")
+    p.add_argument("--markdown", default="results/bench_overhead.md", help="the printed table, for the README; '' for none")
     p.set_defaults(func=overhead)
     args = parser.parse_args()
     args.func(args)
