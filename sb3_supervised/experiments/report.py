@@ -9,6 +9,8 @@ import pandas as pd
 from sb3_supervised.experiments.configs import Experiment
 
 K_DONE = 0.05  # "the hand-over completes": k at or below this
+PARTIAL = "*"  # marks a mean over fewer seeds than the row has
+FOOTNOTE = "\\* mean over the seeds that have a value, – : no value (e.g. the target never reached)"
 
 
 def _runs(out: Path, experiment: Experiment, method: str) -> list[tuple[pd.DataFrame, dict]]:
@@ -22,22 +24,30 @@ def _runs(out: Path, experiment: Experiment, method: str) -> list[tuple[pd.DataF
 
 
 def run_metrics(df: pd.DataFrame, summary: dict, experiment: Experiment) -> dict[str, float]:
-    """The numbers of one run (one seed)."""
+    """The numbers of one run (one seed), one row of the results table.
+
+    ``worst10_during_decay`` is the lowest 10-episode mean over the episodes of :func:`decay_returns`
+    (the mean of them all when the decay lasted fewer than 10 episodes; nan without a decay).
+    ``k_done_episode`` is the episode after which k is first at or below ``K_DONE``.
+
+    :param df: the run's per-episode CSV
+    :param summary: the run's json summary (``learner_return``, ``wall_time_s``)
+    :param experiment: the experiment it belongs to (``target``, ``success``)
+    :return: metric name -> value, nan where the run has none
+    """
     returns = df["return"].to_numpy()
     rolling20 = pd.Series(returns).rolling(20).mean().to_numpy()
     reached = np.flatnonzero(rolling20 >= experiment.target)
-    decaying = df["k"].to_numpy() < 1.0
-    start = int(np.argmax(decaying)) if decaying.any() else len(df)
     done = np.flatnonzero(df["k"].to_numpy() <= K_DONE)
-    end = int(done[0]) + 1 if len(done) else len(df)
-    window = pd.Series(returns[max(0, start - 9) : end]).rolling(10).mean().dropna()
+    decay = decay_returns(returns, df["k"].to_numpy())
+    worst10 = pd.Series(decay).rolling(min(10, len(decay))).mean().min() if len(decay) else float("nan")
     return {
         "episodes": len(df),
         "crashes": int(df["failure"].sum()),
         "landed_pct": 100.0 * float(np.mean(returns > experiment.success)),
         "mean_return": float(np.mean(returns)),
         "episodes_to_target": float(reached[0] + 1) if len(reached) else float("nan"),
-        "worst10_during_decay": float(window.min()) if len(window) else float("nan"),
+        "worst10_during_decay": float(worst10),
         "final_k": float(df["k"].iloc[-1]),
         "k_done_episode": float(done[0] + 1) if len(done) else float("nan"),
         "handover_jump": float(np.nanmean(df["handover_jump"])) if df["handover_jump"].notna().any() else float("nan"),
@@ -48,6 +58,28 @@ def run_metrics(df: pd.DataFrame, summary: dict, experiment: Experiment) -> dict
     }
 
 
+def decay_returns(returns: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """The returns of the episodes played during the k-decay, for the worst-window metric.
+
+    The CSV's ``k`` column is k *after* each episode: the runner's recorder runs after the schedule
+    callback, which may already have lowered k at the end of that episode. So episode ``i`` was played
+    at ``k[i - 1]`` (the first at the initial k), and the decay's episodes are from the row after the
+    first row with ``k < 1`` (the first episode played at k < 1) to the row after the first row with
+    ``k <= K_DONE`` (the first episode played at k <= K_DONE), inclusive; to the end if k never gets there.
+    A run whose k never changes (plain DDPG / TD3 record 0, the supervisor alone 1) has no decay.
+
+    :param returns: the return of each episode
+    :param k: the CSV's ``k`` column, k after each episode
+    :return: the decay's returns, in order (empty without a decay)
+    """
+    if len(k) == 0 or np.all(k == k[0]) or not np.any(k < 1.0):
+        return returns[:0]
+    start = int(np.argmax(k < 1.0)) + 1
+    done = np.flatnonzero(k <= K_DONE)
+    end = int(done[0]) + 2 if len(done) else len(returns)
+    return returns[start:end]
+
+
 def _fallback_pct(df: pd.DataFrame) -> float:
     """Share of env steps whose executed action the fallback changed, over the rows given."""
     steps = df["timesteps"].iloc[-1] - df["timesteps"].iloc[0]
@@ -55,30 +87,54 @@ def _fallback_pct(df: pd.DataFrame) -> float:
 
 
 def _fmt(values: list[float], digits: int = 0) -> str:
-    values = [v for v in values if not np.isnan(v)]
-    if not values:
+    """One table cell: the mean over the seeds, then each seed's value in brackets.
+
+    A seed without a value (nan: the target never reached, no k-decay, ...) shows as ``–``, and the mean
+    of the others is marked ``*`` (see ``FOOTNOTE``) so that it does not read as the mean of all seeds.
+
+    :param values: one value per seed, nan where the seed has none
+    :param digits: decimals to print
+    :return: ``"198 (190, 206)"``, ``"198* (–, 198, –)"``, ``"198"`` for one seed, ``"–"`` when no seed has a value
+    """
+    present = [v for v in values if not np.isnan(v)]
+    if not present:
         return "–"
-    return f"{np.mean(values):.{digits}f}" if len(values) == 1 else f"{np.mean(values):.{digits}f} ({', '.join(f'{v:.{digits}f}' for v in values)})"
+    mean = f"{np.mean(present):.{digits}f}"
+    if len(values) == 1:
+        return mean
+    mark = PARTIAL if len(present) < len(values) else ""
+    seeds = ", ".join("–" if np.isnan(v) else f"{v:.{digits}f}" for v in values)
+    return f"{mean}{mark} ({seeds})"
+
+
+# (metric, decimals) of the table's columns after method and seeds
+TABLE_COLUMNS = [("crashes", 0), ("landed_pct", 0), ("episodes_to_target", 0), ("worst10_during_decay", 0), ("final_k", 3),
+           ("last20_mean", 0), ("learner_return", 0), ("handover_jump", 3), ("fallback_pct_last50", 1)]
 
 
 def table(experiment: Experiment, methods: list[str], out: Path) -> str:
-    """Markdown: one row per method, mean over seeds (per-seed values in brackets)."""
+    """Markdown: one row per method, mean over seeds (per-seed values in brackets), then ``FOOTNOTE`` if a mean is partial.
+
+    :param experiment: the experiment whose runs to read
+    :param methods: the methods to show, in order (those without runs are left out)
+    :param out: the runner's output folder
+    :return: the markdown table
+    """
     header = (
         "| method | seeds | crashes | landed % | episodes to 20-ep mean ≥ {t:g} | worst 10-ep mean in k-decay | "
         "final k | last-20 mean | learner alone (k=0) | handover jump | fallback % (last 50 ep) |\n|" + " --- |" * 11
     ).format(t=experiment.target)
-    lines = [header]
+    lines, partial = [header], False
     for method in methods:
         runs = _runs(out, experiment, method)
         if not runs:
             continue
-        m = [run_metrics(df, summary, experiment) for df, summary in runs]
-        col = lambda key, digits=0: _fmt([r[key] for r in m], digits)  # noqa: E731
-        lines.append(
-            f"| {experiment.methods[method].label} | {len(m)} | {col('crashes')} | {col('landed_pct')} | {col('episodes_to_target')} | "
-            f"{col('worst10_during_decay')} | {col('final_k', 3)} | {col('last20_mean')} | {col('learner_return')} | {col('handover_jump', 3)} | "
-            f"{col('fallback_pct_last50', 1)} |"
-        )
+        metrics = [run_metrics(df, summary, experiment) for df, summary in runs]
+        cells = [_fmt([m[key] for m in metrics], digits) for key, digits in TABLE_COLUMNS]
+        partial = partial or any(PARTIAL in cell for cell in cells)
+        lines.append(f"| {experiment.methods[method].label} | {len(metrics)} | " + " | ".join(cells) + " |")
+    if partial:
+        lines += ["", FOOTNOTE]  # a blank line first, or markdown would read the footnote as one more row
     return "\n".join(lines)
 
 
