@@ -28,7 +28,6 @@ Pendulum-v1:
   k: 1.0
   k_decay: 0.5
   k_decay_every: 1
-  imitation_coef: k
   pioneer_gradient_steps: 10
   pioneer_batch_size: 64
   pioneer_buffer_size: 10000
@@ -51,7 +50,6 @@ LunarLanderContinuous-v3:
   k: 1.0
   k_decay: 0.06
   k_decay_every: 4
-  imitation_coef: k
   pioneer_gradient_steps: 50
   pioneer_batch_size: 256
   pioneer_buffer_size: 50000
@@ -74,7 +72,6 @@ HalfCheetah-v5: &mujoco-defaults
   k: 1.0
   k_decay: 0.04
   k_decay_every: 4
-  imitation_coef: k
   pioneer_gradient_steps: 50
   pioneer_batch_size: 256
   pioneer_buffer_size: 50000

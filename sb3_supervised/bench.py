@@ -66,7 +66,7 @@ def overhead(args: argparse.Namespace) -> None:
     variants = {
         BASELINE: (DDPG, {}),
         "SupervisedDDPG, default (safe preset, pioneer on)": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander"}),
-        "SupervisedDDPG, pioneer off": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "pioneer": False}),
+        "SupervisedDDPG, pioneer off": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "use_pioneer": False}),
         "SupervisedDDPG, paper preset, pioneer on": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "preset": "paper"}),
     }
     times: dict[str, list[float]] = {name: [] for name in variants}

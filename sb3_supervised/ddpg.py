@@ -1,64 +1,35 @@
-"""SupervisedDDPG: DDPG that acts with ``k mu_s + (1 - k) mu_a`` and hands over through a pioneer."""
+"""SupervisedDDPG: SupervisedTD3 with DDPG's settings, as SB3's DDPG is TD3 with them."""
 
-from typing import Any, ClassVar
+from typing import Any
 
 import torch as th
 from stable_baselines3 import DDPG
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
-from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
+from stable_baselines3.td3.policies import TD3Policy
 
+from sb3_supervised.common.keywords import document_supervision
 from sb3_supervised.common.safety import FailureFn
-from sb3_supervised.common.supervised import SupervisedMixin
 from sb3_supervised.common.supervisor import SupervisorSpec
+from sb3_supervised.td3 import SupervisedTD3
 
-class SupervisedDDPG(SupervisedMixin, DDPG):
+
+@document_supervision
+class SupervisedDDPG(SupervisedTD3, DDPG):
     """
-    Supervised DDPG with a pioneer network.
+    Supervised DDPG with a pioneer network (the paper's algorithm).
 
     Towards Physically Safe Reinforcement Learning under Supervision (Zhang, Balkcom, Li).
     The executed action is ``clip(k mu_s(s) + (1 - k) mu_a(s) + noise)`` in the policy's scaled
     space; the actor is trained through that blend plus ``lambda/2 ||mu_a - mu_s||^2``; ``k``
     decays over episodes, and a pioneer pre-fitted for the next ``k`` replaces the learner at
-    each decay. With ``k=0, imitation_coef=0, pioneer=False`` it is exactly SB3's DDPG.
+    each decay. It is :class:`~sb3_supervised.SupervisedTD3` without TD3's tricks (one critic, no
+    policy delay, no target smoothing), and an SB3 ``DDPG``: with
+    ``k=0, imitation_coef=0, use_pioneer=False`` it is exactly SB3's DDPG.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
-    :param supervisor: the supervisor ``mu_s``: a callable on a batch of raw observations, an SB3
-        model or policy, a path to a saved SB3 zip, ``"builtin:<name>"`` or ``"zoo:<run folder>"``.
-        String specs are saved with the model; objects must be passed again to ``load``.
-    :param k: initial combination factor (supervisor weight), in [0, 1]
-    :param k_decay: fraction of ``k`` removed at each decay step, in [0, 1]
-    :param k_decay_every: finished episodes (over all envs) between decay steps
-    :param k_min: ``k`` never drops below this
-    :param k_target_return: if set, decay only while the mean return of the last
-        ``k_target_window`` episodes reaches it
-    :param k_target_window: episodes averaged for ``k_target_return``
-    :param imitation_coef: weight ``lambda`` of the imitation term: ``"k"`` (the paper) or a float
-    :param pioneer: train a pioneer and hand over to it when ``k`` drops
-    :param pioneer_gradient_steps: pioneer gradient steps after each finished episode
-    :param pioneer_batch_size: minibatch size of the pioneer
-    :param pioneer_buffer_size: transitions kept in the pioneer buffer ``R_p``
-    :param pioneer_threshold: initial return threshold ``r_p`` of ``R_p`` (None: accept all until full)
-    :param handover_states: recent states on which ``supervision/handover_jump`` is measured
-    :param failure: what counts as a training failure: ``"auto"``, ``"negative_return"``,
-        ``"terminated"`` or a callable ``(episode_return, terminated, info) -> bool``
-    :param preset: ``"safe"`` (default: the hand-over mechanisms below chosen by our benchmarks) or
-        ``"paper"`` (the paper exactly); see :mod:`sb3_supervised.common.presets`
-    :param imitation_floor: lambda is at least this while ``k > 0`` (None: from the preset)
-    :param imitation_release_k: below this ``k`` the floor fades in proportion to ``k``, so that a
-        finished hand-over does not keep the learner anchored to the supervisor (0: never)
-    :param q_filter: imitate only where the critic rates the supervisor's action at least as high
-    :param critic_burn_in: gradient steps in which the actor only imitates the supervisor
-    :param k_require_no_failure: lower ``k`` only after ``k_target_window`` failure-free episodes
-    :param k_require_no_worse: lower ``k`` only while the failure rate of the last ``k_target_window``
-        episodes is at most the rate of all episodes before the previous decay
-    :param k_critic_check: hold ``k`` when the critic predicts the next blend scores lower
-    :param fallback_threshold: keep the executed action within this distance of the supervisor's,
-        per dimension (scaled space), while ``k > 0``; ``inf`` turns a preset's fallback off
-    :param normalize_q: divide the actor's Q term by its batch mean ``|Q|`` (TD3+BC) while ``k > 0``
     :param learning_rate: learning rate for adam optimizer (actor, critic and pioneer)
     :param buffer_size: size of the replay buffer
     :param learning_starts: how many steps of the model to collect transitions for before learning starts
@@ -69,8 +40,11 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
     :param train_freq: Update the model every ``train_freq`` steps, or a tuple like ``(5, "step")``
     :param gradient_steps: How many gradient steps to do after each rollout (-1: as many as env steps)
     :param action_noise: the action noise added to the combined action
+    :param replay_buffer_class: must be None (the SupervisedReplayBuffer is used)
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
     :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
+    :param n_steps: must be 1 (n-step returns are not supported with a supervisor yet)
+    {supervision_params}
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
     :param policy_kwargs: additional arguments to be passed to the policy on creation
     :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
@@ -79,37 +53,10 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy}
-
     def __init__(
         self,
         policy: str | type[TD3Policy],
         env: GymEnv | str,
-        supervisor: SupervisorSpec | None = None,
-        k: float = 1.0,
-        k_decay: float = 0.06,
-        k_decay_every: int = 4,
-        k_min: float = 0.0,
-        k_target_return: float | None = None,
-        k_target_window: int = 10,
-        imitation_coef: float | str = "k",
-        pioneer: bool = True,
-        pioneer_gradient_steps: int = 50,
-        pioneer_batch_size: int = 256,
-        pioneer_buffer_size: int = 50_000,
-        pioneer_threshold: float | None = None,
-        handover_states: int = 1000,
-        failure: str | FailureFn = "auto",
-        preset: str = "safe",
-        imitation_floor: float | None = None,
-        q_filter: bool | None = None,
-        critic_burn_in: int | None = None,
-        k_require_no_failure: bool | None = None,
-        k_require_no_worse: bool | None = None,
-        k_critic_check: bool | None = None,
-        fallback_threshold: float | None = None,
-        normalize_q: bool | None = None,
-        imitation_release_k: float | None = None,
         learning_rate: float | Schedule = 1e-3,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
@@ -123,6 +70,31 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
         replay_buffer_kwargs: dict[str, Any] | None = None,
         optimize_memory_usage: bool = False,
         n_steps: int = 1,
+        supervisor: SupervisorSpec | None = None,
+        k: float = 1.0,
+        k_decay: float = 0.06,
+        k_decay_every: int = 4,
+        k_min: float = 0.0,
+        k_target_return: float | None = None,
+        k_target_window: int = 10,
+        imitation_coef: float | str | None = None,
+        use_pioneer: bool = True,
+        pioneer_gradient_steps: int = 50,
+        pioneer_batch_size: int = 256,
+        pioneer_buffer_size: int = 50_000,
+        pioneer_threshold: float | None = None,
+        handover_states: int = 1000,
+        failure: str | FailureFn = 'auto',
+        preset: str = 'safe',
+        imitation_floor: float | None = None,
+        imitation_release_k: float | None = None,
+        q_filter: bool | None = None,
+        critic_burn_in: int | None = None,
+        k_require_no_failure: bool | None = None,
+        k_require_no_worse: bool | None = None,
+        k_critic_check: bool | None = None,
+        fallback_threshold: float | None = None,
+        normalize_q: bool | None = None,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         verbose: int = 0,
@@ -146,14 +118,6 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
             replay_buffer_kwargs=replay_buffer_kwargs,
             optimize_memory_usage=optimize_memory_usage,
             n_steps=n_steps,
-            tensorboard_log=tensorboard_log,
-            policy_kwargs=policy_kwargs,
-            verbose=verbose,
-            seed=seed,
-            device=device,
-            _init_setup_model=False,
-        )
-        self._init_supervision(
             supervisor=supervisor,
             k=k,
             k_decay=k_decay,
@@ -162,7 +126,7 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
             k_target_return=k_target_return,
             k_target_window=k_target_window,
             imitation_coef=imitation_coef,
-            pioneer=pioneer,
+            use_pioneer=use_pioneer,
             pioneer_gradient_steps=pioneer_gradient_steps,
             pioneer_batch_size=pioneer_batch_size,
             pioneer_buffer_size=pioneer_buffer_size,
@@ -171,6 +135,7 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
             failure=failure,
             preset=preset,
             imitation_floor=imitation_floor,
+            imitation_release_k=imitation_release_k,
             q_filter=q_filter,
             critic_burn_in=critic_burn_in,
             k_require_no_failure=k_require_no_failure,
@@ -178,7 +143,18 @@ class SupervisedDDPG(SupervisedMixin, DDPG):
             k_critic_check=k_critic_check,
             fallback_threshold=fallback_threshold,
             normalize_q=normalize_q,
-            imitation_release_k=imitation_release_k,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            # DDPG's settings, as SB3's DDPG passes them to TD3 (a target noise > 0 that the clip of 0 cancels)
+            policy_delay=1,
+            target_noise_clip=0.0,
+            target_policy_noise=0.1,
+            _init_setup_model=False,
         )
+        if "n_critics" not in self.policy_kwargs:  # one critic
+            self.policy_kwargs["n_critics"] = 1
         if _init_setup_model:
             self._setup_model()

@@ -1,4 +1,4 @@
-"""SupervisedTD3: the same supervised method on TD3 (twin critics, target smoothing, policy delay)."""
+"""SupervisedTD3: TD3 that acts with ``k mu_s + (1 - k) mu_a`` and hands over through a pioneer."""
 
 from typing import Any, ClassVar
 
@@ -10,15 +10,54 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
 
-from sb3_supervised.common.supervised import SupervisedMixin
+from sb3_supervised.common.keywords import document_supervision
+from sb3_supervised.common.safety import FailureFn
+from sb3_supervised.common.supervised import SupervisedMixin, check_action_space
+from sb3_supervised.common.supervisor import SupervisorSpec
 
+
+@document_supervision
 class SupervisedTD3(SupervisedMixin, TD3):
     """
-    Supervised TD3 with a pioneer network: :class:`~sb3_supervised.SupervisedDDPG` on TD3.
+    Supervised TD3 with a pioneer network.
 
-    TD3's clipped double-Q curbs the over-estimation that pulls a learner off a good supervisor.
-    The TD3 keywords are SB3's; ``supervision_kwargs`` are SupervisedDDPG's supervision keywords
-    (``supervisor``, ``k``, ``k_decay``, ``k_decay_every``, ``pioneer``, ...), same meaning and defaults.
+    Towards Physically Safe Reinforcement Learning under Supervision (Zhang, Balkcom, Li).
+    The executed action is ``clip(k mu_s(s) + (1 - k) mu_a(s) + noise)`` in the policy's scaled
+    space; the actor is trained through that blend plus ``lambda/2 ||mu_a - mu_s||^2``; ``k``
+    decays over episodes, and a pioneer pre-fitted for the next ``k`` replaces the learner at
+    each decay. TD3's clipped double-Q curbs the over-estimation that pulls a learner off a good
+    supervisor. With ``k=0, imitation_coef=0, use_pioneer=False`` it is exactly SB3's TD3.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: learning rate for adam optimizer (actor, critic and pioneer)
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts
+        (the combined policy acts during them; uniform random actions only when ``k = 0``)
+    :param batch_size: Minibatch size for each gradient update
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1)
+    :param gamma: the discount factor
+    :param train_freq: Update the model every ``train_freq`` steps, or a tuple like ``(5, "step")``
+    :param gradient_steps: How many gradient steps to do after each rollout (-1: as many as env steps)
+    :param action_noise: the action noise added to the combined action
+    :param replay_buffer_class: must be None (the SupervisedReplayBuffer is used)
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
+    :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
+    :param n_steps: must be 1 (n-step returns are not supported with a supervisor yet)
+    :param policy_delay: Policy and target networks will only be updated once every policy_delay steps
+        per training steps. The Q values will be updated policy_delay more often (update every training step).
+    :param target_policy_noise: Standard deviation of Gaussian noise added to target policy
+        (smoothing noise, around the combined target policy)
+    :param target_noise_clip: Limit for absolute value of target policy smoothing noise.
+    {supervision_params}
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy}
@@ -43,6 +82,31 @@ class SupervisedTD3(SupervisedMixin, TD3):
         policy_delay: int = 2,
         target_policy_noise: float = 0.2,
         target_noise_clip: float = 0.5,
+        supervisor: SupervisorSpec | None = None,
+        k: float = 1.0,
+        k_decay: float = 0.06,
+        k_decay_every: int = 4,
+        k_min: float = 0.0,
+        k_target_return: float | None = None,
+        k_target_window: int = 10,
+        imitation_coef: float | str | None = None,
+        use_pioneer: bool = True,
+        pioneer_gradient_steps: int = 50,
+        pioneer_batch_size: int = 256,
+        pioneer_buffer_size: int = 50_000,
+        pioneer_threshold: float | None = None,
+        handover_states: int = 1000,
+        failure: str | FailureFn = 'auto',
+        preset: str = 'safe',
+        imitation_floor: float | None = None,
+        imitation_release_k: float | None = None,
+        q_filter: bool | None = None,
+        critic_burn_in: int | None = None,
+        k_require_no_failure: bool | None = None,
+        k_require_no_worse: bool | None = None,
+        k_critic_check: bool | None = None,
+        fallback_threshold: float | None = None,
+        normalize_q: bool | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -50,19 +114,20 @@ class SupervisedTD3(SupervisedMixin, TD3):
         seed: int | None = None,
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
-        **supervision_kwargs: Any,
     ):
-        super().__init__(
-            policy,
-            env,
-            learning_rate,
-            buffer_size,
-            learning_starts,
-            batch_size,
-            tau,
-            gamma,
-            train_freq,
-            gradient_steps,
+        check_action_space(env)
+        TD3.__init__(  # explicitly: SupervisedDDPG puts DDPG between this class and TD3, as SB3's DDPG subclasses TD3
+            self,
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
             action_noise=action_noise,
             replay_buffer_class=replay_buffer_class,
             replay_buffer_kwargs=replay_buffer_kwargs,
@@ -79,6 +144,32 @@ class SupervisedTD3(SupervisedMixin, TD3):
             device=device,
             _init_setup_model=False,
         )
-        self._init_supervision(**supervision_kwargs)
+        self._init_supervision(
+            supervisor=supervisor,
+            k=k,
+            k_decay=k_decay,
+            k_decay_every=k_decay_every,
+            k_min=k_min,
+            k_target_return=k_target_return,
+            k_target_window=k_target_window,
+            imitation_coef=imitation_coef,
+            use_pioneer=use_pioneer,
+            pioneer_gradient_steps=pioneer_gradient_steps,
+            pioneer_batch_size=pioneer_batch_size,
+            pioneer_buffer_size=pioneer_buffer_size,
+            pioneer_threshold=pioneer_threshold,
+            handover_states=handover_states,
+            failure=failure,
+            preset=preset,
+            imitation_floor=imitation_floor,
+            imitation_release_k=imitation_release_k,
+            q_filter=q_filter,
+            critic_burn_in=critic_burn_in,
+            k_require_no_failure=k_require_no_failure,
+            k_require_no_worse=k_require_no_worse,
+            k_critic_check=k_critic_check,
+            fallback_threshold=fallback_threshold,
+            normalize_q=normalize_q,
+        )
         if _init_setup_model:
             self._setup_model()

@@ -48,4 +48,4 @@ def test_overhead_prints_and_writes_the_same_table(tmp_path, monkeypatch, capsys
     assert [line.split(" | ")[0] for line in expected.splitlines()[4:]] == [f"| {label}" for label in labels]
     assert "| SupervisedDDPG, pioneer off | 12.20 | 1.220 |" in expected  # ratios 1.2 and 1.24
     assert [seed for _, seed, _ in calls] == [0] * 4 + [1] * 4
-    assert calls[2][2] == {"supervisor": "builtin:lunar_lander", "pioneer": False}
+    assert calls[2][2] == {"supervisor": "builtin:lunar_lander", "use_pioneer": False}

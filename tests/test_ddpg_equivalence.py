@@ -35,7 +35,7 @@ def test_same_parameters_as_sb3_after_the_same_steps(ours, theirs, supervisor, z
     reference = theirs("MlpPolicy", "Pendulum-v1", **common).learn(450)  # 2 episodes of 200 steps and part of a third
     common["action_noise"] = NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))
     spec = pendulum_supervisor if supervisor == "callable" else zip_supervisor
-    model = ours("MlpPolicy", "Pendulum-v1", supervisor=spec, k=0.0, imitation_coef=0.0, pioneer=False, **common)
+    model = ours("MlpPolicy", "Pendulum-v1", supervisor=spec, k=0.0, imitation_coef=0.0, use_pioneer=False, **common)
     model.learn(450)
     assert model.num_timesteps == reference.num_timesteps == 450
     ref_params, params = reference.policy.state_dict(), model.policy.state_dict()

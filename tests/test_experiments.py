@@ -102,4 +102,4 @@ def test_cheetah_labels_name_its_supervisor_weak():
     assert cheetah.methods["safe"].label == "safe default: weak supervisor"
     assert cheetah.methods["supervisor"].supervisor == "builtin:half_cheetah_weak"
     assert EXPERIMENTS["lunar"].methods["paper"].label == "paper: good supervisor + pioneer"
-    assert "safe_no_pioneer" in cheetah.default_methods and cheetah.methods["safe_no_pioneer"].kwargs["pioneer"] is False
+    assert "safe_no_pioneer" in cheetah.default_methods and cheetah.methods["safe_no_pioneer"].kwargs["use_pioneer"] is False

@@ -126,7 +126,7 @@ def test_no_failure_gate_in_training(failure, expected_k):
 
 
 def test_critic_check_by_hand_and_holding():
-    model = make(k_critic_check=True, k_decay_every=2, pioneer=False)
+    model = make(k_critic_check=True, k_decay_every=2, use_pioneer=False)
     model.learn(10)
     obs, supervisor_action = model.replay_buffer.recent(1000)
     obs_t, sup_t = th.as_tensor(obs), th.as_tensor(supervisor_action)

@@ -44,7 +44,7 @@ def test_k_after_n_episodes_of_training(pioneer):
     length, episodes = 5, 12
     model = SupervisedDDPG(
         "MlpPolicy", FixedLengthEnv(length=length), supervisor=half_supervisor, k_decay=0.1, k_decay_every=3,
-        pioneer=pioneer, pioneer_batch_size=8, pioneer_gradient_steps=2, seed=0, **TINY,
+        use_pioneer=pioneer, pioneer_batch_size=8, pioneer_gradient_steps=2, seed=0, **TINY,
     )
     model.learn(length * episodes)
     assert model.supervision_state.episodes == episodes
@@ -77,7 +77,7 @@ def test_hand_over_makes_the_learner_the_pioneer():
 
 
 def test_handover_jump_by_hand():
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, pioneer=False, k=0.8, k_decay=0.0, seed=0, **TINY)
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, use_pioneer=False, k=0.8, k_decay=0.0, seed=0, **TINY)
     model.learn(20)
     obs, supervisor_action = model.replay_buffer.recent(1000)
     learner = model.actor(th.as_tensor(obs)).detach().numpy()

@@ -21,7 +21,7 @@ def scaled(action_env_units: np.ndarray) -> np.ndarray:
 
 def filled_model(algo, k=0.3, **kwargs):
     params = {**TINY, "learning_starts": 10_000}
-    model = algo("MlpPolicy", FixedLengthEnv(length=7), supervisor=obs_supervisor, k=k, k_decay=0.0, pioneer=False, seed=3, **params, **kwargs)
+    model = algo("MlpPolicy", FixedLengthEnv(length=7), supervisor=obs_supervisor, k=k, k_decay=0.0, use_pioneer=False, seed=3, **params, **kwargs)
     model.learn(60)  # below learning_starts: the buffer fills, nothing trains
     return model
 

@@ -71,12 +71,12 @@ class SupervisedReplayBuffer(ReplayBuffer):
         super().add(obs, next_obs, action, reward, done, infos)
 
     def recent(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """The last ``n`` stored steps (all envs): raw observations and scaled supervisor actions."""
+        """The last ``n`` stored states (over all envs, newest rows first): raw observations and scaled supervisor actions."""
         size = self.buffer_size if self.full else self.pos
-        n = min(n, size)
-        indices = (self.pos - 1 - np.arange(n)) % self.buffer_size
-        obs = self.observations[indices].reshape(-1, *self.obs_shape)
-        return obs, self.supervisor_actions[indices].reshape(-1, self.action_dim)
+        rows = min(-(-n // self.n_envs), size)  # each row holds one state per env
+        indices = (self.pos - 1 - np.arange(rows)) % self.buffer_size
+        obs = self.observations[indices].reshape(-1, *self.obs_shape)[:n]
+        return obs, self.supervisor_actions[indices].reshape(-1, self.action_dim)[:n]
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> SupervisedReplayBufferSamples:  # type: ignore[override]
         # Mirrors ReplayBuffer._get_samples (same random draws, so plain DDPG is reproduced

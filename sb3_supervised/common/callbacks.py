@@ -1,27 +1,61 @@
 """The supervision schedule as a callback; ``learn()`` adds it by itself.
 
-Per finished episode, per environment of a VecEnv (DESIGN.md):
+Per finished episode, per environment of a VecEnv (``docs/design.md``):
 1. the episode's ``(s, mu_s(s), mu_c(s))`` go to the pioneer buffer ``R_p`` if its return reaches ``r_p``;
 2. the pioneer is refreshed from the learner and fitted on ``R_p`` at the next ``k`` (only after
    the episodes that lower ``k``: any other fit is overwritten by the next refresh before it is used);
 3. when the schedule lowers ``k``, the learner (and its target) become the pioneer.
 Training failures and the hand-over jump are logged alongside.
+
+The callback keeps no state of its own: the episodes in progress live on the model
+(:class:`~sb3_supervised.common.episodes.RunningEpisodes`), so a second ``learn()`` or a reload
+continues them. It talks to the model only through :class:`SupervisedModel`.
 """
+
+from typing import Any, Protocol
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_supervised.common.episodes import RunningEpisodes
+from sb3_supervised.common.pioneer import PioneerBuffer
 from sb3_supervised.common.safety import FailureFn, resolve_failure
-from sb3_supervised.common.schedule import decay_due, next_k, record_decay
+from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k, record_decay
+
+
+class SupervisedModel(Protocol):
+    """What the schedule reads and calls on a SupervisedDDPG / SupervisedTD3 (all public)."""
+
+    supervision_state: SupervisionState  # k and the counters
+    pioneer_buffer: PioneerBuffer  # R_p
+    pioneer: Any  # the pioneer actor, or None when use_pioneer=False
+    running_episodes: RunningEpisodes | None  # set by learn()
+    last_supervision_step: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # (raw s, mu_s(s), mu_c(s)) of the last step
+    failure: Any
+    k_decay: float
+    k_decay_every: int
+    k_min: float
+    k_target_return: float | None
+    k_target_window: int
+    k_require_no_failure: bool
+    k_require_no_worse: bool
+    k_critic_check: bool
+
+    def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
+
+    def refresh_pioneer(self, k_next: float) -> float | None: ...
+
+    def handover_predicted_worse(self, k_next: float) -> bool: ...
+
+    def hand_over(self, k_next: float) -> float: ...
 
 
 class SupervisionCallback(BaseCallback):
     """Runs k-decay, pioneer refresh and hand-over for a Supervised* model; not meant to be added by hand."""
 
+    model: SupervisedModel  # type: ignore[assignment]
+
     def _init_callback(self) -> None:
-        n_envs = self.training_env.num_envs
-        self._episodes: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in range(n_envs)]
-        self._returns = np.zeros(n_envs)
         try:
             env_id = self.training_env.get_attr("spec", [0])[0].id
         except (AttributeError, IndexError):
@@ -30,30 +64,29 @@ class SupervisionCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         model = self.model
-        raw_obs, supervisor_action, combined = model._supervision_step
-        vec_normalize = model._vec_normalize_env
-        rewards = vec_normalize.get_original_reward() if vec_normalize is not None else self.locals["rewards"]
-        self._returns += rewards
-        keep = model.pioneer is not None
-        for i, episode in enumerate(self._episodes):
-            if keep:
-                episode.append((raw_obs[i], supervisor_action[i], combined[i]))
+        episodes = model.running_episodes
+        assert episodes is not None
+        step = model.last_supervision_step if model.pioneer is not None else None
+        infos = self.locals["infos"]
+        episodes.add_step(model.raw_rewards(self.locals["rewards"]), infos, step)
         for i in np.flatnonzero(self.locals["dones"]):
-            self._end_episode(int(i), self.locals["infos"][i])
+            self._end_episode(int(i), infos[i])
         return True
 
     def _end_episode(self, env_idx: int, info: dict) -> None:
         model, state = self.model, self.model.supervision_state
-        episode_return = float(self._returns[env_idx])
+        assert model.running_episodes is not None
+        episode_return, episode_cost, steps = model.running_episodes.pop(env_idx)
+        if episode_cost is not None:
+            info = {**info, "episode_cost": episode_cost}
         terminated = not info.get("TimeLimit.truncated", False)
         state.record_episode(episode_return, self._failure(episode_return, terminated, info), model.k_target_window)
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = decay_due(
             state, model.k_decay_every, model.k_min, model.k_target_return, model.k_target_window,
             model.k_require_no_failure, model.k_require_no_worse,
-        )
+        )  # fmt: skip
         if model.pioneer is not None:
-            steps = self._episodes[env_idx]
             if steps:
                 obs, supervisor_action, combined = (np.stack(column) for column in zip(*steps))
                 model.pioneer_buffer.add_episode(episode_return, obs, supervisor_action, combined)
@@ -61,7 +94,7 @@ class SupervisionCallback(BaseCallback):
             # one fitted after an episode without a hand-over would be overwritten by the next refresh
             # before any use, so this is the paper's per-episode refresh without the wasted fits.
             if due:
-                pioneer_loss = model.refresh_pioneer(k_next)
+                pioneer_loss = model.refresh_pioneer(k_next)  # fitted for k', the k it will act at
                 if pioneer_loss is not None:
                     self.logger.record("supervision/pioneer_loss", pioneer_loss)
         if due and model.k_critic_check and model.handover_predicted_worse(k_next):
@@ -70,8 +103,6 @@ class SupervisionCallback(BaseCallback):
         if due:
             record_decay(state, model.hand_over(k_next))
             self.logger.record("supervision/handover_jump", state.last_handover_jump)
-        self._episodes[env_idx] = []
-        self._returns[env_idx] = 0.0
         self.logger.record("supervision/k", state.k)
         self.logger.record("supervision/r_p", model.pioneer_buffer.threshold)
         self.logger.record("supervision/pioneer_buffer_size", len(model.pioneer_buffer))

@@ -19,6 +19,11 @@ class CombinedPolicy:
     def __init__(self, model: Any, k: float | None = None):
         self.model = model
         self.k = k
+        if model.supervisor is None and (model.k if k is None else k) > 0:
+            raise ValueError(
+                f"CombinedPolicy needs the model's supervisor to blend at k = {model.k if k is None else k}: it was an object, "
+                f"which is not saved; pass it again, e.g. {type(model).__name__}.load(path, supervisor=...)"
+            )
 
     def predict(
         self,
@@ -35,5 +40,5 @@ class CombinedPolicy:
         vec_normalize = model._vec_normalize_env
         raw = vec_normalize.unnormalize_obs(batch) if vec_normalize is not None else batch
         learner, _ = model.predict(batch, deterministic=True)
-        action = model.policy.unscale_action(blend(k, model._supervise(raw), model.policy.scale_action(learner)))
+        action = model.policy.unscale_action(blend(k, model.supervise(raw), model.policy.scale_action(learner)))
         return (action[0] if single else action), state

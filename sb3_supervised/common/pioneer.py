@@ -25,7 +25,8 @@ class PioneerBuffer:
     :param threshold: initial ``r_p``
     """
 
-    def __init__(self, capacity: int, threshold: float = -np.inf):
+    def __init__(self, capacity: int, threshold: float | None = None):
+        threshold = -np.inf if threshold is None else threshold
         if capacity < 1:
             raise ValueError(f"pioneer_buffer_size must be >= 1, got {capacity}")
         self.capacity = capacity
@@ -48,6 +49,11 @@ class PioneerBuffer:
         episode = (np.asarray(observations), np.asarray(supervisor_actions), np.asarray(actions))
         self.returns.append(float(episode_return))
         self.episodes.append(episode)
+        self._evict()
+        return any(kept is episode for kept in self.episodes)
+
+    def _evict(self) -> None:
+        """Drop the lowest-return episodes while over capacity; ``r_p`` rises to the lowest return kept."""
         self._flat = None
         evicted = False
         while len(self) > self.capacity and len(self.episodes) > 1:
@@ -56,7 +62,18 @@ class PioneerBuffer:
             evicted = True
         if evicted:
             self.threshold = max(self.threshold, min(self.returns))
-        return any(kept is episode for kept in self.episodes)
+
+    def reconfigure(self, capacity: int, threshold: float | None = None) -> None:
+        """A new capacity (the lowest-return episodes go first) and, if given, a new ``r_p`` (episodes below it go)."""
+        if capacity < 1:
+            raise ValueError(f"pioneer_buffer_size must be >= 1, got {capacity}")
+        self.capacity = capacity
+        if threshold is not None:
+            self.threshold = float(threshold)
+            kept = [i for i, ret in enumerate(self.returns) if ret >= self.threshold]
+            self.returns = [self.returns[i] for i in kept]
+            self.episodes = [self.episodes[i] for i in kept]
+        self._evict()
 
     def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Uniform minibatch of raw observations, scaled supervisor actions and target actions."""

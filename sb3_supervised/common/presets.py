@@ -3,6 +3,14 @@
 Each mechanism is a constructor keyword; ``None`` means "take the preset's value", anything else
 overrides it. All of them act only while ``k > 0``: at ``k = 0`` the model is plain DDPG / TD3.
 
+The imitation weight at each ``k`` (``imitation_lambda``):
+- ``k = 0``: ``lambda = c`` with ``c = 0`` for ``imitation_coef="k"`` and the float otherwise;
+- ``k > 0``: ``lambda = max(c(k), floor(k))`` with ``c(k) = k`` for ``"k"`` (else the float) and
+  ``floor(k) = imitation_floor * min(1, k / imitation_release_k)`` (no fade when ``imitation_release_k = 0``).
+So ``preset="paper"``: ``lambda = k``. ``preset="safe"``: ``lambda = 1`` while ``k > 0`` (``max(k, 1)``), 0 at
+``k = 0``. An ``imitation_coef`` given by the user is used as is: the preset's floor does not apply
+to it (``imitation_coef=0.5`` under ``"safe"`` gives ``lambda = 0.5``); give ``imitation_floor`` too to keep one.
+
 - ``imitation_floor``: lambda is at least this while the supervisor is in the blend (the paper's
   ``lambda <- k`` lets the learner drift off the supervisor exactly when it takes over).
 - ``imitation_release_k``: below this ``k`` the floor fades in proportion to ``k`` (``floor * k /
@@ -30,12 +38,13 @@ overrides it. All of them act only while ``k > 0``: at ``k = 0`` the model is pl
 from typing import Any
 
 MECHANISMS = (
-    "imitation_floor", "q_filter", "critic_burn_in", "k_require_no_failure", "k_require_no_worse", "k_critic_check",
+    "imitation_coef", "imitation_floor", "q_filter", "critic_burn_in", "k_require_no_failure", "k_require_no_worse", "k_critic_check",
     "fallback_threshold", "normalize_q", "imitation_release_k",
 )
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {
+        "imitation_coef": "k",
         "imitation_floor": 0.0,
         "q_filter": False,
         "critic_burn_in": 0,
@@ -50,6 +59,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-worse
     # gate holds k while crashes are above the rate at the higher k's. Burn-in and the fallback did not pay for themselves there.
     "safe": {
+        "imitation_coef": "k",
         "imitation_floor": 1.0,
         "q_filter": True,
         "critic_burn_in": 0,
@@ -71,5 +81,8 @@ def resolve_preset(preset: str, **overrides: Any) -> dict[str, Any]:
     if unknown:
         raise TypeError(f"Not a hand-over mechanism: {sorted(unknown)}")
     settings = dict(PRESETS[preset])
-    settings.update({name: value for name, value in overrides.items() if value is not None})
+    given = {name: value for name, value in overrides.items() if value is not None}
+    if "imitation_coef" in given and "imitation_floor" not in given:
+        given["imitation_floor"] = 0.0  # a lambda the user chose is not overridden by the preset's floor
+    settings.update(given)
     return settings

@@ -66,8 +66,8 @@ def decay_due(
     if state.k <= k_min or state.episodes_since_decay < k_decay_every:
         return False
     recent_failures = state.recent_failures[-k_target_window:]
-    if k_require_no_failure and any(recent_failures):
-        return False
+    if k_require_no_failure and (len(recent_failures) < k_target_window or any(recent_failures)):
+        return False  # a full window of failure-free episodes first
     if k_require_no_worse and state.baseline_failure_rate is not None:
         if sum(recent_failures) / len(recent_failures) > state.baseline_failure_rate:
             return False

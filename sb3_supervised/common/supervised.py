@@ -1,108 +1,105 @@
 """What SupervisedDDPG and SupervisedTD3 share: acting with the blend, the supervised ``train()``,
-the pioneer and the hand-over. Mixed in front of SB3's ``TD3`` / ``DDPG`` so their code is reused.
+the pioneer, the hand-over, and the supervision keywords through the constructor, ``save`` and ``load``.
+Mixed in front of SB3's ``TD3`` so its code is reused (SupervisedDDPG is SupervisedTD3 with DDPG's settings).
 """
 
+import difflib
+import inspect
+import math
+import pathlib
 from typing import Any
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.noise import ActionNoise
-from stable_baselines3.common.type_aliases import MaybeCallback
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
 from sb3_supervised.common.blend import blend, supervised_actor_loss
 from sb3_supervised.common.buffers import SupervisedReplayBuffer
+from sb3_supervised.common.episodes import RunningEpisodes
+from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
 from sb3_supervised.common.pioneer import PioneerBuffer, train_pioneer
-from sb3_supervised.common.presets import resolve_preset
+from sb3_supervised.common.presets import MECHANISMS, resolve_preset
 from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
-from sb3_supervised.common.supervisor import Supervisor, load_supervisor
+from sb3_supervised.common.supervisor import Supervisor, check_actions, load_supervisor
+
+SupervisionStep = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def supervisor_spec_of(supervisor: Any) -> str | None:
+    """The string to save in place of a supervisor: its spec, or that of the Supervisor built from one."""
+    if isinstance(supervisor, str):
+        return supervisor
+    return supervisor.spec if isinstance(supervisor, Supervisor) else None
+
+
+def check_action_space(env: GymEnv | str | None) -> None:
+    """This package's error for a non-Box action space, before SB3's assertion."""
+    if env is None or isinstance(env, str):
+        return
+    action_space = getattr(env, "action_space", None)
+    if action_space is not None and not isinstance(action_space, spaces.Box):
+        raise ValueError(
+            f"Supervised RL blends continuous actions: the action space must be a gymnasium Box, not {action_space}. "
+            "Discrete actions cannot be blended; use a continuous version of the env (e.g. LunarLanderContinuous-v3)"
+        )
 
 
 class SupervisedMixin:
     """
-    Turns SB3's TD3 (and DDPG, TD3's special case) into the supervised method of DESIGN.md.
+    Turns SB3's TD3 (and DDPG, TD3's special case) into the supervised method of ``docs/design.md``.
 
-    Subclasses call :meth:`_init_supervision` between the base ``__init__`` (with
-    ``_init_setup_model=False``) and ``_setup_model``.
+    Subclasses call :meth:`_init_supervision` with the supervision keywords between the base
+    ``__init__`` (with ``_init_setup_model=False``) and ``_setup_model``.
     """
 
     supervisor: Supervisor | None
     pioneer: Any
 
-    def _init_supervision(
-        self,
-        supervisor: Any = None,
-        k: float = 1.0,
-        k_decay: float = 0.06,
-        k_decay_every: int = 4,
-        k_min: float = 0.0,
-        k_target_return: float | None = None,
-        k_target_window: int = 10,
-        imitation_coef: float | str = "k",
-        pioneer: bool = True,
-        pioneer_gradient_steps: int = 50,
-        pioneer_batch_size: int = 256,
-        pioneer_buffer_size: int = 50_000,
-        pioneer_threshold: float | None = None,
-        handover_states: int = 1000,
-        failure: Any = "auto",
-        preset: str = "safe",
-        imitation_floor: float | None = None,
-        q_filter: bool | None = None,
-        critic_burn_in: int | None = None,
-        k_require_no_failure: bool | None = None,
-        k_require_no_worse: bool | None = None,
-        k_critic_check: bool | None = None,
-        fallback_threshold: float | None = None,
-        normalize_q: bool | None = None,
-        imitation_release_k: float | None = None,
-    ) -> None:
-        check_unit_interval("k", k)
-        self.k_decay = check_unit_interval("k_decay", k_decay)
-        self.k_min = check_unit_interval("k_min", k_min)
-        if k_decay_every < 1 or k_target_window < 1:
-            raise ValueError(f"k_decay_every and k_target_window must be >= 1, got {k_decay_every}, {k_target_window}")
-        if imitation_coef != "k" and not (isinstance(imitation_coef, (int, float)) and imitation_coef >= 0):
-            raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {imitation_coef!r}")
-        self.supervisor = supervisor
-        self.supervisor_spec = supervisor if isinstance(supervisor, str) else None
-        self.k_decay_every = k_decay_every
-        self.k_target_return = k_target_return
-        self.k_target_window = k_target_window
-        self.imitation_coef = imitation_coef
-        self.use_pioneer = pioneer
-        self.pioneer_gradient_steps = pioneer_gradient_steps
-        self.pioneer_batch_size = pioneer_batch_size
-        self.handover_states = handover_states
-        self.failure = failure
-        self.preset = preset
-        mechanisms = resolve_preset(
-            preset,
-            imitation_floor=imitation_floor,
-            q_filter=q_filter,
-            critic_burn_in=critic_burn_in,
-            k_require_no_failure=k_require_no_failure,
-            k_require_no_worse=k_require_no_worse,
-            k_critic_check=k_critic_check,
-            fallback_threshold=fallback_threshold,
-            normalize_q=normalize_q,
-            imitation_release_k=imitation_release_k,
-        )
-        self.normalize_q = bool(mechanisms["normalize_q"])
-        self.imitation_floor = float(mechanisms["imitation_floor"])
-        self.imitation_release_k = check_unit_interval("imitation_release_k", float(mechanisms["imitation_release_k"]))
-        self.q_filter = bool(mechanisms["q_filter"])
-        self.critic_burn_in = int(mechanisms["critic_burn_in"])
-        self.k_require_no_failure = bool(mechanisms["k_require_no_failure"])
-        self.k_require_no_worse = bool(mechanisms["k_require_no_worse"])
-        self.k_critic_check = bool(mechanisms["k_critic_check"])
-        self.fallback_threshold = mechanisms["fallback_threshold"]
-        self.supervision_state = SupervisionState(k=float(k))
-        self.pioneer_buffer = PioneerBuffer(pioneer_buffer_size, -np.inf if pioneer_threshold is None else pioneer_threshold)
+    def _init_supervision(self, **keywords: Any) -> None:
+        unknown = set(keywords) - set(SUPERVISION_KEYWORDS)
+        assert not unknown, f"not supervision keywords: {sorted(unknown)}"
+        self.supervisor = keywords.get("supervisor")
+        self.supervisor_spec = supervisor_spec_of(self.supervisor)
+        self.supervision_state = SupervisionState(k=check_unit_interval("k", keywords.get("k", 1.0)))
+        self.supervision_given: list[str] = []
+        self._configure_supervision(keywords)
+        self.pioneer_buffer = PioneerBuffer(self.pioneer_buffer_size, self.pioneer_threshold)
+        self.running_episodes: RunningEpisodes | None = None
         self._supervisor_cache: tuple[Any, np.ndarray] | None = None
-        self._supervision_step: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.last_supervision_step: SupervisionStep | None = None
+
+    def _configure_supervision(self, given: dict[str, Any]) -> None:
+        """
+        Set the attribute of every supervision keyword: from ``given`` (validated), else the value in
+        force (after ``load``), else the default. Mechanisms the user never gave follow the preset.
+        """
+        values = {
+            name: given[name] if name in given else getattr(self, name, keyword.default)
+            for name, keyword in SUPERVISION_KEYWORDS.items()
+            if name not in ("supervisor", "k")
+        }
+        explicit = set(self.supervision_given) | {name for name in MECHANISMS if given.get(name) is not None}
+        explicit -= {name for name in MECHANISMS if name in given and given[name] is None}
+        values.update(resolve_preset(values["preset"], **{name: values[name] if name in explicit else None for name in MECHANISMS}))
+        check_unit_interval("k_decay", values["k_decay"])
+        check_unit_interval("k_min", values["k_min"])
+        for name in ("k_decay_every", "k_target_window", "pioneer_batch_size", "pioneer_buffer_size", "handover_states"):
+            if int(values[name]) < 1:
+                raise ValueError(f"{name} must be >= 1, got {values[name]}")
+        coef = values["imitation_coef"]
+        if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
+            raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")
+        check_unit_interval("imitation_release_k", values["imitation_release_k"])
+        if values["fallback_threshold"] is not None and math.isinf(values["fallback_threshold"]):
+            values["fallback_threshold"] = None
+        for name, value in values.items():
+            setattr(self, name, value)
+        self.supervision_given = sorted(explicit)
 
     @property
     def k(self) -> float:
@@ -115,8 +112,7 @@ class SupervisedMixin:
 
     @property
     def imitation_lambda(self) -> float:
-        """lambda of the actor loss: the current k by default (the paper's ``lambda <- k``),
-        at least ``imitation_floor`` while ``k > 0`` (faded by ``k / imitation_release_k`` below that k)."""
+        """lambda of the actor loss at the current k (the table in :mod:`sb3_supervised.common.presets`)."""
         lam = self.k if self.imitation_coef == "k" else float(self.imitation_coef)
         if self.k <= 0:
             return lam
@@ -126,12 +122,13 @@ class SupervisedMixin:
         return max(lam, floor)
 
     def _setup_model(self) -> None:
+        overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
+        if overrides:
+            self._apply_load_overrides(overrides)
         if self.replay_buffer_class not in (None, SupervisedReplayBuffer):
             raise ValueError(f"{type(self).__name__} needs its own SupervisedReplayBuffer, not {self.replay_buffer_class}")
         if self.n_steps > 1:
             raise NotImplementedError("n-step returns are not supported with a supervisor yet")
-        if "k" in self.__dict__:  # `load(..., k=...)` sets the attribute: route it to the state
-            self.k = self.__dict__.pop("k")
         self.replay_buffer_class = SupervisedReplayBuffer
         super()._setup_model()  # type: ignore[misc]
         self.pioneer = None
@@ -143,24 +140,80 @@ class SupervisedMixin:
             )
             self.pioneer.set_training_mode(False)
         spec = self.supervisor if self.supervisor is not None else self.supervisor_spec
-        if isinstance(spec, str):
-            self.supervisor_spec = spec
         self.supervisor = None if spec is None else load_supervisor(spec, self.observation_space, self.action_space)
+        self.supervisor_spec = supervisor_spec_of(spec)
         self._supervisor_cache = None
+
+    def _apply_load_overrides(self, overrides: dict[str, Any]) -> None:
+        """``load(path, **kwargs)``: each supervision keyword takes effect as it would in the constructor."""
+        if "supervisor" in overrides:
+            self.supervisor = overrides["supervisor"]
+            self.supervisor_spec = supervisor_spec_of(self.supervisor)
+        self._configure_supervision(overrides)
+        if "k" in overrides:
+            self.k = overrides["k"]
+        if "pioneer_buffer_size" in overrides or "pioneer_threshold" in overrides:
+            self.pioneer_buffer.reconfigure(self.pioneer_buffer_size, overrides.get("pioneer_threshold"))
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls,
+        path: str | pathlib.Path,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ):
+        """
+        SB3's ``load``. A supervision keyword given here takes effect exactly as in the constructor
+        (``preset`` re-resolves the mechanisms not given explicitly, ``use_pioneer`` adds or drops the
+        pioneer, ``pioneer_buffer_size`` resizes ``R_p``, ``k`` sets k); any other keyword must be a
+        constructor keyword, else it is refused (SB3 would set it as an attribute and ignore it).
+        """
+        known = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env", "_init_setup_model"}
+        unknown = [name for name in kwargs if name not in known]
+        if unknown:
+            hints = {name: difflib.get_close_matches(name, sorted(known), n=1) for name in unknown}
+            details = ", ".join(f"{name!r}" + (f" (did you mean {hint[0]!r}?)" if hint else "") for name, hint in hints.items())
+            raise TypeError(f"{cls.__name__}.load() got keywords that are not constructor keywords: {details}")
+        overrides = {name: kwargs.pop(name) for name in list(kwargs) if name in SUPERVISION_KEYWORDS}
+        return super().load(  # type: ignore[misc]
+            path, env, device, custom_objects, print_system_info, force_reset, _supervision_overrides=overrides, **kwargs
+        )
+
+    def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: th.device | str = "auto") -> None:
+        """SB3's, tolerating a pioneer added or dropped by ``load(use_pioneer=...)``: a new one starts as the loaded actor."""
+        if isinstance(load_path_or_dict, dict):
+            params = dict(load_path_or_dict)
+            has_pioneer = "pioneer" in params
+            if self.pioneer is None:
+                params = {name: value for name, value in params.items() if not name.startswith("pioneer")}
+            elif not has_pioneer:
+                exact_match = False
+            super().set_parameters(params, exact_match=exact_match, device=device)  # type: ignore[misc]
+            if self.pioneer is not None and not has_pioneer:
+                self.pioneer.load_state_dict(self.actor.state_dict())
+            return
+        super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)  # type: ignore[misc]
 
     # -- acting -----------------------------------------------------------------------------
 
-    def _supervise(self, raw_obs: np.ndarray) -> np.ndarray:
-        """Scaled, clipped ``mu_s`` on raw observations; zeros when there is no supervisor (k = 0 only)."""
+    def supervise(self, raw_obs: np.ndarray) -> np.ndarray:
+        """Scaled, clipped ``mu_s`` on a batch of raw observations; zeros when there is no supervisor (k = 0 only)."""
         if self.supervisor is None:
             return np.zeros((len(raw_obs), *self.action_space.shape), dtype=np.float32)
         actions = self.supervisor(raw_obs)
-        if not np.all(np.isfinite(actions)):
-            raise ValueError(f"Supervisor {self.supervisor} returned NaN or inf actions at step {self.num_timesteps}")
+        check_actions(self.supervisor, actions, len(raw_obs), self.action_space, when=f" at step {self.num_timesteps}")
         return np.clip(self.policy.scale_action(actions), -1.0, 1.0).astype(np.float32)
 
     def _raw_last_obs(self) -> np.ndarray:
         return self._last_original_obs if self._vec_normalize_env is not None else self._last_obs
+
+    def raw_rewards(self, rewards: np.ndarray) -> np.ndarray:
+        """The env's own rewards of the last step (unnormalised under ``VecNormalize``)."""
+        return self._vec_normalize_env.get_original_reward() if self._vec_normalize_env is not None else rewards
 
     def _sample_action(
         self,
@@ -169,31 +222,32 @@ class SupervisedMixin:
         n_envs: int = 1,
     ) -> tuple[np.ndarray, np.ndarray]:
         """
-        Executed action ``clip(k mu_s(s) + (1 - k) mu_a(s) + noise)``, from the very first step.
+        Executed action ``clip(shield(k mu_s(s) + (1 - k) mu_a(s) + noise))``, from the very first step.
 
         SB3's uniform warm-up is kept only at ``k = 0`` (plain DDPG): random actions are the
-        unsafe trials the supervisor is there to prevent.
+        unsafe trials the supervisor is there to prevent. The fallback shield (``fallback_threshold``)
+        bounds what is executed, exploration noise included.
         """
         if self._supervisor_cache is not None and self._supervisor_cache[0] is self._last_obs:
             supervisor_action = self._supervisor_cache[1]
         else:
-            supervisor_action = self._supervise(self._raw_last_obs())
+            supervisor_action = self.supervise(self._raw_last_obs())
         if self.k == 0.0 and self.num_timesteps < learning_starts:
             learner_unscaled = np.array([self.action_space.sample() for _ in range(n_envs)])
         else:
             learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)
         learner_action = self.policy.scale_action(learner_unscaled)
-        combined = blend(self.k, supervisor_action, learner_action)
+        combined = blend(self.k, supervisor_action, learner_action)  # mu_c(s) = k mu_s(s) + (1 - k) mu_a(s)
+        scaled_action = combined if action_noise is None else combined + action_noise()
         if self.fallback_threshold is not None and self.k > 0:
-            # project onto the box of half-width `fallback_threshold` around the supervisor's action
+            # shield: project the executed action onto the box of half-width `fallback_threshold` around mu_s(s)
             bound = self.fallback_threshold
-            departs = np.abs(combined - supervisor_action).max(axis=1) > bound
-            combined = supervisor_action + np.clip(combined - supervisor_action, -bound, bound)
+            departs = np.abs(scaled_action - supervisor_action).max(axis=1) > bound
+            scaled_action = supervisor_action + np.clip(scaled_action - supervisor_action, -bound, bound)
             self.supervision_state.fallbacks += int(departs.sum())
-        scaled_action = combined
-        if action_noise is not None:
-            scaled_action = np.clip(combined + action_noise(), -1, 1)
-        self._supervision_step = (self._raw_last_obs(), supervisor_action, combined)
+        if action_noise is not None or self.fallback_threshold is not None:
+            scaled_action = np.clip(scaled_action, -1, 1)
+        self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined)
         return self.policy.unscale_action(scaled_action), scaled_action
 
     def _store_transition(
@@ -207,16 +261,16 @@ class SupervisedMixin:
     ) -> None:
         """Compute ``mu_s(s')`` once (at the terminal observation where an episode ended) and store it."""
         raw_new_obs = self._vec_normalize_env.get_original_obs() if self._vec_normalize_env is not None else new_obs
-        new_supervisor_action = self._supervise(raw_new_obs)
+        new_supervisor_action = self.supervise(raw_new_obs)
         next_supervisor_action = new_supervisor_action.copy()
         ended = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
         if ended:
             terminal = np.stack([infos[i]["terminal_observation"] for i in ended])
             if self._vec_normalize_env is not None:  # SB3 hands terminal observations over normalised
                 terminal = self._vec_normalize_env.unnormalize_obs(terminal)
-            next_supervisor_action[ended] = self._supervise(terminal)
-        assert self._supervision_step is not None
-        replay_buffer.set_supervisor_actions(self._supervision_step[1], next_supervisor_action)
+            next_supervisor_action[ended] = self.supervise(terminal)
+        assert self.last_supervision_step is not None
+        replay_buffer.set_supervisor_actions(self.last_supervision_step[1], next_supervisor_action)
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)  # type: ignore[misc]
         self._supervisor_cache = (new_obs, new_supervisor_action)
 
@@ -254,14 +308,18 @@ class SupervisedMixin:
             progress_bar=progress_bar,
         )
 
-    def _setup_learn(self, total_timesteps: int, callback: MaybeCallback = None, *args: Any, **kwargs: Any):
+    def _setup_learn(self, total_timesteps: int, callback: MaybeCallback = None, reset_num_timesteps: bool = True, *args: Any, **kwargs: Any):
         if self.supervisor is None and self.k > 0:
             raise ValueError(
                 f"{type(self).__name__} needs a supervisor to learn with k = {self.k}: pass supervisor= "
                 "to the constructor, or again to load() when it was an object"
             )
         self._supervisor_cache = None
-        return super()._setup_learn(total_timesteps, callback, *args, **kwargs)  # type: ignore[misc]
+        env_restarts = reset_num_timesteps or self._last_obs is None  # SB3 resets the env exactly then
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, *args, **kwargs)  # type: ignore[misc]
+        if env_restarts or self.running_episodes is None or self.running_episodes.n_envs != self.n_envs:
+            self.running_episodes = RunningEpisodes(self.n_envs)  # episodes in progress were cut off by the reset
+        return result
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """TD3's update with the combined policy in the critic target and in the actor loss."""
@@ -344,7 +402,7 @@ class SupervisedMixin:
 
     def _recent_states(self) -> tuple[th.Tensor, th.Tensor] | None:
         """The last ``handover_states`` states (normalised) and their scaled supervisor actions, as tensors."""
-        raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)
+        raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)  # type: ignore[attr-defined]
         if len(raw_obs) == 0:
             return None
         obs = th.as_tensor(self._normalize_obs(raw_obs), dtype=th.float32, device=self.device)
@@ -386,7 +444,7 @@ class SupervisedMixin:
     # -- saving -----------------------------------------------------------------------------
 
     def _excluded_save_params(self) -> list[str]:
-        return super()._excluded_save_params() + ["supervisor", "pioneer", "_supervisor_cache", "_supervision_step"]  # type: ignore[misc]
+        return super()._excluded_save_params() + ["supervisor", "pioneer", "_supervisor_cache", "last_supervision_step"]  # type: ignore[misc]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, torch_variables = super()._get_torch_save_params()  # type: ignore[misc]

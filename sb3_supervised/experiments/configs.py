@@ -41,11 +41,11 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         Method("td3", "TD3 (no supervisor)", "TD3"),
         Method("supervisor", f"{quality} supervisor alone", None, good),
         _supervised("paper", f"paper: {quality} supervisor + pioneer", good, **schedule),
-        _supervised("paper_no_pioneer", f"paper: {quality} supervisor, no pioneer", good, pioneer=False, **schedule),
+        _supervised("paper_no_pioneer", f"paper: {quality} supervisor, no pioneer", good, use_pioneer=False, **schedule),
         _supervised("safe", f"safe default: {quality} supervisor", good, preset="safe", **schedule),
         _supervised("safe+release", f"safe default, floor released below k = 0.05: {quality} supervisor", good, preset="safe",
                     imitation_release_k=0.05, **schedule),
-        _supervised("safe_no_pioneer", f"safe default: {quality} supervisor, no pioneer", good, preset="safe", pioneer=False, **schedule),
+        _supervised("safe_no_pioneer", f"safe default: {quality} supervisor, no pioneer", good, preset="safe", use_pioneer=False, **schedule),
         # the ablation: the paper preset plus one mechanism at a time
         _supervised("paper+floor", "paper + imitation floor 1", good, imitation_floor=1.0, **schedule),
         _supervised("paper+qfilter", "paper + Q-filtered imitation, floor 1", good, imitation_floor=1.0, q_filter=True, **schedule),

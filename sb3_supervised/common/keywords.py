@@ -1,0 +1,85 @@
+"""The supervision keywords, written once: name, default and meaning.
+
+This table feeds the docstrings of :class:`~sb3_supervised.SupervisedDDPG` and
+:class:`~sb3_supervised.SupervisedTD3` (their signatures are checked against it by a test), the
+presets (a ``None`` default means "the preset's value"), ``load(**kwargs)`` and the check of a zoo
+hyperparameter file. Every keyword is an attribute of the model under the same name, holding the
+value in force (a preset's value already resolved).
+"""
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Keyword:
+    """One supervision keyword: its default and the docstring line that explains it."""
+
+    default: Any
+    doc: str
+
+
+SUPERVISION_KEYWORDS: dict[str, Keyword] = {
+    "supervisor": Keyword(
+        None,
+        "the supervisor ``mu_s``: a callable on a batch of raw observations, an SB3 model or policy, a path to a saved "
+        "SB3 zip, ``\"builtin:<name>\"`` or ``\"zoo:<run folder>\"``. String specs (and Supervisor objects built from one) "
+        "are saved with the model; other objects must be passed again to ``load``",
+    ),
+    "k": Keyword(1.0, "initial combination factor ``k`` (the supervisor's weight in the executed action), in [0, 1]"),
+    "k_decay": Keyword(0.06, "fraction of ``k`` removed at each decay step (``k <- k (1 - k_decay)``), in [0, 1]"),
+    "k_decay_every": Keyword(4, "finished episodes (counted over all envs) between decay steps"),
+    "k_min": Keyword(0.0, "``k`` never drops below this"),
+    "k_target_return": Keyword(None, "if set, decay only while the mean return of the last ``k_target_window`` episodes reaches it"),
+    "k_target_window": Keyword(10, "episodes averaged by ``k_target_return`` and by the failure gates (which wait for a full window)"),
+    "imitation_coef": Keyword(
+        None,
+        "weight ``lambda`` of the imitation term: ``\"k\"`` (the paper's ``lambda = k``) or a float >= 0 (None: the preset's, "
+        "``\"k\"`` in both). A value given here is used as is: the preset's ``imitation_floor`` then applies only if given too",
+    ),
+    "use_pioneer": Keyword(True, "train a pioneer and hand over to it when ``k`` drops"),
+    "pioneer_gradient_steps": Keyword(50, "pioneer gradient steps in its fit before each decay of ``k``"),
+    "pioneer_batch_size": Keyword(256, "minibatch size of the pioneer's fit"),
+    "pioneer_buffer_size": Keyword(50_000, "transitions kept in the pioneer buffer ``R_p``"),
+    "pioneer_threshold": Keyword(None, "initial return threshold ``r_p`` of ``R_p`` (None: accept every episode until it is full)"),
+    "handover_states": Keyword(1000, "recent states (over all envs) on which the hand-over jump and the critic check are measured"),
+    "failure": Keyword(
+        "auto",
+        "what counts as a training failure: ``\"auto\"``, ``\"negative_return\"``, ``\"terminated\"``, ``\"cost\"``, "
+        "``\"not_success\"`` or a callable ``(episode_return, terminated, info) -> bool`` (see :mod:`sb3_supervised.common.safety`)",
+    ),
+    "preset": Keyword("safe", "defaults of the hand-over mechanisms below: ``\"safe\"`` (ours) or ``\"paper\"`` (the paper exactly)"),
+    "imitation_floor": Keyword(None, "``lambda`` is at least this while ``k > 0``"),
+    "imitation_release_k": Keyword(None, "below this ``k`` the floor fades as ``floor * k / imitation_release_k`` (0: never)"),
+    "q_filter": Keyword(None, "imitate only where the critic rates the supervisor's action at least as high as the executed blend"),
+    "critic_burn_in": Keyword(None, "gradient steps in which the actor only imitates the supervisor"),
+    "k_require_no_failure": Keyword(None, "lower ``k`` only after ``k_target_window`` episodes in a row without a failure"),
+    "k_require_no_worse": Keyword(
+        None,
+        "lower ``k`` only while the failure rate of the last ``k_target_window`` episodes is at most the rate of all "
+        "episodes before the previous decay",
+    ),
+    "k_critic_check": Keyword(None, "hold ``k`` when the critic predicts the next blend scores lower on recent states"),
+    "fallback_threshold": Keyword(
+        None,
+        "while ``k > 0``, the executed action (exploration noise included) is kept within this distance of the supervisor's, "
+        "per dimension in the scaled space; ``inf`` turns a preset's fallback off",
+    ),
+    "normalize_q": Keyword(None, "divide the actor's Q term by its batch mean ``|Q|`` (TD3+BC) while ``k > 0``"),
+}
+
+
+def supervision_docstring(indent: str = "    ") -> str:
+    """The ``:param name: ...`` lines of every supervision keyword, in SB3's docstring format."""
+    lines = []
+    for name, keyword in SUPERVISION_KEYWORDS.items():
+        default = "" if keyword.default is None else f" (default: ``{keyword.default!r}``)"
+        lines.append(f"{indent}:param {name}: {keyword.doc}{default}")
+    return "\n".join(lines)
+
+
+def document_supervision(cls: type) -> type:
+    """Class decorator: put the supervision keywords' docs where the docstring says ``{supervision_params}``."""
+    assert cls.__doc__ is not None and "{supervision_params}" in cls.__doc__
+    cls.__doc__ = cls.__doc__.replace("    {supervision_params}", supervision_docstring())
+    return cls
