@@ -115,7 +115,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        check_action_space(env)
+        env = check_action_space(env, verbose)  # type: ignore[assignment]
         TD3.__init__(  # explicitly: SupervisedDDPG puts DDPG between this class and TD3, as SB3's DDPG subclasses TD3
             self,
             policy=policy,

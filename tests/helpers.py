@@ -39,3 +39,26 @@ def zero_supervisor(obs: np.ndarray) -> np.ndarray:
 def half_supervisor(obs: np.ndarray) -> np.ndarray:
     """Constant action 1.0 in env units: 0.5 in the scaled space of a [-2, 2] Box."""
     return np.ones((len(obs), 2), dtype=np.float32)
+
+
+class ActionRewardEnv(FixedLengthEnv):
+    """FixedLengthEnv whose reward is ``-sum |action - 1|``: the return tells which controller acted."""
+
+    def step(self, action):
+        obs, _, terminated, truncated, info = super().step(action)
+        return obs, -float(np.abs(np.asarray(action) - 1.0).sum()), terminated, truncated, info
+
+
+class InfoEnv(FixedLengthEnv):
+    """FixedLengthEnv whose last step's info carries ``info`` and every step's info ``cost`` (if given)."""
+
+    def __init__(self, info: dict | None = None, cost: float | None = None, **kwargs):
+        super().__init__(**kwargs)
+        self.info, self.cost = info or {}, cost
+
+    def step(self, action):
+        obs, reward, terminated, truncated, _ = super().step(action)
+        info = dict(self.info) if terminated else {}
+        if self.cost is not None:
+            info["cost"] = self.cost if self.t == 2 else 0.0
+        return obs, reward, terminated, truncated, info

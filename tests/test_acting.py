@@ -7,7 +7,7 @@ from stable_baselines3.common.logger import configure
 
 from sb3_supervised import CombinedPolicy, SupervisedDDPG
 
-from .helpers import TINY, FixedLengthEnv, half_supervisor
+from .helpers import TINY, ActionRewardEnv, FixedLengthEnv, half_supervisor
 
 
 def test_warm_up_executes_the_supervisor_at_k_one():
@@ -32,8 +32,22 @@ def test_predict_is_the_learner_and_combined_policy_the_blend():
     expected = model.policy.unscale_action(0.4 * 0.5 + 0.6 * model.policy.scale_action(learner))
     np.testing.assert_allclose(CombinedPolicy(model).predict(obs)[0], expected, atol=1e-6)
     np.testing.assert_allclose(CombinedPolicy(model, k=1.0).predict(obs[None])[0], [[1.0, 1.0]], atol=1e-6)
-    mean, _ = evaluate_policy(CombinedPolicy(model, k=1.0), FixedLengthEnv(reward=2.0), n_eval_episodes=2)
-    assert mean == pytest.approx(10.0)
+    # the env pays -|a - 1| per dimension: only the supervisor (action 1) scores 0
+    supervisor_return, _ = evaluate_policy(CombinedPolicy(model, k=1.0), ActionRewardEnv(), n_eval_episodes=2)
+    assert supervisor_return == pytest.approx(0.0, abs=1e-5)
+    learner_return, _ = evaluate_policy(model, ActionRewardEnv(), n_eval_episodes=2)
+    assert learner_return < -0.5
+
+
+def test_combined_policy_without_the_supervisor_raises(tmp_path):
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.4, **TINY)
+    model.save(tmp_path / "model")
+    loaded = SupervisedDDPG.load(tmp_path / "model")  # a callable supervisor is not saved
+    with pytest.raises(ValueError, match=r"needs the model's supervisor.*load\(path, supervisor=\.\.\.\)"):
+        CombinedPolicy(loaded)
+    CombinedPolicy(loaded, k=0.0).predict(np.zeros(3, dtype=np.float32))  # the learner alone needs none
+    again = SupervisedDDPG.load(tmp_path / "model", supervisor=half_supervisor)
+    np.testing.assert_allclose(CombinedPolicy(again).predict(np.zeros(3, np.float32))[0], CombinedPolicy(model).predict(np.zeros(3, np.float32))[0])
 
 
 def test_logged_keys(tmp_path):

@@ -59,7 +59,7 @@ def test_saved_model_for_another_observation_space(tmp_path):
 
 
 def test_discrete_action_space():
-    with pytest.raises((AssertionError, ValueError), match="Box"):
+    with pytest.raises(ValueError, match="must be a gymnasium Box"):
         SupervisedDDPG("MlpPolicy", "CartPole-v1", supervisor=lambda obs: np.zeros(len(obs)))
     with pytest.raises(ValueError, match="must be a Box"):
         env = gym.make("CartPole-v1")
@@ -89,3 +89,56 @@ def test_no_supervisor_with_k_above_zero():
     model = make(supervisor=None)
     with pytest.raises(ValueError, match="needs a supervisor"):
         model.learn(10)
+
+
+def test_sb3_positional_order():
+    """(policy, env, learning_rate, buffer_size, ...) as in SB3: the third positional is the learning rate, not the supervisor."""
+    from sb3_supervised import SupervisedTD3
+
+    for algo in (SupervisedDDPG, SupervisedTD3):
+        model = algo("MlpPolicy", FixedLengthEnv(), 3e-4, 5_000, supervisor=half_supervisor)
+        assert model.learning_rate == 3e-4 and model.buffer_size == 5_000 and model.supervisor is not None
+
+
+def test_load_supervisor_takes_an_env():
+    env = gym.make("LunarLanderContinuous-v3")
+    supervisor = load_supervisor("builtin:lunar_lander", env)
+    assert supervisor(np.zeros((3, 8), np.float32)).shape == (3, 2)
+    from stable_baselines3.common.env_util import make_vec_env
+
+    load_supervisor("builtin:lunar_lander", make_vec_env("LunarLanderContinuous-v3", n_envs=2))
+
+
+def test_builtin_on_the_wrong_env_names_its_env():
+    with pytest.raises(ValueError, match=r"builtin:lunar_lander.*made for LunarLanderContinuous-v3.*shape \(8,\).*\(3,\)"):
+        make(supervisor="builtin:lunar_lander")
+
+
+def test_misspelt_prefix_lists_the_accepted_forms():
+    with pytest.raises(ValueError, match="Unknown supervisor spec prefix 'bultin:'") as error:
+        make(supervisor="bultin:lunar_lander")
+    for form in ("'builtin:<name>'", "'zoo:<rl_zoo3 run folder>'", ".zip", "a callable", "an SB3 model", "'lunar_lander'"):
+        assert form in str(error.value), form
+
+
+def test_missing_relative_path_shows_the_absolute_path(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(FileNotFoundError, match=str(tmp_path / "models" / "nope.zip")):
+        make(supervisor="models/nope.zip")
+
+
+def test_discrete_action_space_gets_this_packages_message():
+    with pytest.raises(ValueError, match=r"must be a gymnasium Box, not Discrete\(2\).*continuous version"):
+        SupervisedDDPG("MlpPolicy", gym.make("CartPole-v1"), supervisor=lambda obs: np.zeros(len(obs)))
+
+
+def test_supervisor_whose_output_shape_changes_is_named():
+    calls = []
+
+    def shifty(obs):
+        calls.append(1)
+        return np.zeros((len(obs), 2 if len(calls) < 4 else 3), dtype=np.float32)
+
+    model = make(supervisor=shifty)
+    with pytest.raises(ValueError, match=r"Supervisor .*shifty.* returned actions of shape \(1, 3\) for 1 observations at step \d+"):
+        model.learn(20)

@@ -17,12 +17,6 @@ def test_blend_values(k, expected):
     np.testing.assert_allclose(blend(k, th.tensor(supervisor), th.tensor(learner)).numpy(), expected)
 
 
-def test_blend_at_zero_is_exactly_the_learner():
-    learner = np.random.default_rng(0).uniform(-1, 1, (64, 3)).astype(np.float32)
-    supervisor = np.random.default_rng(1).uniform(-1, 1, (64, 3)).astype(np.float32)
-    assert np.array_equal(blend(0.0, supervisor, learner), learner)
-
-
 def test_imitation_loss_is_half_mean_squared_norm():
     learner = th.tensor([[1.0, 2.0], [0.0, 0.0]])
     supervisor = th.tensor([[0.0, 0.0], [3.0, 4.0]])

@@ -128,13 +128,15 @@ def test_no_failure_gate_in_training(failure, expected_k):
 def test_critic_check_by_hand_and_holding():
     model = make(k_critic_check=True, k_decay_every=2, use_pioneer=False)
     model.learn(10)
-    obs, supervisor_action = model.replay_buffer.recent(1000)
-    obs_t, sup_t = th.as_tensor(obs), th.as_tensor(supervisor_action)
-    with th.no_grad():
-        learner = model.actor(obs_t)
-        q_now = model.critic.q1_forward(obs_t, model.k * sup_t + (1 - model.k) * learner).mean().item()
-        q_next = model.critic.q1_forward(obs_t, 0.5 * sup_t + 0.5 * learner).mean().item()
-    assert model.handover_predicted_worse(0.5) == (q_next < q_now - 0.01 * abs(q_now))
+    # a critic that scores an action by its distance to a target: the verdict is known without the code's formula
+    for target, worse in ((0.5, True), (-1.0, False)):  # mu_s = 0.5 (scaled): moving away from it / towards the learner
+        model.critic.q1_forward = lambda obs, action, target=target: -((action - target) ** 2).sum(dim=1, keepdim=True)
+        with th.no_grad():
+            learner = model.actor(th.as_tensor(model.replay_buffer.recent(1000)[0]))
+        assert (learner < 0.5).all()  # so lowering k moves the blend from 0.5 towards the learner, away from 0.5
+        if target == -1.0:
+            assert (learner > -1.0).all()  # and towards -1
+        assert model.handover_predicted_worse(0.5) is worse
     k = model.k
     model.handover_predicted_worse = lambda k_next: True
     model.learn(20, reset_num_timesteps=False)
@@ -167,11 +169,55 @@ def test_fallback_executes_the_supervisor_where_the_blend_departs():
     wide.learn(20)
     assert wide.supervision_state.fallbacks == 0
     assert not np.allclose(wide.replay_buffer.actions[:20, 0], 0.5)
-    # in between, the executed action is the blend projected onto the box around the supervisor
-    box = make(fallback_threshold=0.05, k=0.5, k_decay=0.0, learning_starts=1000)
-    box.learn(20)
-    rb = box.replay_buffer
-    learner = box.policy.scale_action(box.predict(rb.observations[:20, 0], deterministic=True)[0])
-    expected = 0.5 + np.clip(0.5 * 0.5 + 0.5 * learner - 0.5, -0.05, 0.05)
-    np.testing.assert_allclose(rb.actions[:20, 0], expected, atol=1e-6)
-    assert box.supervision_state.fallbacks == int((np.abs(0.5 * learner - 0.25) > 0.05).any(axis=1).sum())
+
+
+@pytest.mark.parametrize("preset", ["safe", "paper"])
+def test_imitation_lambda_at_each_k(preset):
+    """The preset supplies lambda's rule; an imitation_coef the user gives is used as is (it was dead under "safe")."""
+    cases = {  # imitation_coef given -> lambda at k = 0.5, 0.01, 0
+        None: {"safe": (1.0, 1.0, 0.0), "paper": (0.5, 0.01, 0.0)},
+        0.0: {"safe": (0.0, 0.0, 0.0), "paper": (0.0, 0.0, 0.0)},
+        0.5: {"safe": (0.5, 0.5, 0.5), "paper": (0.5, 0.5, 0.5)},
+        "k": {"safe": (0.5, 0.01, 0.0), "paper": (0.5, 0.01, 0.0)},
+    }
+    for coef, expected in cases.items():
+        model = make(preset=preset, imitation_coef=coef)
+        lambdas = []
+        for k in (0.5, 0.01, 0.0):
+            model.k = k
+            lambdas.append(model.imitation_lambda)
+        assert tuple(lambdas) == pytest.approx(expected[preset]), coef
+    both = make(preset=preset, imitation_coef=0.2, imitation_floor=0.7, k=0.5)
+    assert both.imitation_lambda == 0.7  # a floor given too is kept
+
+
+def test_imitation_coef_changes_training_under_the_default_preset():
+    actors = []
+    for coef in (0.0, 0.5):
+        model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, imitation_coef=coef, k_decay=0.0, seed=0,
+                               **{**TINY, "preset": "safe"})  # fmt: skip
+        model.learn(60)
+        actors.append(model.actor.state_dict())
+    assert any(not th.equal(actors[0][name], actors[1][name]) for name in actors[0])
+
+
+def test_fallback_bounds_the_executed_action_noise_included():
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    noise = NormalActionNoise(np.zeros(2), 0.5 * np.ones(2))
+    model = make(fallback_threshold=0.1, k=0.5, k_decay=0.0, learning_starts=1000, action_noise=noise)
+    model.learn(100)
+    executed = model.replay_buffer.actions[:100, 0]
+    supervisor = model.replay_buffer.supervisor_actions[:100, 0]  # 0.5 in the scaled space
+    assert np.abs(executed - supervisor).max() <= 0.1 + 1e-6
+    assert np.abs(executed - supervisor).max() > 0.09  # the noise did push against the box
+
+
+def test_no_failure_gate_waits_for_a_full_window():
+    state = SupervisionState(k=1.0)
+    for _ in range(4):
+        state.record_episode(1.0, False, window=10)
+    assert not decay_due(state, 4, 0.0, None, 10, k_require_no_failure=True)  # 4 failure-free episodes, window 10
+    for _ in range(6):
+        state.record_episode(1.0, False, window=10)
+    assert decay_due(state, 4, 0.0, None, 10, k_require_no_failure=True)

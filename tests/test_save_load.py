@@ -1,5 +1,6 @@
 """A saved model reloads with its k, pioneer, optimiser and schedule state, and keeps training from there."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -63,3 +64,74 @@ def test_supervisor_object_is_never_pickled(tmp_path):
     assert loaded.predict(np.zeros(3, dtype=np.float32))[0].shape == (2,)  # predict needs no supervisor
     with pytest.raises(ValueError, match="needs a supervisor"):
         loaded.learn(10)
+
+
+def test_resume_mid_episode_sees_whole_episodes():
+    """learn(); learn(reset_num_timesteps=False) mid-episode: the schedule records 5, 5, 5 as Monitor does (not 5, 3, 5)."""
+    from stable_baselines3.common.monitor import Monitor
+
+    env = Monitor(FixedLengthEnv(length=5))
+    model = SupervisedDDPG("MlpPolicy", env, supervisor=half_supervisor, k_decay=0.0, k_target_window=10, pioneer_batch_size=4, seed=0, **TINY)
+    model.learn(7)  # one episode and 2 steps into the second
+    model.learn(8, reset_num_timesteps=False)  # the second episode goes on: 3 more steps, then a third of 5
+    assert env.get_episode_rewards() == [5.0, 5.0, 5.0]
+    assert model.supervision_state.recent_returns == [5.0, 5.0, 5.0]
+    assert sorted(model.pioneer_buffer.returns) == [5.0, 5.0, 5.0]
+    assert [len(obs) for obs, _, _ in model.pioneer_buffer.episodes] == [5, 5, 5]  # no partial episode in R_p
+
+
+def test_checkpoint_mid_episode_keeps_the_episode(tmp_path):
+    """Saved mid-episode and reloaded onto the same running env (force_reset=False), the episode goes on whole."""
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(length=5), supervisor=half_supervisor, k_decay=0.0, pioneer_batch_size=4, seed=0, **TINY)
+    model.learn(7)
+    model.save(tmp_path / "checkpoint")
+    loaded = SupervisedDDPG.load(tmp_path / "checkpoint", env=model.get_env(), supervisor=half_supervisor, force_reset=False)
+    loaded.learn(3, reset_num_timesteps=False)
+    assert loaded.supervision_state.recent_returns == [5.0, 5.0]
+    assert [len(obs) for obs, _, _ in loaded.pioneer_buffer.episodes] == [5, 5]
+    # with the default force_reset=True the env restarts, and so does the episode the schedule sees
+    restarted = SupervisedDDPG.load(tmp_path / "checkpoint", env=FixedLengthEnv(length=5), supervisor=half_supervisor)
+    restarted.learn(5, reset_num_timesteps=False)
+    assert restarted.supervision_state.recent_returns == [5.0, 5.0]
+
+
+def test_load_keywords_take_effect_as_in_the_constructor(tmp_path):
+    model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", q_filter=False, k_decay_every=1, pioneer_batch_size=8,
+                           policy_kwargs=dict(net_arch=[8]), learning_starts=20, batch_size=16, buffer_size=2_000, seed=0)  # fmt: skip
+    assert (model.preset, model.normalize_q, model.imitation_floor, model.q_filter) == ("safe", True, 1.0, False)
+    model.learn(400)  # two episodes of 200
+    model.save(tmp_path / "model")
+    assert len(model.pioneer_buffer) == 400
+
+    paper = SupervisedDDPG.load(tmp_path / "model", preset="paper")
+    # the mechanisms follow the new preset, except q_filter, which the user gave
+    assert (paper.preset, paper.normalize_q, paper.imitation_floor, paper.k_require_no_worse, paper.q_filter) == ("paper", False, 0.0, False, False)
+    assert paper.imitation_lambda == pytest.approx(paper.k)
+
+    no_pioneer = SupervisedDDPG.load(tmp_path / "model", env=gym.make("Pendulum-v1"), use_pioneer=False)
+    assert no_pioneer.use_pioneer is False and no_pioneer.pioneer is None
+    no_pioneer.learn(200, reset_num_timesteps=False)
+    assert no_pioneer.supervision_state.handovers == 3
+    no_pioneer.save(tmp_path / "no_pioneer")
+    again = SupervisedDDPG.load(tmp_path / "no_pioneer", use_pioneer=True)  # a pioneer added: it starts as the actor
+    assert state_dicts_equal(again.pioneer.state_dict(), again.actor.state_dict())
+
+    small = SupervisedDDPG.load(tmp_path / "model", pioneer_buffer_size=250, k=0.3)
+    assert small.pioneer_buffer_size == 250 and small.pioneer_buffer.capacity == 250
+    assert len(small.pioneer_buffer) == 200 and small.k == 0.3
+
+    with pytest.raises(TypeError, match=r"'pioneer' \(did you mean 'use_pioneer'\?\)"):
+        SupervisedDDPG.load(tmp_path / "model", pioneer=False)
+    with pytest.raises(ValueError, match="k_decay must be in"):
+        SupervisedDDPG.load(tmp_path / "model", k_decay=3.0)
+
+
+def test_supervisor_object_built_from_a_spec_is_saved_as_its_spec(tmp_path):
+    from sb3_supervised import load_supervisor
+
+    supervisor = load_supervisor("builtin:pendulum")
+    model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor=supervisor, seed=0, **TINY)
+    assert model.supervisor_spec == "builtin:pendulum"
+    model.save(tmp_path / "model")
+    loaded = SupervisedDDPG.load(tmp_path / "model")
+    assert loaded.supervisor is not None and loaded.supervisor.spec == "builtin:pendulum"

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
@@ -37,16 +38,16 @@ def supervisor_spec_of(supervisor: Any) -> str | None:
     return supervisor.spec if isinstance(supervisor, Supervisor) else None
 
 
-def check_action_space(env: GymEnv | str | None) -> None:
-    """This package's error for a non-Box action space, before SB3's assertion."""
-    if env is None or isinstance(env, str):
-        return
+def check_action_space(env: GymEnv | str | None, verbose: int = 0) -> GymEnv | None:
+    """The env (made from its id as SB3 would), after this package's error for a non-Box action space: before SB3's assertion."""
+    env = maybe_make_env(env, verbose) if env is not None else None
     action_space = getattr(env, "action_space", None)
     if action_space is not None and not isinstance(action_space, spaces.Box):
         raise ValueError(
             f"Supervised RL blends continuous actions: the action space must be a gymnasium Box, not {action_space}. "
             "Discrete actions cannot be blended; use a continuous version of the env (e.g. LunarLanderContinuous-v3)"
         )
+    return env
 
 
 class SupervisedMixin:

@@ -121,7 +121,7 @@ def _from_path(path: str, spec: str, vec_normalize_path: str | None = None) -> S
         path += ".zip"
     if not os.path.isfile(path):
         prefix = re.match(r"^([A-Za-z_]\w+):", spec)
-        if prefix and not os.path.exists(os.path.dirname(path) or "."):
+        if prefix:  # "bultin:..." rather than a file name with a colon
             raise ValueError(f"Unknown supervisor spec prefix {prefix.group(1) + ':'!r} in {spec!r}; accepted: {ACCEPTED_FORMS}")
         raise FileNotFoundError(
             f"Supervisor file not found: {os.path.abspath(path)!r} (from supervisor spec {spec!r}; relative paths are "
