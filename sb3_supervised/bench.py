@@ -61,18 +61,21 @@ def overhead_table(times: dict[str, list[float]], env_id: str, net: list[int], s
 
 
 def overhead(args: argparse.Namespace) -> None:
-    """Time the variants interleaved over ``args.repeats``; print the table, write it to ``args.markdown``, plot to ``args.plot``."""
+    """Time the variants interleaved over ``args.repeats``; print the table, write it to ``args.markdown``, plot it."""
     th.set_num_threads(1)
     variants = {
         BASELINE: (DDPG, {}),
         "SupervisedDDPG, default (safe preset, pioneer on)": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander"}),
         "SupervisedDDPG, pioneer off": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "use_pioneer": False}),
-        "SupervisedDDPG, paper preset, pioneer on": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "preset": "paper"}),
+        "SupervisedDDPG, paper preset, pioneer on": (
+            SupervisedDDPG,
+            {"supervisor": "builtin:lunar_lander", "preset": "paper"},
+        ),
     }
     times: dict[str, list[float]] = {name: [] for name in variants}
     for repeat in range(args.repeats):
         for name, (algo, kwargs) in variants.items():
-            times[name].append(_time_per_step(algo, args.steps, repeat, args.net, **kwargs))
+            times[name].append(_time_per_step(algo, args.steps, repeat, args.net, **kwargs))  # type: ignore[arg-type]
     markdown = overhead_table(times, ENV_ID, args.net, args.steps, args.repeats)
     print(markdown)
     if args.markdown:

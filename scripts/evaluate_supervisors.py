@@ -39,7 +39,9 @@ def resolve(name: str) -> Callable[[np.ndarray], np.ndarray]:
     return load_supervisor(f"builtin:{name}")
 
 
-def run_episodes(controller: Callable[[np.ndarray], np.ndarray], env_id: str, n_episodes: int, failure: str, first_seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def run_episodes(
+    controller: Callable[[np.ndarray], np.ndarray], env_id: str, n_episodes: int, failure: str, first_seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Returns and failure flags of ``n_episodes`` episodes, episode ``i`` reset with ``seed=first_seed + i``."""
     env = gym.make(env_id)
     returns, failures = [], []
@@ -62,7 +64,9 @@ def main() -> None:
     parser.add_argument("-n", "--episodes", type=int, default=100)
     args = parser.parse_args()
     torch.set_num_threads(1)  # the saved-model supervisors: one thread is fastest for batch-1 inference
-    names = args.names or [n for n in SUPERVISOR_ENVS if n in BUILTIN_SUPERVISORS or (n in BUILTIN_MODELS and os.path.exists(BUILTIN_MODELS[n]))]
+    names = args.names or [
+        n for n in SUPERVISOR_ENVS if n in BUILTIN_SUPERVISORS or (n in BUILTIN_MODELS and os.path.exists(BUILTIN_MODELS[n]))
+    ]
     print(f"{'supervisor':<24} {'env':<26} {'episodes':>8} {'mean':>9} {'std':>8} {'min':>9} {'failures':>9} {'time':>7}")
     for name in names:
         env_id, failure = SUPERVISOR_ENVS[name]

@@ -57,7 +57,9 @@ class KeepClosest(BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps % self.eval_every != 0:
             if time.time() - self.start > self.max_seconds:
-                print(f"wall-clock cap of {self.max_seconds:.0f} s reached at {self.num_timesteps} steps: stopping", flush=True)
+                print(
+                    f"wall-clock cap of {self.max_seconds:.0f} s reached at {self.num_timesteps} steps: stopping", flush=True
+                )
                 return False
             return True
         returns = evaluate(self.model, self.eval_env, self.eval_episodes)
@@ -70,7 +72,13 @@ class KeepClosest(BaseCallback):
             tmp = self.out[: -len(".zip")] + ".part.zip" if self.out.endswith(".zip") else self.out + ".part"
             self.model.save(tmp)
             os.replace(tmp, self.out if self.out.endswith(".zip") else self.out + ".zip")  # never a half-written zip
-        record = {"steps": self.num_timesteps, "eval_mean": round(mean, 1), "eval_std": round(std, 1), "wall_s": round(elapsed), "saved": saved}
+        record = {
+            "steps": self.num_timesteps,
+            "eval_mean": round(mean, 1),
+            "eval_std": round(std, 1),
+            "wall_s": round(elapsed),
+            "saved": saved,
+        }
         self.history.append(record)
         print(json.dumps(record), flush=True)
         if mean >= self.stop_at:
@@ -119,7 +127,9 @@ def main() -> None:
     print(f"TD3 HalfCheetah-v5 seed={args.seed} net_arch={args.net_arch} -> {args.out}", flush=True)
     model.learn(args.total_steps, callback=callback)
     best = min(callback.history, key=lambda r: abs(r["eval_mean"] - args.target)) if callback.history else None
-    print(f"done after {model.num_timesteps} steps, {time.time() - callback.start:.0f} s; saved checkpoint: {best}", flush=True)
+    print(
+        f"done after {model.num_timesteps} steps, {time.time() - callback.start:.0f} s; saved checkpoint: {best}", flush=True
+    )
 
 
 if __name__ == "__main__":

@@ -13,7 +13,9 @@ class FixedLengthEnv(gym.Env):
     Terminates (not truncates) at the end, so every episode ends the same way.
     """
 
-    def __init__(self, length: int = 5, reward: float = 1.0, offset: float = 0.0, obs_dim: int = 3, act_dim: int = 2, high: float = 2.0):
+    def __init__(
+        self, length: int = 5, reward: float = 1.0, offset: float = 0.0, obs_dim: int = 3, act_dim: int = 2, high: float = 2.0
+    ):
         self.length, self.reward, self.offset = length, reward, offset
         self.observation_space = spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
         self.action_space = spaces.Box(-high, high, (act_dim,), np.float32)

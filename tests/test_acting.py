@@ -11,14 +11,24 @@ from .helpers import TINY, ActionRewardEnv, FixedLengthEnv, half_supervisor
 
 
 def test_warm_up_executes_the_supervisor_at_k_one():
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay=0.0, seed=0, **{**TINY, "learning_starts": 1000})
+    model = SupervisedDDPG(
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay=0.0, seed=0, **{**TINY, "learning_starts": 1000}
+    )
     model.learn(50)
     np.testing.assert_array_equal(model.replay_buffer.actions[:50, 0], 0.5)  # never a uniform random action
 
 
 def test_executed_action_is_the_blend():
     k = 0.3
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=k, k_decay=0.0, seed=0, **{**TINY, "learning_starts": 1000})
+    model = SupervisedDDPG(
+        "MlpPolicy",
+        FixedLengthEnv(),
+        supervisor=half_supervisor,
+        k=k,
+        k_decay=0.0,
+        seed=0,
+        **{**TINY, "learning_starts": 1000},
+    )
     model.learn(20)
     rb = model.replay_buffer
     learner = model.policy.scale_action(model.predict(rb.observations[:20, 0], deterministic=True)[0])
@@ -47,17 +57,27 @@ def test_combined_policy_without_the_supervisor_raises(tmp_path):
         CombinedPolicy(loaded)
     CombinedPolicy(loaded, k=0.0).predict(np.zeros(3, dtype=np.float32))  # the learner alone needs none
     again = SupervisedDDPG.load(tmp_path / "model", supervisor=half_supervisor)
-    np.testing.assert_allclose(CombinedPolicy(again).predict(np.zeros(3, np.float32))[0], CombinedPolicy(model).predict(np.zeros(3, np.float32))[0])
+    np.testing.assert_allclose(
+        CombinedPolicy(again).predict(np.zeros(3, np.float32))[0], CombinedPolicy(model).predict(np.zeros(3, np.float32))[0]
+    )
 
 
 def test_logged_keys(tmp_path):
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay_every=2, pioneer_batch_size=8, seed=0, **TINY)
+    model = SupervisedDDPG(
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay_every=2, pioneer_batch_size=8, seed=0, **TINY
+    )
     model.set_logger(configure(str(tmp_path), ["csv", "tensorboard"]))
     model.learn(40, log_interval=1)
     header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
     for key in (
-        "supervision/k", "supervision/r_p", "supervision/pioneer_loss", "supervision/pioneer_buffer_size",
-        "supervision/handover_jump", "safety/failures", "safety/failure_rate", "train/imitation_loss",
+        "supervision/k",
+        "supervision/r_p",
+        "supervision/pioneer_loss",
+        "supervision/pioneer_buffer_size",
+        "supervision/handover_jump",
+        "safety/failures",
+        "safety/failure_rate",
+        "train/imitation_loss",
     ):
         assert key in header, key
     assert any(p.name.startswith("events.out.tfevents") for p in tmp_path.iterdir())

@@ -52,7 +52,9 @@ def test_nan_during_training_is_caught():
 
 
 def test_saved_model_for_another_observation_space(tmp_path):
-    other = SupervisedDDPG("MlpPolicy", FixedLengthEnv(obs_dim=5), supervisor=lambda o: np.zeros((len(o), 2), np.float32), **TINY)
+    other = SupervisedDDPG(
+        "MlpPolicy", FixedLengthEnv(obs_dim=5), supervisor=lambda o: np.zeros((len(o), 2), np.float32), **TINY
+    )
     other.save(tmp_path / "other")
     with pytest.raises(ValueError, match=r"expects observations of shape \(5,\)"):
         make(supervisor=str(tmp_path / "other.zip"))
@@ -66,7 +68,9 @@ def test_discrete_action_space():
         load_supervisor(lambda obs: np.zeros(len(obs)), env.observation_space, env.action_space)
 
 
-@pytest.mark.parametrize("kwargs, name", [({"k": 1.5}, "k"), ({"k": -0.1}, "k"), ({"k_decay": 2.0}, "k_decay"), ({"k_min": -1}, "k_min")])
+@pytest.mark.parametrize(
+    "kwargs, name", [({"k": 1.5}, "k"), ({"k": -0.1}, "k"), ({"k_decay": 2.0}, "k_decay"), ({"k_min": -1}, "k_min")]
+)
 def test_factors_outside_unit_interval(kwargs, name):
     with pytest.raises(ValueError, match=rf"{name} must be in \[0, 1\]"):
         make(**kwargs)
@@ -92,7 +96,7 @@ def test_no_supervisor_with_k_above_zero():
 
 
 def test_sb3_positional_order():
-    """(policy, env, learning_rate, buffer_size, ...) as in SB3: the third positional is the learning rate, not the supervisor."""
+    """(policy, env, learning_rate, buffer_size, ...) as in SB3: the third positional is the learning rate."""
     from sb3_supervised import SupervisedTD3
 
     for algo in (SupervisedDDPG, SupervisedTD3):
@@ -140,5 +144,7 @@ def test_supervisor_whose_output_shape_changes_is_named():
         return np.zeros((len(obs), 2 if len(calls) < 4 else 3), dtype=np.float32)
 
     model = make(supervisor=shifty)
-    with pytest.raises(ValueError, match=r"Supervisor .*shifty.* returned actions of shape \(1, 3\) for 1 observations at step \d+"):
+    with pytest.raises(
+        ValueError, match=r"Supervisor .*shifty.* returned actions of shape \(1, 3\) for 1 observations at step \d+"
+    ):
         model.learn(20)

@@ -20,7 +20,8 @@ def obs_supervisor(obs: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("algo, extra", [(SupervisedDDPG, {}), (SupervisedTD3, {"policy_delay": 1})])
 def test_actor_loss_of_the_default_by_hand(algo, extra):
-    model = algo("MlpPolicy", FixedLengthEnv(length=7), supervisor=obs_supervisor, k=0.5, k_decay=0.0, use_pioneer=False, seed=3,
+    env = FixedLengthEnv(length=7)
+    model = algo("MlpPolicy", env, supervisor=obs_supervisor, k=0.5, k_decay=0.0, use_pioneer=False, seed=3,
                  **{**DEFAULT, "learning_starts": 10_000}, **extra)  # fmt: skip
     assert model.preset == "safe" and model.imitation_lambda == 1.0  # lambda = max(k, 1) while k > 0
     model.learn(60)
@@ -46,7 +47,9 @@ def test_actor_loss_of_the_default_by_hand(algo, extra):
 
 
 def test_pioneer_is_fitted_at_the_next_k():
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, failure="negative_return", seed=0, **DEFAULT)
+    model = SupervisedDDPG(
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, failure="negative_return", seed=0, **DEFAULT
+    )
     fitted_at = []
     refresh = model.refresh_pioneer
 

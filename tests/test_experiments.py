@@ -15,8 +15,16 @@ from sb3_supervised.experiments.runner import run_one
 def _run(returns: list[float], k: list[float]) -> pd.DataFrame:
     """A hand-made run as the runner writes it: ``k`` is the k *after* each episode."""
     n = len(returns)
-    return pd.DataFrame({"return": returns, "failure": [r < 0 for r in returns], "k": k, "handover_jump": [np.nan] * n,
-                         "timesteps": np.arange(1, n + 1) * 100, "fallbacks": np.zeros(n)})
+    return pd.DataFrame(
+        {
+            "return": returns,
+            "failure": [r < 0 for r in returns],
+            "k": k,
+            "handover_jump": [np.nan] * n,
+            "timesteps": np.arange(1, n + 1) * 100,
+            "fallbacks": np.zeros(n),
+        }
+    )
 
 
 def test_metrics_by_hand():
@@ -85,7 +93,9 @@ def test_tiny_run_writes_csv_summary_table_and_figures(tmp_path):
     df = pd.read_csv(tmp_path / "lunar" / "paper" / "seed0.csv")
     assert list(df["episode"]) == [1, 2] and (df["k"] == 1.0).all()
     summary = json.loads((tmp_path / "lunar" / "paper" / "seed0.json").read_text())
-    assert len(summary["learner_returns"]) == 20 and summary["learner_return"] == pytest.approx(np.mean(summary["learner_returns"]))
+    assert len(summary["learner_returns"]) == 20 and summary["learner_return"] == pytest.approx(
+        np.mean(summary["learner_returns"])
+    )
     model = SupervisedDDPG.load(tmp_path / "lunar" / "paper" / "seed0.zip")  # the learner is kept, its supervisor re-resolved
     assert model.supervisor_spec == "builtin:lunar_lander" and model.k == 1.0
     assert not (tmp_path / "lunar" / "supervisor" / "seed0.zip").exists()

@@ -23,8 +23,16 @@ def test_presets_and_overrides():
     with pytest.raises(ValueError, match="Unknown preset 'fast'"):
         make(preset="fast")
     paper = make(preset="paper")
-    assert (paper.imitation_floor, paper.q_filter, paper.critic_burn_in, paper.k_require_no_failure, paper.k_require_no_worse,
-            paper.k_critic_check, paper.fallback_threshold, paper.normalize_q) == (0.0, False, 0, False, False, False, None, False)
+    assert (
+        paper.imitation_floor,
+        paper.q_filter,
+        paper.critic_burn_in,
+        paper.k_require_no_failure,
+        paper.k_require_no_worse,
+        paper.k_critic_check,
+        paper.fallback_threshold,
+        paper.normalize_q,
+    ) == (0.0, False, 0, False, False, False, None, False)
     assert SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor).preset == "safe"
 
 
@@ -68,7 +76,7 @@ def test_q_filter_imitates_where_the_critic_prefers_the_supervisor():
     k = 0.5
     _, imitation = supervised_actor_loss(q_value, obs, learner, supervisor, k, 1.0, q_filter=True)
     combined = k * 0.0 + (1 - k) * learner.detach()
-    mask = (-(0.0 - 0.1) ** 2 >= -((combined - 0.1) ** 2)).float().squeeze(-1)  # [1, 1, 0, 1]
+    mask = (-((0.0 - 0.1) ** 2) >= -((combined - 0.1) ** 2)).float().squeeze(-1)  # [1, 1, 0, 1]
     assert mask.tolist() == [1.0, 1.0, 0.0, 1.0]
     expected = 0.5 * (mask * (learner.detach() ** 2).squeeze(-1)).mean()
     assert imitation.item() == pytest.approx(expected.item())
@@ -149,7 +157,7 @@ def test_normalized_q_term_by_hand():
     supervisor = th.zeros(4, 2)
 
     def q_value(_, action):
-        return (-100.0 + 10.0 * action.sum(dim=1, keepdim=True))
+        return -100.0 + 10.0 * action.sum(dim=1, keepdim=True)
 
     loss, imitation = supervised_actor_loss(q_value, obs, learner, supervisor, 0.5, 1.0, normalize_q=True)
     q = q_value(obs, 0.5 * learner.detach())
@@ -194,7 +202,8 @@ def test_imitation_lambda_at_each_k(preset):
 def test_imitation_coef_changes_training_under_the_default_preset():
     actors = []
     for coef in (0.0, 0.5):
-        model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, imitation_coef=coef, k_decay=0.0, seed=0,
+        env = FixedLengthEnv()
+        model = SupervisedDDPG("MlpPolicy", env, supervisor=half_supervisor, imitation_coef=coef, k_decay=0.0, seed=0,
                                **{**TINY, "preset": "safe"})  # fmt: skip
         model.learn(60)
         actors.append(model.actor.state_dict())

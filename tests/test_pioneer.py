@@ -1,7 +1,6 @@
 """The pioneer buffer's return-threshold rule and the pioneer's fit."""
 
 import numpy as np
-import pytest
 import torch as th
 
 from sb3_supervised import SupervisedDDPG
@@ -51,18 +50,26 @@ def test_an_episode_that_is_evicted_at_once_is_not_kept():
 def test_pioneer_fits_the_next_blend():
     """After its fit, k' mu_s + (1 - k') mu_p reproduces the stored combined actions."""
     model = SupervisedDDPG(
-        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay=0.0, pioneer_batch_size=16,
-        pioneer_gradient_steps=0, seed=0, **TINY,
+        "MlpPolicy",
+        FixedLengthEnv(),
+        supervisor=half_supervisor,
+        k_decay=0.0,
+        pioneer_batch_size=16,
+        pioneer_gradient_steps=0,
+        seed=0,
+        **TINY,
     )
     model.learn(40)
-    obs, supervisor_action, target = (np.concatenate(c) for c in zip(*model.pioneer_buffer.episodes))
+    obs, supervisor_action, target = (np.concatenate(c) for c in zip(*model.pioneer_buffer.episodes, strict=False))
     np.testing.assert_allclose(supervisor_action, 0.5)  # scaled half_supervisor
     k_next = 0.7
 
     def error():
         with th.no_grad():
             pioneer = model.pioneer(th.as_tensor(obs, dtype=th.float32))
-        return 0.5 * ((blend(k_next, th.as_tensor(supervisor_action), pioneer) - th.as_tensor(target)) ** 2).sum(1).mean().item()
+        return (
+            0.5 * ((blend(k_next, th.as_tensor(supervisor_action), pioneer) - th.as_tensor(target)) ** 2).sum(1).mean().item()
+        )
 
     model.pioneer.load_state_dict(model.actor.state_dict())
     before = error()

@@ -49,5 +49,5 @@ def test_auto_falls_back_to_terminated_with_one_warning():
 
 
 def test_unknown_failure_name():
-    with pytest.raises(ValueError, match="Unknown failure predicate 'crash'.*cost, not_success"):
+    with pytest.raises(ValueError, match=r"Unknown failure predicate 'crash'.*cost, not_success"):
         resolve_failure("crash", None)

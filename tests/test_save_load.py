@@ -16,7 +16,16 @@ def state_dicts_equal(a, b) -> bool:
 
 @pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3])
 def test_round_trip_mid_training(tmp_path, algo):
-    model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay=0.1, k_decay_every=2, pioneer_batch_size=8, seed=0, **TINY)
+    model = algo(
+        "MlpPolicy",
+        FixedLengthEnv(),
+        supervisor=half_supervisor,
+        k_decay=0.1,
+        k_decay_every=2,
+        pioneer_batch_size=8,
+        seed=0,
+        **TINY,
+    )
     model.learn(42)  # 8 episodes and 2 steps into the 9th
     assert model.supervision_state.handovers == 4
     model.save(tmp_path / "model")
@@ -71,7 +80,9 @@ def test_resume_mid_episode_sees_whole_episodes():
     from stable_baselines3.common.monitor import Monitor
 
     env = Monitor(FixedLengthEnv(length=5))
-    model = SupervisedDDPG("MlpPolicy", env, supervisor=half_supervisor, k_decay=0.0, k_target_window=10, pioneer_batch_size=4, seed=0, **TINY)
+    model = SupervisedDDPG(
+        "MlpPolicy", env, supervisor=half_supervisor, k_decay=0.0, k_target_window=10, pioneer_batch_size=4, seed=0, **TINY
+    )
     model.learn(7)  # one episode and 2 steps into the second
     model.learn(8, reset_num_timesteps=False)  # the second episode goes on: 3 more steps, then a third of 5
     assert env.get_episode_rewards() == [5.0, 5.0, 5.0]
@@ -82,7 +93,9 @@ def test_resume_mid_episode_sees_whole_episodes():
 
 def test_checkpoint_mid_episode_keeps_the_episode(tmp_path):
     """Saved mid-episode and reloaded onto the same running env (force_reset=False), the episode goes on whole."""
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(length=5), supervisor=half_supervisor, k_decay=0.0, pioneer_batch_size=4, seed=0, **TINY)
+    model = SupervisedDDPG(
+        "MlpPolicy", FixedLengthEnv(length=5), supervisor=half_supervisor, k_decay=0.0, pioneer_batch_size=4, seed=0, **TINY
+    )
     model.learn(7)
     model.save(tmp_path / "checkpoint")
     loaded = SupervisedDDPG.load(tmp_path / "checkpoint", env=model.get_env(), supervisor=half_supervisor, force_reset=False)
@@ -96,8 +109,10 @@ def test_checkpoint_mid_episode_keeps_the_episode(tmp_path):
 
 
 def test_load_keywords_take_effect_as_in_the_constructor(tmp_path):
-    model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", q_filter=False, k_decay_every=1, pioneer_batch_size=8,
-                           policy_kwargs=dict(net_arch=[8]), learning_starts=20, batch_size=16, buffer_size=2_000, seed=0)  # fmt: skip
+    small = dict(
+        policy_kwargs=dict(net_arch=[8]), learning_starts=20, batch_size=16, buffer_size=2_000, seed=0, pioneer_batch_size=8
+    )
+    model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", q_filter=False, k_decay_every=1, **small)
     assert (model.preset, model.normalize_q, model.imitation_floor, model.q_filter) == ("safe", True, 1.0, False)
     model.learn(400)  # two episodes of 200
     model.save(tmp_path / "model")
@@ -105,7 +120,13 @@ def test_load_keywords_take_effect_as_in_the_constructor(tmp_path):
 
     paper = SupervisedDDPG.load(tmp_path / "model", preset="paper")
     # the mechanisms follow the new preset, except q_filter, which the user gave
-    assert (paper.preset, paper.normalize_q, paper.imitation_floor, paper.k_require_no_worse, paper.q_filter) == ("paper", False, 0.0, False, False)
+    assert (paper.preset, paper.normalize_q, paper.imitation_floor, paper.k_require_no_worse, paper.q_filter) == (
+        "paper",
+        False,
+        0.0,
+        False,
+        False,
+    )
     assert paper.imitation_lambda == pytest.approx(paper.k)
 
     no_pioneer = SupervisedDDPG.load(tmp_path / "model", env=gym.make("Pendulum-v1"), use_pioneer=False)

@@ -43,8 +43,16 @@ def test_decay_due_every_n_episodes_and_gated_by_target():
 def test_k_after_n_episodes_of_training(pioneer):
     length, episodes = 5, 12
     model = SupervisedDDPG(
-        "MlpPolicy", FixedLengthEnv(length=length), supervisor=half_supervisor, k_decay=0.1, k_decay_every=3,
-        use_pioneer=pioneer, pioneer_batch_size=8, pioneer_gradient_steps=2, seed=0, **TINY,
+        "MlpPolicy",
+        FixedLengthEnv(length=length),
+        supervisor=half_supervisor,
+        k_decay=0.1,
+        k_decay_every=3,
+        use_pioneer=pioneer,
+        pioneer_batch_size=8,
+        pioneer_gradient_steps=2,
+        seed=0,
+        **TINY,
     )
     model.learn(length * episodes)
     assert model.supervision_state.episodes == episodes
@@ -53,7 +61,15 @@ def test_k_after_n_episodes_of_training(pioneer):
 
 
 def test_target_return_holds_k_until_reached():
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(length=5, reward=1.0), supervisor=half_supervisor, k_decay_every=1, k_target_return=6.0, seed=0, **TINY)
+    model = SupervisedDDPG(
+        "MlpPolicy",
+        FixedLengthEnv(length=5, reward=1.0),
+        supervisor=half_supervisor,
+        k_decay_every=1,
+        k_target_return=6.0,
+        seed=0,
+        **TINY,
+    )
     model.learn(50)  # every return is 5 < 6: k never moves
     assert model.k == 1.0 and model.supervision_state.episodes == 10
     model.k_target_return = 5.0
@@ -77,7 +93,9 @@ def test_hand_over_makes_the_learner_the_pioneer():
 
 
 def test_handover_jump_by_hand():
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, use_pioneer=False, k=0.8, k_decay=0.0, seed=0, **TINY)
+    model = SupervisedDDPG(
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, use_pioneer=False, k=0.8, k_decay=0.0, seed=0, **TINY
+    )
     model.learn(20)
     obs, supervisor_action = model.replay_buffer.recent(1000)
     learner = model.actor(th.as_tensor(obs)).detach().numpy()

@@ -71,16 +71,29 @@ def test_model_policy_and_callable_forms(pendulum_models):
     env = gym.make("Pendulum-v1")
     obs = np.random.default_rng(1).uniform(-1, 1, (4, 3)).astype(np.float32)
     expected = model.predict(obs, deterministic=True)[0]
-    for spec in (model, model.policy, lambda o: model.predict(o, deterministic=True)[0], Supervisor(lambda o: model.predict(o, deterministic=True)[0])):
+    for spec in (
+        model,
+        model.policy,
+        lambda o: model.predict(o, deterministic=True)[0],
+        Supervisor(lambda o: model.predict(o, deterministic=True)[0]),
+    ):
         np.testing.assert_allclose(load_supervisor(spec, env.observation_space, env.action_space)(obs), expected, atol=1e-6)
 
 
 def test_supervised_model_as_the_next_supervisor(tmp_path):
     """The paper: a learned policy can in turn supervise the next one."""
-    first = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor=lambda o: np.zeros((len(o), 1), np.float32), policy_kwargs=dict(net_arch=[8]), learning_starts=10)
+    first = SupervisedDDPG(
+        "MlpPolicy",
+        "Pendulum-v1",
+        supervisor=lambda o: np.zeros((len(o), 1), np.float32),
+        policy_kwargs=dict(net_arch=[8]),
+        learning_starts=10,
+    )
     first.learn(20)
     first.save(tmp_path / "first")
-    second = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor=str(tmp_path / "first.zip"), policy_kwargs=dict(net_arch=[8]))
+    second = SupervisedDDPG(
+        "MlpPolicy", "Pendulum-v1", supervisor=str(tmp_path / "first.zip"), policy_kwargs=dict(net_arch=[8])
+    )
     obs = np.zeros((1, 3), np.float32)
     np.testing.assert_allclose(second.supervisor(obs), first.predict(obs, deterministic=True)[0], atol=1e-6)
 

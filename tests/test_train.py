@@ -21,7 +21,17 @@ def scaled(action_env_units: np.ndarray) -> np.ndarray:
 
 def filled_model(algo, k=0.3, **kwargs):
     params = {**TINY, "learning_starts": 10_000}
-    model = algo("MlpPolicy", FixedLengthEnv(length=7), supervisor=obs_supervisor, k=k, k_decay=0.0, use_pioneer=False, seed=3, **params, **kwargs)
+    model = algo(
+        "MlpPolicy",
+        FixedLengthEnv(length=7),
+        supervisor=obs_supervisor,
+        k=k,
+        k_decay=0.0,
+        use_pioneer=False,
+        seed=3,
+        **params,
+        **kwargs,
+    )
     model.learn(60)  # below learning_starts: the buffer fills, nothing trains
     return model
 
@@ -48,8 +58,12 @@ def test_one_step_matches_hand_computed_target_and_actor_loss(algo, extra, k, im
     th.manual_seed(7)
     data = model.replay_buffer.sample(16)
     with th.no_grad():
-        noise = data.actions.clone().normal_(0, model.target_policy_noise).clamp(-model.target_noise_clip, model.target_noise_clip)
-        next_action = (k * data.next_supervisor_actions + (1 - k) * model.actor_target(data.next_observations) + noise).clamp(-1, 1)
+        noise = (
+            data.actions.clone().normal_(0, model.target_policy_noise).clamp(-model.target_noise_clip, model.target_noise_clip)
+        )
+        next_action = (k * data.next_supervisor_actions + (1 - k) * model.actor_target(data.next_observations) + noise).clamp(
+            -1, 1
+        )
         next_q = th.min(th.cat(model.critic_target(data.next_observations, next_action), dim=1), dim=1, keepdim=True)[0]
         target = data.rewards + (1 - data.dones) * model.gamma * next_q
         expected_critic_loss = sum(F.mse_loss(q, target) for q in model.critic(data.observations, data.actions)).item()

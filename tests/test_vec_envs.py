@@ -12,7 +12,9 @@ from .helpers import TINY, FixedLengthEnv, half_supervisor
 
 def test_two_envs_count_episodes_together():
     env = DummyVecEnv([lambda: FixedLengthEnv(length=3), lambda: FixedLengthEnv(length=5)])
-    model = SupervisedDDPG("MlpPolicy", env, supervisor=half_supervisor, k_decay=0.1, k_decay_every=4, pioneer_batch_size=4, seed=0, **TINY)
+    model = SupervisedDDPG(
+        "MlpPolicy", env, supervisor=half_supervisor, k_decay=0.1, k_decay_every=4, pioneer_batch_size=4, seed=0, **TINY
+    )
     model.learn(30)  # 15 steps per env: 5 episodes of 3 + 3 episodes of 5
     assert model.supervision_state.episodes == 8
     assert model.k == pytest.approx(0.9**2)

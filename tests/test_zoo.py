@@ -17,9 +17,9 @@ import yaml
 
 pytest.importorskip("rl_zoo3")
 
-from sb3_supervised import SupervisedDDPG  # noqa: E402
-from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS  # noqa: E402
-from sb3_supervised.zoo import HYPERPARAMS_DIR, main, prepare_train_argv, register  # noqa: E402
+from sb3_supervised import SupervisedDDPG
+from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
+from sb3_supervised.zoo import HYPERPARAMS_DIR, main, prepare_train_argv, register
 
 HYPERPARAMS_FILE = Path(__file__).resolve().parent.parent / "hyperparams" / "supervised_ddpg.yml"
 # One torch thread: the CI box has few cores and workers run side by side
@@ -90,7 +90,9 @@ def test_hyperparams_entry(env_id):
         assert "pendulum" in BUILTIN_SUPERVISORS
 
 
-@pytest.mark.parametrize(("algo", "env_id"), [("supervised_ddpg", env_id) for env_id in ENTRIES] + [("supervised_td3", "Pendulum-v1")])
+@pytest.mark.parametrize(
+    ("algo", "env_id"), [("supervised_ddpg", env_id) for env_id in ENTRIES] + [("supervised_td3", "Pendulum-v1")]
+)
 def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path):
     """The zoo's own preprocessing (schedules, noise, policy_kwargs) turns each entry into a SupervisedDDPG."""
     from rl_zoo3.exp_manager import ExperimentManager
@@ -128,7 +130,23 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path
 def trained(tmp_path_factory):
     """One zoo run of SupervisedDDPG on Pendulum-v1: 300 steps, one finished episode."""
     root = tmp_path_factory.mktemp("zoo_train")
-    output = zoo("train", "--algo", "supervised_ddpg", "--env", "Pendulum-v1", "-n", "300", "-f", "logs", "--seed", "0", "--eval-freq", "-1", *FAST, cwd=root)
+    output = zoo(
+        "train",
+        "--algo",
+        "supervised_ddpg",
+        "--env",
+        "Pendulum-v1",
+        "-n",
+        "300",
+        "-f",
+        "logs",
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        *FAST,
+        cwd=root,
+    )
     return root, output
 
 
@@ -162,7 +180,22 @@ def test_saved_zip_loads_with_supervised_ddpg(trained):
 
 def test_enjoy_replays_the_trained_model(trained):
     root, _ = trained
-    output = zoo("enjoy", "--algo", "supervised_ddpg", "--env", "Pendulum-v1", "-f", "logs", "--no-render", "-n", "210", "--deterministic", "--num-threads", "1", cwd=root)
+    output = zoo(
+        "enjoy",
+        "--algo",
+        "supervised_ddpg",
+        "--env",
+        "Pendulum-v1",
+        "-f",
+        "logs",
+        "--no-render",
+        "-n",
+        "210",
+        "--deterministic",
+        "--num-threads",
+        "1",
+        cwd=root,
+    )
     assert f"Loading {os.path.join('logs', 'supervised_ddpg', 'Pendulum-v1_1', 'Pendulum-v1.zip')}" in output
     assert "Episode Reward" in output and "1 Episodes" in output
 
@@ -194,11 +227,14 @@ def test_argv_gets_the_default_conf_for_supervised_algos():
 
 def test_argv_for_optimize():
     argv, options = prepare_train_argv(
-        ["--algo", "supervised_ddpg", "-f", "runs", "--study-name", "s", "--failure-penalty", "2.5", "--n-trials", "3"], optimize=True
+        ["--algo", "supervised_ddpg", "-f", "runs", "--study-name", "s", "--failure-penalty", "2.5", "--n-trials", "3"],
+        optimize=True,
     )
     assert "-optimize" in argv and "--failure-penalty" not in argv and options.failure_penalty == 2.5
     assert argv[argv.index("--storage") + 1] == os.path.join("runs", "supervised_ddpg", "s.log")  # the embedded journal
-    argv, options = prepare_train_argv(["--algo", "supervised_ddpg", "--storage", "x.log", "--multi-objective", "-optimize"], optimize=True)
+    argv, options = prepare_train_argv(
+        ["--algo", "supervised_ddpg", "--storage", "x.log", "--multi-objective", "-optimize"], optimize=True
+    )
     assert argv.count("-optimize") == 1 and argv[argv.index("--storage") + 1] == "x.log" and options.multi_objective
     argv, _ = prepare_train_argv(["--algo", "supervised_ddpg"], optimize=True)
     assert "--storage" not in argv  # no study name: in memory, as in the zoo

@@ -17,10 +17,10 @@ import pytest
 
 pytest.importorskip("rl_zoo3")
 
-from optuna.trial import TrialState  # noqa: E402
+from optuna.trial import TrialState
 
-from sb3_supervised.zoo.optimize import make_storage  # noqa: E402
-from tests.test_zoo import FAST, subprocess_env  # noqa: E402
+from sb3_supervised.zoo.optimize import make_storage
+from tests.test_zoo import FAST, subprocess_env
 
 PG_URL_FILE = Path(os.environ.get("SB3_SUPERVISED_PG_URL_FILE", "/tmp/sb3_supervised_pg_url"))
 WORKER_TIMEOUT = 240
@@ -49,7 +49,7 @@ def run_workers(commands: list[list[str]], cwd: Path) -> list[str]:
         for process in processes:
             if process.poll() is None:
                 process.kill()
-    for i, (process, output) in enumerate(zip(processes, outputs)):
+    for i, (process, output) in enumerate(zip(processes, outputs, strict=False)):
         assert process.returncode == 0, f"worker {i} exited {process.returncode}:\n{output[-4000:]}"
     return outputs
 
@@ -89,7 +89,7 @@ def postgres_url() -> str:
             with engine.connect() as connection:
                 connection.execute(sqlalchemy.text("SELECT 1"))
             engine.dispose()
-        except Exception as error:  # noqa: BLE001 - any failure means: no usable server
+        except Exception as error:
             reason = f"PostgreSQL at {url} is not reachable: {type(error).__name__}: {error}"
     if reason is not None:
         if os.environ.get("CI", "").lower() not in ("", "0", "false", "no"):

@@ -8,22 +8,31 @@ import pytest
 
 pytest.importorskip("rl_zoo3")
 
-from optuna.trial import TrialState  # noqa: E402
+from optuna.trial import TrialState
 
-from sb3_supervised import SupervisedDDPG  # noqa: E402
-from sb3_supervised.zoo import register  # noqa: E402
-from sb3_supervised.zoo.optimize import failure_aware_value, make_storage, manager_class, objective_description  # noqa: E402
-from sb3_supervised.zoo.sampler import (  # noqa: E402
+from sb3_supervised import SupervisedDDPG
+from sb3_supervised.zoo import register
+from sb3_supervised.zoo.optimize import failure_aware_value, make_storage, manager_class, objective_description
+from sb3_supervised.zoo.sampler import (
     IMITATION_COEFS,
     SUPERVISION_PARAMS,
     convert_supervised_ddpg_params,
     sample_supervised_ddpg_params,
 )
-from tests.test_zoo import FAST, HYPERPARAMS_FILE, zoo  # noqa: E402
+from tests.test_zoo import FAST, HYPERPARAMS_FILE, zoo
 
 NO_HER = {"using_her_replay_buffer": False, "her_kwargs": {}}
 # The zoo's DDPG space (its ``ddpg`` sampler)
-DDPG_PARAMS = {"one_minus_gamma", "batch_size_pow", "learning_rate", "train_freq", "tau", "noise_type", "noise_std", "net_arch"}
+DDPG_PARAMS = {
+    "one_minus_gamma",
+    "batch_size_pow",
+    "learning_rate",
+    "train_freq",
+    "tau",
+    "noise_type",
+    "noise_std",
+    "net_arch",
+}
 
 
 def sampled_trials(n: int = 20) -> list[tuple[optuna.trial.FrozenTrial, dict]]:
@@ -60,14 +69,20 @@ def test_td3_sampler_is_the_td3_space_plus_the_schedule():
     hyperparams = sample_supervised_td3_params(trial, 1, 1, NO_HER)
     assert set(trial.params) == DDPG_PARAMS | set(SUPERVISION_PARAMS)
     assert set(SUPERVISION_PARAMS) <= set(convert_supervised_td3_params(trial.params))
-    model = SupervisedTD3("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", device="cpu", buffer_size=100, **hyperparams)
+    model = SupervisedTD3(
+        "MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", device="cpu", buffer_size=100, **hyperparams
+    )
     assert model.policy_delay == 2 and model.k_decay == hyperparams["k_decay"]
 
 
 def test_sampled_hyperparams_build_a_model():
     for _, hyperparams in sampled_trials(3):
-        model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", device="cpu", buffer_size=100, **hyperparams)
-        assert model.k_decay == hyperparams["k_decay"] and model.pioneer_gradient_steps == hyperparams["pioneer_gradient_steps"]
+        model = SupervisedDDPG(
+            "MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", device="cpu", buffer_size=100, **hyperparams
+        )
+        assert (
+            model.k_decay == hyperparams["k_decay"] and model.pioneer_gradient_steps == hyperparams["pioneer_gradient_steps"]
+        )
 
 
 def test_converter_gives_back_the_sampled_hyperparams():

@@ -9,11 +9,11 @@ import pytest
 
 pytest.importorskip("rl_zoo3")
 
-from stable_baselines3 import TD3  # noqa: E402
+from stable_baselines3 import TD3
 
-from sb3_supervised import SupervisedDDPG, load_supervisor  # noqa: E402
-from sb3_supervised.zoo.folder import zoo_run, zoo_supervisor_files  # noqa: E402
-from tests.test_zoo import FAST, run_folder, run_module, zoo  # noqa: E402
+from sb3_supervised import SupervisedDDPG, load_supervisor
+from sb3_supervised.zoo.folder import zoo_run, zoo_supervisor_files
+from tests.test_zoo import FAST, run_folder, run_module, zoo
 
 
 @pytest.fixture(scope="module")
@@ -21,8 +21,9 @@ def td3_run(tmp_path_factory):
     """``python -m rl_zoo3.train --algo td3`` on Pendulum-v1, 300 steps, observations normalised."""
     root = tmp_path_factory.mktemp("zoo_td3")
     run_module(
-        "rl_zoo3.train", "--algo", "td3", "--env", "Pendulum-v1", "-n", "300", "-f", "logs", "--seed", "0", "--eval-freq", "-1",
-        "-params", "learning_starts:100", "normalize:True", "policy_kwargs:dict(net_arch=[16, 16])", *FAST, cwd=root,
+        "rl_zoo3.train", "--algo", "td3", "--env", "Pendulum-v1", "-n", "300", "-f", "logs", "--seed", "0",
+        "--eval-freq", "-1", "-params", "learning_starts:100", "normalize:True", "policy_kwargs:dict(net_arch=[16, 16])",
+        *FAST, cwd=root,
     )  # fmt: skip
     return run_folder(root, algo="td3")
 
@@ -74,7 +75,10 @@ def test_zoo_folder_model_fallbacks_and_zip_spec(td3_run, tmp_path):
     folder = tmp_path / "Pendulum-v1_1"
     shutil.copytree(td3_run, folder)
     (folder / "Pendulum-v1.zip").rename(folder / "best_model.zip")  # no final model: the best one
-    assert zoo_supervisor_files(str(folder)) == (str(folder / "best_model.zip"), str(folder / "Pendulum-v1" / "vecnormalize.pkl"))
+    assert zoo_supervisor_files(str(folder)) == (
+        str(folder / "best_model.zip"),
+        str(folder / "Pendulum-v1" / "vecnormalize.pkl"),
+    )
     (folder / "best_model.zip").rename(folder / "rl_model_300_steps.zip")
     shutil.copy(folder / "rl_model_300_steps.zip", folder / "rl_model_100_steps.zip")
     assert zoo_supervisor_files(str(folder))[0] == str(folder / "rl_model_300_steps.zip")  # the latest checkpoint

@@ -43,7 +43,9 @@ class SupervisedReplayBuffer(ReplayBuffer):
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
     ):
-        super().__init__(buffer_size, observation_space, action_space, device, n_envs, optimize_memory_usage, handle_timeout_termination)
+        super().__init__(
+            buffer_size, observation_space, action_space, device, n_envs, optimize_memory_usage, handle_timeout_termination
+        )
         shape = (self.buffer_size, self.n_envs, self.action_dim)
         self.supervisor_actions = np.zeros(shape, dtype=np.float32)
         self.next_supervisor_actions = np.zeros(shape, dtype=np.float32)

@@ -88,7 +88,7 @@ class SupervisionCallback(BaseCallback):
         )  # fmt: skip
         if model.pioneer is not None:
             if steps:
-                obs, supervisor_action, combined = (np.stack(column) for column in zip(*steps))
+                obs, supervisor_action, combined = (np.stack(column) for column in zip(*steps, strict=False))
                 model.pioneer_buffer.add_episode(episode_return, obs, supervisor_action, combined)
             # The pioneer is refreshed from the learner and fitted only when it is about to replace it:
             # one fitted after an episode without a hand-over would be overwritten by the next refresh

@@ -21,7 +21,8 @@ class CombinedPolicy:
         self.k = k
         if model.supervisor is None and (model.k if k is None else k) > 0:
             raise ValueError(
-                f"CombinedPolicy needs the model's supervisor to blend at k = {model.k if k is None else k}: it was an object, "
+                f"CombinedPolicy needs the model's supervisor to blend at k = {model.k if k is None else k}: "
+                "it was an object, "
                 f"which is not saved; pass it again, e.g. {type(model).__name__}.load(path, supervisor=...)"
             )
 

@@ -36,7 +36,11 @@ class RunningEpisodes:
 
     def pop(self, env_idx: int) -> tuple[float, float | None, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
         """The finished episode of one env, ``(return, summed cost or None, steps)``; that env starts afresh."""
-        episode = (float(self.returns[env_idx]), float(self.costs[env_idx]) if self.reports_cost[env_idx] else None, self.steps[env_idx])
+        episode = (
+            float(self.returns[env_idx]),
+            float(self.costs[env_idx]) if self.reports_cost[env_idx] else None,
+            self.steps[env_idx],
+        )
         self.returns[env_idx] = self.costs[env_idx] = 0.0
         self.reports_cost[env_idx] = False
         self.steps[env_idx] = []

@@ -23,35 +23,48 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "supervisor": Keyword(
         None,
         "the supervisor ``mu_s``: a callable on a batch of raw observations, an SB3 model or policy, a path to a saved "
-        "SB3 zip, ``\"builtin:<name>\"`` or ``\"zoo:<run folder>\"``. String specs (and Supervisor objects built from one) "
+        'SB3 zip, ``"builtin:<name>"`` or ``"zoo:<run folder>"``. String specs (and Supervisor objects built from one) '
         "are saved with the model; other objects must be passed again to ``load``",
     ),
     "k": Keyword(1.0, "initial combination factor ``k`` (the supervisor's weight in the executed action), in [0, 1]"),
     "k_decay": Keyword(0.06, "fraction of ``k`` removed at each decay step (``k <- k (1 - k_decay)``), in [0, 1]"),
     "k_decay_every": Keyword(4, "finished episodes (counted over all envs) between decay steps"),
     "k_min": Keyword(0.0, "``k`` never drops below this"),
-    "k_target_return": Keyword(None, "if set, decay only while the mean return of the last ``k_target_window`` episodes reaches it"),
-    "k_target_window": Keyword(10, "episodes averaged by ``k_target_return`` and by the failure gates (which wait for a full window)"),
+    "k_target_return": Keyword(
+        None, "if set, decay only while the mean return of the last ``k_target_window`` episodes reaches it"
+    ),
+    "k_target_window": Keyword(
+        10, "episodes averaged by ``k_target_return`` and by the failure gates (which wait for a full window)"
+    ),
     "imitation_coef": Keyword(
         None,
         "weight ``lambda`` of the imitation term: ``\"k\"`` (the paper's ``lambda = k``) or a float >= 0 (None: the preset's, "
-        "``\"k\"`` in both). A value given here is used as is: the preset's ``imitation_floor`` then applies only if given too",
+        '``"k"`` in both). A value given here is used as is: the preset\'s ``imitation_floor`` then applies only if given too',
     ),
     "use_pioneer": Keyword(True, "train a pioneer and hand over to it when ``k`` drops"),
     "pioneer_gradient_steps": Keyword(50, "pioneer gradient steps in its fit before each decay of ``k``"),
     "pioneer_batch_size": Keyword(256, "minibatch size of the pioneer's fit"),
     "pioneer_buffer_size": Keyword(50_000, "transitions kept in the pioneer buffer ``R_p``"),
-    "pioneer_threshold": Keyword(None, "initial return threshold ``r_p`` of ``R_p`` (None: accept every episode until it is full)"),
-    "handover_states": Keyword(1000, "recent states (over all envs) on which the hand-over jump and the critic check are measured"),
+    "pioneer_threshold": Keyword(
+        None, "initial return threshold ``r_p`` of ``R_p`` (None: accept every episode until it is full)"
+    ),
+    "handover_states": Keyword(
+        1000, "recent states (over all envs) on which the hand-over jump and the critic check are measured"
+    ),
     "failure": Keyword(
         "auto",
-        "what counts as a training failure: ``\"auto\"``, ``\"negative_return\"``, ``\"terminated\"``, ``\"cost\"``, "
-        "``\"not_success\"`` or a callable ``(episode_return, terminated, info) -> bool`` (see :mod:`sb3_supervised.common.safety`)",
+        'what counts as a training failure: ``"auto"``, ``"negative_return"``, ``"terminated"``, ``"cost"``, '
+        '``"not_success"`` or a callable ``(episode_return, terminated, info) -> bool`` '
+        "(see :mod:`sb3_supervised.common.safety`)",
     ),
-    "preset": Keyword("safe", "defaults of the hand-over mechanisms below: ``\"safe\"`` (ours) or ``\"paper\"`` (the paper exactly)"),
+    "preset": Keyword(
+        "safe", 'defaults of the hand-over mechanisms below: ``"safe"`` (ours) or ``"paper"`` (the paper exactly)'
+    ),
     "imitation_floor": Keyword(None, "``lambda`` is at least this while ``k > 0``"),
     "imitation_release_k": Keyword(None, "below this ``k`` the floor fades as ``floor * k / imitation_release_k`` (0: never)"),
-    "q_filter": Keyword(None, "imitate only where the critic rates the supervisor's action at least as high as the executed blend"),
+    "q_filter": Keyword(
+        None, "imitate only where the critic rates the supervisor's action at least as high as the executed blend"
+    ),
     "critic_burn_in": Keyword(None, "gradient steps in which the actor only imitates the supervisor"),
     "k_require_no_failure": Keyword(None, "lower ``k`` only after ``k_target_window`` episodes in a row without a failure"),
     "k_require_no_worse": Keyword(

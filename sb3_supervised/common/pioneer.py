@@ -38,7 +38,9 @@ class PioneerBuffer:
     def __len__(self) -> int:
         return sum(len(obs) for obs, _, _ in self.episodes)
 
-    def add_episode(self, episode_return: float, observations: np.ndarray, supervisor_actions: np.ndarray, actions: np.ndarray) -> bool:
+    def add_episode(
+        self, episode_return: float, observations: np.ndarray, supervisor_actions: np.ndarray, actions: np.ndarray
+    ) -> bool:
         """
         Offer one finished episode.
 
@@ -78,7 +80,7 @@ class PioneerBuffer:
     def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Uniform minibatch of raw observations, scaled supervisor actions and target actions."""
         if self._flat is None:
-            self._flat = tuple(np.concatenate(column) for column in zip(*self.episodes))  # type: ignore[assignment]
+            self._flat = tuple(np.concatenate(column) for column in zip(*self.episodes, strict=False))  # type: ignore[assignment]
         assert self._flat is not None
         indices = np.random.randint(0, len(self._flat[0]), size=batch_size)
         return tuple(column[indices] for column in self._flat)  # type: ignore[return-value]

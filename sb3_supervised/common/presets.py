@@ -38,8 +38,16 @@ to it (``imitation_coef=0.5`` under ``"safe"`` gives ``lambda = 0.5``); give ``i
 from typing import Any
 
 MECHANISMS = (
-    "imitation_coef", "imitation_floor", "q_filter", "critic_burn_in", "k_require_no_failure", "k_require_no_worse", "k_critic_check",
-    "fallback_threshold", "normalize_q", "imitation_release_k",
+    "imitation_coef",
+    "imitation_floor",
+    "q_filter",
+    "critic_burn_in",
+    "k_require_no_failure",
+    "k_require_no_worse",
+    "k_critic_check",
+    "fallback_threshold",
+    "normalize_q",
+    "imitation_release_k",
 )
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -57,7 +65,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
     # chosen on LunarLander (README, "Safe hand-over"): normalised Q with Q-filtered imitation at
     # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-worse
-    # gate holds k while crashes are above the rate at the higher k's. Burn-in and the fallback did not pay for themselves there.
+    # gate holds k while crashes are above the rate at the higher k's. Burn-in and the fallback did not
+    # pay for themselves there.
     "safe": {
         "imitation_coef": "k",
         "imitation_floor": 1.0,

@@ -13,8 +13,18 @@ FailureFn = Callable[[float, bool, dict[str, Any]], bool]
 
 # Environments whose termination before the time limit is a fall (gymnasium's MuJoCo tasks; those that never terminate too)
 TERMINATION_IS_FAILURE = (
-    "InvertedPendulum", "InvertedDoublePendulum", "Hopper", "Walker2d", "Ant", "Humanoid", "HumanoidStandup", "HalfCheetah",
-    "Swimmer", "Reacher", "Pusher", "Pendulum",
+    "InvertedPendulum",
+    "InvertedDoublePendulum",
+    "Hopper",
+    "Walker2d",
+    "Ant",
+    "Humanoid",
+    "HumanoidStandup",
+    "HalfCheetah",
+    "Swimmer",
+    "Reacher",
+    "Pusher",
+    "Pendulum",
 )
 
 
@@ -39,7 +49,10 @@ def not_success(episode_return: float, terminated: bool, info: dict[str, Any]) -
 
 
 FAILURE_PREDICATES: dict[str, FailureFn] = {
-    "negative_return": negative_return, "terminated": terminated, "cost": cost, "not_success": not_success,
+    "negative_return": negative_return,
+    "terminated": terminated,
+    "cost": cost,
+    "not_success": not_success,
 }
 
 
@@ -63,7 +76,8 @@ class AutoFailure:
         if not self.warned:
             self.warned = True
             warnings.warn(
-                f"failure='auto' has no rule for {self.env_id or 'this env'} and its info has neither 'cost' nor 'is_success': "
+                f"failure='auto' has no rule for {self.env_id or 'this env'} and its info has neither 'cost' "
+                "nor 'is_success': "
                 "every termination counts as a failure. Pass failure='terminated' to confirm, or a callable "
                 "(episode_return, terminated, info) -> bool",
                 stacklevel=2,

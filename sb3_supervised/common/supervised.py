@@ -7,7 +7,7 @@ import difflib
 import inspect
 import math
 import pathlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch as th
@@ -30,6 +30,11 @@ from sb3_supervised.common.supervisor import Supervisor, check_actions, load_sup
 
 SupervisionStep = tuple[np.ndarray, np.ndarray, np.ndarray]
 
+if TYPE_CHECKING:  # what the mixin is mixed into, for the type checker
+    from stable_baselines3 import TD3 as _MixedInto
+else:
+    _MixedInto = object
+
 
 def supervisor_spec_of(supervisor: Any) -> str | None:
     """The string to save in place of a supervisor: its spec, or that of the Supervisor built from one."""
@@ -39,7 +44,7 @@ def supervisor_spec_of(supervisor: Any) -> str | None:
 
 
 def check_action_space(env: GymEnv | str | None, verbose: int = 0) -> GymEnv | None:
-    """The env (made from its id as SB3 would), after this package's error for a non-Box action space: before SB3's assertion."""
+    """The env (made from its id as SB3 would), checked for a Box action space before SB3's own assertion."""
     env = maybe_make_env(env, verbose) if env is not None else None
     action_space = getattr(env, "action_space", None)
     if action_space is not None and not isinstance(action_space, spaces.Box):
@@ -50,7 +55,7 @@ def check_action_space(env: GymEnv | str | None, verbose: int = 0) -> GymEnv | N
     return env
 
 
-class SupervisedMixin:
+class SupervisedMixin(_MixedInto):
     """
     Turns SB3's TD3 (and DDPG, TD3's special case) into the supervised method of ``docs/design.md``.
 
@@ -60,6 +65,30 @@ class SupervisedMixin:
 
     supervisor: Supervisor | None
     pioneer: Any
+    # the supervision keywords' attributes (set by _configure_supervision from common/keywords.py)
+    k_decay: float
+    k_decay_every: int
+    k_min: float
+    k_target_return: float | None
+    k_target_window: int
+    imitation_coef: float | str
+    use_pioneer: bool
+    pioneer_gradient_steps: int
+    pioneer_batch_size: int
+    pioneer_buffer_size: int
+    pioneer_threshold: float | None
+    handover_states: int
+    failure: Any
+    preset: str
+    imitation_floor: float
+    imitation_release_k: float
+    q_filter: bool
+    critic_burn_in: int
+    k_require_no_failure: bool
+    k_require_no_worse: bool
+    k_critic_check: bool
+    fallback_threshold: float | None
+    normalize_q: bool
 
     def _init_supervision(self, **keywords: Any) -> None:
         unknown = set(keywords) - set(SUPERVISION_KEYWORDS)
@@ -86,7 +115,9 @@ class SupervisedMixin:
         }
         explicit = set(self.supervision_given) | {name for name in MECHANISMS if given.get(name) is not None}
         explicit -= {name for name in MECHANISMS if name in given and given[name] is None}
-        values.update(resolve_preset(values["preset"], **{name: values[name] if name in explicit else None for name in MECHANISMS}))
+        values.update(
+            resolve_preset(values["preset"], **{name: values[name] if name in explicit else None for name in MECHANISMS})
+        )
         check_unit_interval("k_decay", values["k_decay"])
         check_unit_interval("k_min", values["k_min"])
         for name in ("k_decay_every", "k_target_window", "pioneer_batch_size", "pioneer_buffer_size", "handover_states"):
@@ -136,7 +167,7 @@ class SupervisedMixin:
         if self.use_pioneer:
             self.pioneer = self.policy.make_actor(features_extractor=None)
             self.pioneer.load_state_dict(self.actor.state_dict())
-            self.pioneer.optimizer = self.policy.optimizer_class(
+            self.pioneer.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]
                 self.pioneer.parameters(), lr=self.lr_schedule(1), **self.policy.optimizer_kwargs
             )
             self.pioneer.set_training_mode(False)
@@ -177,7 +208,9 @@ class SupervisedMixin:
         unknown = [name for name in kwargs if name not in known]
         if unknown:
             hints = {name: difflib.get_close_matches(name, sorted(known), n=1) for name in unknown}
-            details = ", ".join(f"{name!r}" + (f" (did you mean {hint[0]!r}?)" if hint else "") for name, hint in hints.items())
+            details = ", ".join(
+                f"{name!r}" + (f" (did you mean {hint[0]!r}?)" if hint else "") for name, hint in hints.items()
+            )
             raise TypeError(f"{cls.__name__}.load() got keywords that are not constructor keywords: {details}")
         overrides = {name: kwargs.pop(name) for name in list(kwargs) if name in SUPERVISION_KEYWORDS}
         return super().load(  # type: ignore[misc]
@@ -204,13 +237,13 @@ class SupervisedMixin:
     def supervise(self, raw_obs: np.ndarray) -> np.ndarray:
         """Scaled, clipped ``mu_s`` on a batch of raw observations; zeros when there is no supervisor (k = 0 only)."""
         if self.supervisor is None:
-            return np.zeros((len(raw_obs), *self.action_space.shape), dtype=np.float32)
+            return np.zeros((len(raw_obs), *self.action_space.shape), dtype=np.float32)  # type: ignore[misc]
         actions = self.supervisor(raw_obs)
-        check_actions(self.supervisor, actions, len(raw_obs), self.action_space, when=f" at step {self.num_timesteps}")
+        check_actions(self.supervisor, actions, len(raw_obs), self.action_space, when=f" at step {self.num_timesteps}")  # type: ignore[arg-type]
         return np.clip(self.policy.scale_action(actions), -1.0, 1.0).astype(np.float32)
 
     def _raw_last_obs(self) -> np.ndarray:
-        return self._last_original_obs if self._vec_normalize_env is not None else self._last_obs
+        return self._last_original_obs if self._vec_normalize_env is not None else self._last_obs  # type: ignore[return-value]
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray:
         """The env's own rewards of the last step (unnormalised under ``VecNormalize``)."""
@@ -236,7 +269,7 @@ class SupervisedMixin:
         if self.k == 0.0 and self.num_timesteps < learning_starts:
             learner_unscaled = np.array([self.action_space.sample() for _ in range(n_envs)])
         else:
-            learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)
+            learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)  # type: ignore[arg-type]
         learner_action = self.policy.scale_action(learner_unscaled)
         combined = blend(self.k, supervisor_action, learner_action)  # mu_c(s) = k mu_s(s) + (1 - k) mu_a(s)
         scaled_action = combined if action_noise is None else combined + action_noise()
@@ -253,22 +286,22 @@ class SupervisedMixin:
 
     def _store_transition(
         self,
-        replay_buffer: SupervisedReplayBuffer,
+        replay_buffer: SupervisedReplayBuffer,  # type: ignore[override]
         buffer_action: np.ndarray,
-        new_obs: np.ndarray,
+        new_obs: np.ndarray,  # type: ignore[override]
         reward: np.ndarray,
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
         """Compute ``mu_s(s')`` once (at the terminal observation where an episode ended) and store it."""
         raw_new_obs = self._vec_normalize_env.get_original_obs() if self._vec_normalize_env is not None else new_obs
-        new_supervisor_action = self.supervise(raw_new_obs)
+        new_supervisor_action = self.supervise(raw_new_obs)  # type: ignore[arg-type]
         next_supervisor_action = new_supervisor_action.copy()
         ended = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
         if ended:
             terminal = np.stack([infos[i]["terminal_observation"] for i in ended])
             if self._vec_normalize_env is not None:  # SB3 hands terminal observations over normalised
-                terminal = self._vec_normalize_env.unnormalize_obs(terminal)
+                terminal = self._vec_normalize_env.unnormalize_obs(terminal)  # type: ignore[assignment]
             next_supervisor_action[ended] = self.supervise(terminal)
         assert self.last_supervision_step is not None
         replay_buffer.set_supervisor_actions(self.last_supervision_step[1], next_supervisor_action)
@@ -309,7 +342,9 @@ class SupervisedMixin:
             progress_bar=progress_bar,
         )
 
-    def _setup_learn(self, total_timesteps: int, callback: MaybeCallback = None, reset_num_timesteps: bool = True, *args: Any, **kwargs: Any):
+    def _setup_learn(
+        self, total_timesteps: int, callback: MaybeCallback = None, reset_num_timesteps: bool = True, *args: Any, **kwargs: Any
+    ):
         if self.supervisor is None and self.k > 0:
             raise ValueError(
                 f"{type(self).__name__} needs a supervisor to learn with k = {self.k}: pass supervisor= "
@@ -333,13 +368,13 @@ class SupervisedMixin:
         actor_losses, critic_losses, imitation_losses = [], [], []
         for _ in range(gradient_steps):
             self._n_updates += 1
-            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             discounts = data.discounts if data.discounts is not None else self.gamma
             with th.no_grad():
                 # Target policy smoothing as in TD3 (zero noise for DDPG), around the combined target policy
                 noise = data.actions.clone().data.normal_(0, self.target_policy_noise)
                 noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
-                next_combined = blend(k, data.next_supervisor_actions, self.actor_target(data.next_observations))
+                next_combined = blend(k, data.next_supervisor_actions, self.actor_target(data.next_observations))  # type: ignore[union-attr]
                 next_actions = (next_combined + noise).clamp(-1, 1)
                 next_q_values = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
                 next_q_values, _ = th.min(next_q_values, dim=1, keepdim=True)
@@ -358,7 +393,7 @@ class SupervisedMixin:
                     self.critic.q1_forward,
                     data.observations,
                     self.actor(data.observations),
-                    data.supervisor_actions,
+                    data.supervisor_actions,  # type: ignore[union-attr]
                     k,
                     imitation_coef,
                     policy_gradient=not (k > 0 and self._n_updates <= self.critic_burn_in),
@@ -385,7 +420,7 @@ class SupervisedMixin:
     # -- pioneer and hand-over --------------------------------------------------------------
 
     def _normalize_obs(self, raw_obs: np.ndarray) -> np.ndarray:
-        return self._vec_normalize_env.normalize_obs(raw_obs) if self._vec_normalize_env is not None else raw_obs
+        return self._vec_normalize_env.normalize_obs(raw_obs) if self._vec_normalize_env is not None else raw_obs  # type: ignore[return-value]
 
     def refresh_pioneer(self, k_next: float) -> float | None:
         """``theta_p <- theta``, then fit the pioneer on ``R_p`` at ``k_next``; returns its mean loss."""
@@ -403,7 +438,7 @@ class SupervisedMixin:
 
     def _recent_states(self) -> tuple[th.Tensor, th.Tensor] | None:
         """The last ``handover_states`` states (normalised) and their scaled supervisor actions, as tensors."""
-        raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)  # type: ignore[attr-defined]
+        raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)  # type: ignore[attr-defined, union-attr]
         if len(raw_obs) == 0:
             return None
         obs = th.as_tensor(self._normalize_obs(raw_obs), dtype=th.float32, device=self.device)
@@ -445,7 +480,8 @@ class SupervisedMixin:
     # -- saving -----------------------------------------------------------------------------
 
     def _excluded_save_params(self) -> list[str]:
-        return super()._excluded_save_params() + ["supervisor", "pioneer", "_supervisor_cache", "last_supervision_step"]  # type: ignore[misc]
+        live = ["supervisor", "pioneer", "_supervisor_cache", "last_supervision_step"]  # objects, or saved as torch state
+        return [*super()._excluded_save_params(), *live]  # type: ignore[misc]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, torch_variables = super()._get_torch_save_params()  # type: ignore[misc]

@@ -31,7 +31,8 @@ BUILTIN_PREFIX = "builtin:"
 ZOO_PREFIX = "zoo:"
 ACCEPTED_FORMS = (
     "a callable on a batch of raw observations, an SB3 model or policy, a path to a saved SB3 .zip, "
-    f"'{BUILTIN_PREFIX}<name>' (one of {sorted([*BUILTIN_SUPERVISORS, *BUILTIN_MODELS])}) or '{ZOO_PREFIX}<rl_zoo3 run folder>'"
+    f"'{BUILTIN_PREFIX}<name>' (one of {sorted([*BUILTIN_SUPERVISORS, *BUILTIN_MODELS])}) "
+    f"or '{ZOO_PREFIX}<rl_zoo3 run folder>'"
 )
 
 
@@ -66,7 +67,7 @@ class Supervisor:
     def __call__(self, observations: np.ndarray) -> np.ndarray:
         obs = np.asarray(observations)
         if self.obs_normalizer is not None:
-            obs = self.obs_normalizer.normalize_obs(obs)
+            obs = self.obs_normalizer.normalize_obs(obs)  # type: ignore[assignment]
         return np.asarray(self.act(obs), dtype=np.float32)
 
     def __repr__(self) -> str:
@@ -87,7 +88,9 @@ def rng_untouched() -> Iterator[None]:
     np.random.set_state(numpy_state)
 
 
-def _from_model(model: BaseAlgorithm | BasePolicy, spec: str | None = None, obs_normalizer: VecNormalize | None = None) -> Supervisor:
+def _from_model(
+    model: BaseAlgorithm | BasePolicy, spec: str | None = None, obs_normalizer: VecNormalize | None = None
+) -> Supervisor:
     def act(obs: np.ndarray) -> np.ndarray:
         return model.predict(obs, deterministic=True)[0]
 
@@ -122,7 +125,9 @@ def _from_path(path: str, spec: str, vec_normalize_path: str | None = None) -> S
     if not os.path.isfile(path):
         prefix = re.match(r"^([A-Za-z_]\w+):", spec)
         if prefix:  # "bultin:..." rather than a file name with a colon
-            raise ValueError(f"Unknown supervisor spec prefix {prefix.group(1) + ':'!r} in {spec!r}; accepted: {ACCEPTED_FORMS}")
+            raise ValueError(
+                f"Unknown supervisor spec prefix {prefix.group(1) + ':'!r} in {spec!r}; accepted: {ACCEPTED_FORMS}"
+            )
         raise FileNotFoundError(
             f"Supervisor file not found: {os.path.abspath(path)!r} (from supervisor spec {spec!r}; relative paths are "
             f"resolved from the working directory {os.getcwd()!r}). Accepted supervisors: {ACCEPTED_FORMS}"
@@ -144,7 +149,9 @@ def _from_string(spec: str) -> Supervisor:
         if name in BUILTIN_MODELS:  # a saved model shipped as package data: the same path a user's zip takes
             supervisor = _from_path(BUILTIN_MODELS[name], spec)
         else:
-            supervisor = Supervisor(BUILTIN_SUPERVISORS[name], spec=spec, observation_space=spaces.Box(-np.inf, np.inf, (obs_dim,)))
+            supervisor = Supervisor(
+                BUILTIN_SUPERVISORS[name], spec=spec, observation_space=spaces.Box(-np.inf, np.inf, (obs_dim,))
+            )
         supervisor.env_id = env_id
         return supervisor
     if spec.startswith(ZOO_PREFIX):
@@ -176,7 +183,9 @@ def load_supervisor(
     if action_space is None and hasattr(observation_space, "observation_space") and hasattr(observation_space, "action_space"):
         observation_space, action_space = observation_space.observation_space, observation_space.action_space
     if observation_space is not None and not isinstance(observation_space, spaces.Space):
-        raise TypeError(f"load_supervisor(spec, env) or load_supervisor(spec, observation_space, action_space), not {observation_space!r}")
+        raise TypeError(
+            f"load_supervisor(spec, env) or load_supervisor(spec, observation_space, action_space), not {observation_space!r}"
+        )
     if isinstance(spec, Supervisor):
         supervisor = spec
     elif isinstance(spec, (BaseAlgorithm, BasePolicy)):
@@ -192,7 +201,8 @@ def load_supervisor(
     own_space = supervisor.observation_space
     if observation_space is not None and own_space is not None and own_space.shape != observation_space.shape:
         raise ValueError(
-            f"Supervisor {supervisor.describe()} expects observations of shape {own_space.shape}, the env gives {observation_space.shape}"
+            f"Supervisor {supervisor.describe()} expects observations of shape {own_space.shape}, "
+            f"the env gives {observation_space.shape}"
         )
     if observation_space is not None and action_space is not None:
         check_supervisor(supervisor, observation_space, action_space, n_checks)

@@ -23,7 +23,10 @@ def _methods(experiment_name: str, names: list[str] | None) -> list[str]:
         expanded = experiment.groups.get(name, [name])
         for method in expanded:
             if method not in experiment.methods:
-                raise SystemExit(f"Unknown method {method!r} for {experiment_name}; known: {', '.join(experiment.methods)}, groups: {', '.join(experiment.groups)}")
+                raise SystemExit(
+                    f"Unknown method {method!r} for {experiment_name}; known: {', '.join(experiment.methods)}, "
+                    f"groups: {', '.join(experiment.groups)}"
+                )
             if method not in chosen:
                 chosen.append(method)
     return chosen
@@ -32,7 +35,11 @@ def _methods(experiment_name: str, names: list[str] | None) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
-    parser.add_argument("--methods", nargs="+", help="method names or groups (reproduce, handover, ablation, all); default: reproduce + handover")
+    parser.add_argument(
+        "--methods",
+        nargs="+",
+        help="method names or groups (reproduce, handover, ablation, all); default: reproduce + handover",
+    )
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--episodes", type=int, help="training episodes per run (default: the paper's budget)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes")
@@ -57,8 +64,11 @@ def main() -> None:
             }
             for future in as_completed(futures):
                 summary = future.result()
-                print(f"done {summary['method']} seed {summary['seed']}: {summary['episodes']} episodes, "
-                      f"{summary['timesteps']} steps, {summary['wall_time_s']} s", flush=True)
+                print(
+                    f"done {summary['method']} seed {summary['seed']}: {summary['episodes']} episodes, "
+                    f"{summary['timesteps']} steps, {summary['wall_time_s']} s",
+                    flush=True,
+                )
         print(f"all runs: {time.time() - start:.0f} s wall, {args.jobs} jobs")
     print(write_report(experiment, methods, Path(args.out), args.report_name))
 

@@ -30,7 +30,9 @@ class Experiment:
     net: tuple[int, ...] = (64, 64)
 
 
-def _supervised(name: str, label: str, supervisor: str, preset: str = "paper", algo: str = "SupervisedDDPG", **kwargs: Any) -> Method:
+def _supervised(
+    name: str, label: str, supervisor: str, preset: str = "paper", algo: str = "SupervisedDDPG", **kwargs: Any
+) -> Method:
     return Method(name, label, algo, supervisor, {"preset": preset, **kwargs})
 
 
@@ -43,29 +45,66 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         _supervised("paper", f"paper: {quality} supervisor + pioneer", good, **schedule),
         _supervised("paper_no_pioneer", f"paper: {quality} supervisor, no pioneer", good, use_pioneer=False, **schedule),
         _supervised("safe", f"safe default: {quality} supervisor", good, preset="safe", **schedule),
-        _supervised("safe+release", f"safe default, floor released below k = 0.05: {quality} supervisor", good, preset="safe",
-                    imitation_release_k=0.05, **schedule),
-        _supervised("safe_no_pioneer", f"safe default: {quality} supervisor, no pioneer", good, preset="safe", use_pioneer=False, **schedule),
+        _supervised(
+            "safe+release",
+            f"safe default, floor released below k = 0.05: {quality} supervisor",
+            good,
+            preset="safe",
+            imitation_release_k=0.05,
+            **schedule,
+        ),
+        _supervised(
+            "safe_no_pioneer",
+            f"safe default: {quality} supervisor, no pioneer",
+            good,
+            preset="safe",
+            use_pioneer=False,
+            **schedule,
+        ),
         # the ablation: the paper preset plus one mechanism at a time
         _supervised("paper+floor", "paper + imitation floor 1", good, imitation_floor=1.0, **schedule),
-        _supervised("paper+qfilter", "paper + Q-filtered imitation, floor 1", good, imitation_floor=1.0, q_filter=True, **schedule),
+        _supervised(
+            "paper+qfilter", "paper + Q-filtered imitation, floor 1", good, imitation_floor=1.0, q_filter=True, **schedule
+        ),
         _supervised("paper+burn_in", "paper + critic burn-in", good, critic_burn_in=2_000, **schedule),
         _supervised("paper+gate", "paper + no-failure gate", good, k_require_no_failure=True, **schedule),
         _supervised("paper+no_worse", "paper + no-worse gate", good, k_require_no_worse=True, **schedule),
         _supervised("paper+critic_check", "paper + critic check", good, k_critic_check=True, **schedule),
         _supervised("paper+fallback", "paper + per-step fallback 0.3", good, fallback_threshold=0.3, **schedule),
-        _supervised("paper+qnorm", "paper + normalised Q, Q-filtered imitation floor 1", good, imitation_floor=1.0, q_filter=True, normalize_q=True, **schedule),
+        _supervised(
+            "paper+qnorm",
+            "paper + normalised Q, Q-filtered imitation floor 1",
+            good,
+            imitation_floor=1.0,
+            q_filter=True,
+            normalize_q=True,
+            **schedule,
+        ),
         _supervised("paper+td3", "paper on TD3 (twin critics)", good, algo="SupervisedTD3", **schedule),
         _supervised("safe_td3", "safe default on TD3", good, preset="safe", algo="SupervisedTD3", **schedule),
-        _supervised("safe+fallback", "safe + critic burn-in + fallback 0.3", good, preset="safe", critic_burn_in=2_000, fallback_threshold=0.3, **schedule),
+        _supervised(
+            "safe+fallback",
+            "safe + critic burn-in + fallback 0.3",
+            good,
+            preset="safe",
+            critic_burn_in=2_000,
+            fallback_threshold=0.3,
+            **schedule,
+        ),
     ]
     if weak is not None:
         methods += [
             Method("weak_supervisor", "weak supervisor alone", None, weak),
             _supervised("paper_weak", "paper: weak supervisor + pioneer", weak, **schedule),
             _supervised("safe_weak", "safe default: weak supervisor", weak, preset="safe", **schedule),
-            _supervised("safe_weak+release", "safe default, floor released below k = 0.05: weak supervisor", weak, preset="safe",
-                        imitation_release_k=0.05, **schedule),
+            _supervised(
+                "safe_weak+release",
+                "safe default, floor released below k = 0.05: weak supervisor",
+                weak,
+                preset="safe",
+                imitation_release_k=0.05,
+                **schedule,
+            ),
         ]
     return {method.name: method for method in methods}
 
@@ -74,37 +113,88 @@ def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
     paper = [m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods]
     safe = [m for m in ("safe", "safe_no_pioneer", "safe_weak") if m in methods]
     ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
-    return {"reproduce": paper, "handover": safe, "ablation": ablation, "all": list(methods)}
+    return {"reproduce": paper, "handover": safe, "ablation": ablation, "all": list(methods)}  # type: ignore[dict-item]
 
 
-def _experiment(name: str, env_id: str, episodes: int, success: float, target: float, failure: str, hyperparams: dict[str, Any],
-                good: str, weak: str | None, schedule: dict[str, Any], quality: str = "good") -> Experiment:
+def _experiment(
+    name: str,
+    env_id: str,
+    episodes: int,
+    success: float,
+    target: float,
+    failure: str,
+    hyperparams: dict[str, Any],
+    good: str,
+    weak: str | None,
+    schedule: dict[str, Any],
+    quality: str = "good",
+) -> Experiment:
     methods = _methods(good, weak, schedule, quality)
     groups = _groups(methods)
-    return Experiment(name, env_id, episodes, success, target, failure, hyperparams, methods, groups, groups["reproduce"] + groups["handover"])
+    return Experiment(
+        name,
+        env_id,
+        episodes,
+        success,
+        target,
+        failure,
+        hyperparams,
+        methods,
+        groups,
+        groups["reproduce"] + groups["handover"],
+    )
 
 
 # Zoo's DDPG settings for each env (gamma, buffer, noise), with 64x64 nets instead of the zoo's
 # 400x300 so that a 300-episode run fits in minutes on 2 CPU cores, and learning from step 1000.
 EXPERIMENTS: dict[str, Experiment] = {
     "lunar": _experiment(
-        "lunar", "LunarLanderContinuous-v3", 300, 200.0, 200.0, "negative_return",
+        "lunar",
+        "LunarLanderContinuous-v3",
+        300,
+        200.0,
+        200.0,
+        "negative_return",
         dict(gamma=0.98, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1),
-        "builtin:lunar_lander", "builtin:lunar_lander_weak", dict(k_decay=0.06, k_decay_every=4),
+        "builtin:lunar_lander",
+        "builtin:lunar_lander_weak",
+        dict(k_decay=0.06, k_decay_every=4),
     ),
     "pendulum": _experiment(
-        "pendulum", "InvertedPendulum-v5", 250, 950.0, 950.0, "terminated",
+        "pendulum",
+        "InvertedPendulum-v5",
+        250,
+        950.0,
+        950.0,
+        "terminated",
         dict(gamma=0.99, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1),
-        "builtin:inverted_pendulum", "builtin:inverted_pendulum_weak", dict(k_decay=0.10, k_decay_every=5),
+        "builtin:inverted_pendulum",
+        "builtin:inverted_pendulum_weak",
+        dict(k_decay=0.10, k_decay_every=5),
     ),
     "cheetah": _experiment(
-        "cheetah", "HalfCheetah-v5", 300, 4800.0, 4800.0, "terminated",
+        "cheetah",
+        "HalfCheetah-v5",
+        300,
+        4800.0,
+        4800.0,
+        "terminated",
         dict(gamma=0.98, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1),
-        "builtin:half_cheetah_weak", None, dict(k_decay=0.10, k_decay_every=5), quality="weak",
+        "builtin:half_cheetah_weak",
+        None,
+        dict(k_decay=0.10, k_decay_every=5),
+        quality="weak",
     ),
     "reacher": _experiment(
-        "reacher", "Reacher-v5", 350, -3.75, -3.75, "terminated",
+        "reacher",
+        "Reacher-v5",
+        350,
+        -3.75,
+        -3.75,
+        "terminated",
         dict(gamma=0.98, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1),
-        "builtin:reacher", None, dict(k_decay=0.06, k_decay_every=4),
+        "builtin:reacher",
+        None,
+        dict(k_decay=0.06, k_decay_every=4),
     ),
 }

@@ -108,8 +108,17 @@ def _fmt(values: list[float], digits: int = 0) -> str:
 
 
 # (metric, decimals) of the table's columns after method and seeds
-TABLE_COLUMNS = [("crashes", 0), ("landed_pct", 0), ("episodes_to_target", 0), ("worst10_during_decay", 0), ("final_k", 3),
-           ("last20_mean", 0), ("learner_return", 0), ("handover_jump", 3), ("fallback_pct_last50", 1)]
+TABLE_COLUMNS = [
+    ("crashes", 0),
+    ("landed_pct", 0),
+    ("episodes_to_target", 0),
+    ("worst10_during_decay", 0),
+    ("final_k", 3),
+    ("last20_mean", 0),
+    ("learner_return", 0),
+    ("handover_jump", 3),
+    ("fallback_pct_last50", 1),
+]
 
 
 def table(experiment: Experiment, methods: list[str], out: Path) -> str:
@@ -153,8 +162,12 @@ def _curves(experiment: Experiment, methods: list[str], out: Path, path: Path, t
         n = min(len(df) for df, _ in runs)
         returns = np.mean([df["return"].to_numpy()[:n] for df, _ in runs], axis=0)
         color = f"C{i}"
-        ax.plot(np.arange(1, n + 1), pd.Series(returns).rolling(10, min_periods=1).mean(), color=color,
-                label=f"{experiment.methods[method].label} ({len(runs)} seeds)")
+        ax.plot(
+            np.arange(1, n + 1),
+            pd.Series(returns).rolling(10, min_periods=1).mean(),
+            color=color,
+            label=f"{experiment.methods[method].label} ({len(runs)} seeds)",
+        )
         if experiment.methods[method].supervisor is not None and experiment.methods[method].algo is not None:
             k = np.mean([df["k"].to_numpy()[:n] for df, _ in runs], axis=0)
             k_axis.plot(np.arange(1, n + 1), k, color=color, linestyle=":", alpha=0.6)
@@ -181,7 +194,7 @@ FIGURES = {
 
 
 def write_report(experiment: Experiment, methods: list[str], out: Path, name: str = "results") -> str:
-    """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return the markdown."""
+    """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return it."""
     folder = out / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
     lengths = sorted({len(df) for m in methods for df, _ in _runs(out, experiment, m)})

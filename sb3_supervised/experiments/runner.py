@@ -37,7 +37,7 @@ class EpisodeRecorder(BaseCallback):
 
     def _on_step(self) -> bool:
         state = getattr(self.model, "supervision_state", None)
-        for info, done in zip(self.locals["infos"], self.locals["dones"]):
+        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=False):
             if not done or "episode" not in info:
                 continue
             ret = float(info["episode"]["r"])
@@ -63,9 +63,11 @@ class EpisodeRecorder(BaseCallback):
         return len(self.rows) < self.episodes
 
 
-def _run_supervisor_alone(experiment: Experiment, method: Method, seed: int, episodes: int, progress: Any) -> list[dict[str, Any]]:
+def _run_supervisor_alone(
+    experiment: Experiment, method: Method, seed: int, episodes: int, progress: Any
+) -> list[dict[str, Any]]:
     env = gym.make(experiment.env_id)
-    supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)
+    supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)  # type: ignore[arg-type]
     failure = resolve_failure(experiment.failure, experiment.env_id)
     rows, timesteps = [], 0
     obs, _ = env.reset(seed=seed)
@@ -75,8 +77,18 @@ def _run_supervisor_alone(experiment: Experiment, method: Method, seed: int, epi
             obs, reward, terminated, truncated, info = env.step(supervisor(obs[None])[0])
             ret, length, done = ret + float(reward), length + 1, terminated or truncated
         timesteps += length
-        rows.append(dict(episode=episode, timesteps=timesteps, length=length, failure=int(failure(ret, terminated, info)),
-                         k=1.0, handover_jump=float("nan"), fallbacks=0, **{"return": ret}))
+        rows.append(
+            dict(
+                episode=episode,
+                timesteps=timesteps,
+                length=length,
+                failure=int(failure(ret, terminated, info)),
+                k=1.0,
+                handover_jump=float("nan"),
+                fallbacks=0,
+                **{"return": ret},
+            )
+        )
         obs, _ = env.reset()
         if progress is not None:
             progress.update(1)
@@ -87,9 +99,15 @@ def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_lo
     """The model of one run, with the experiment's hyperparameters."""
     params = dict(experiment.hyperparams)
     env = Monitor(gym.make(experiment.env_id))
-    act_dim = env.action_space.shape[0]
+    act_dim = env.action_space.shape[0]  # type: ignore[index]
     noise = NormalActionNoise(np.zeros(act_dim), params.pop("noise_std") * np.ones(act_dim))
-    kwargs = dict(params, action_noise=noise, policy_kwargs=dict(net_arch=list(experiment.net)), seed=seed, tensorboard_log=tensorboard_log)
+    kwargs = dict(
+        params,
+        action_noise=noise,
+        policy_kwargs=dict(net_arch=list(experiment.net)),
+        seed=seed,
+        tensorboard_log=tensorboard_log,
+    )
     if method.supervisor is not None:
         kwargs.update(supervisor=method.supervisor, failure=experiment.failure)
     return ALGOS[method.algo](  # type: ignore[index]
@@ -102,10 +120,12 @@ def learner_returns(model: Any, experiment: Experiment, seed: int) -> list[float
     env = Monitor(gym.make(experiment.env_id))
     env.reset(seed=10_000 + seed)
     returns, _ = evaluate_policy(model, env, n_eval_episodes=EVAL_EPISODES, deterministic=True, return_episode_rewards=True)
-    return [float(r) for r in returns]
+    return [float(r) for r in returns]  # type: ignore[union-attr]
 
 
-def run_one(experiment_name: str, method_name: str, seed: int, episodes: int, out: str, slot: int = 0, progress_bar: bool = True) -> dict[str, Any]:
+def run_one(
+    experiment_name: str, method_name: str, seed: int, episodes: int, out: str, slot: int = 0, progress_bar: bool = True
+) -> dict[str, Any]:
     """Run, write ``<out>/<experiment>/<method>/seed<seed>.csv`` and ``.json``; return the json summary."""
     th.set_num_threads(1)
     experiment = EXPERIMENTS[experiment_name]
@@ -132,8 +152,15 @@ def run_one(experiment_name: str, method_name: str, seed: int, episodes: int, ou
         writer = csv.DictWriter(file, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
-    summary = dict(experiment=experiment_name, method=method_name, seed=seed, episodes=len(rows),
-                   learner_return=float(np.mean(learner)) if learner else float("nan"), learner_returns=learner,
-                   wall_time_s=round(time.time() - start, 1), timesteps=rows[-1]["timesteps"] if rows else 0)
+    summary = dict(
+        experiment=experiment_name,
+        method=method_name,
+        seed=seed,
+        episodes=len(rows),
+        learner_return=float(np.mean(learner)) if learner else float("nan"),
+        learner_returns=learner,
+        wall_time_s=round(time.time() - start, 1),
+        timesteps=rows[-1]["timesteps"] if rows else 0,
+    )
     (folder / f"seed{seed}.json").write_text(json.dumps(summary))
     return summary

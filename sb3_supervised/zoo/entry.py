@@ -109,7 +109,9 @@ def prepare_train_argv(argv: Sequence[str], optimize: bool = False) -> tuple[lis
     if algo in SUPERVISED_ALGOS and not _has_option(argv, ["-conf"], prefix="--conf"):
         path = default_hyperparams_file(algo)
         if path is None:
-            raise SystemExit(f"No hyperparams/{algo}.yml next to the sb3_supervised package: pass -conf path/to/supervised_ddpg.yml")
+            raise SystemExit(
+                f"No hyperparams/{algo}.yml next to the sb3_supervised package: pass -conf path/to/supervised_ddpg.yml"
+            )
         argv += ["--conf-file", str(path)]
     if optimize:
         if not _has_option(argv, ["-optimize", "--optimize-hyperparameters"]):
@@ -130,12 +132,12 @@ def train(argv: Sequence[str], optimize: bool = False) -> None:
     argv, options = prepare_train_argv(argv, optimize)
     register()
     original_manager, original_argv = rl_zoo3.train.ExperimentManager, sys.argv
-    rl_zoo3.train.ExperimentManager = manager_class(options.failure_penalty, options.multi_objective)
+    rl_zoo3.train.ExperimentManager = manager_class(options.failure_penalty, options.multi_objective)  # type: ignore[misc]
     sys.argv = ["sb3_supervised.zoo " + ("optimize" if optimize else "train"), *argv]
     try:
         rl_zoo3.train.train()
     finally:
-        rl_zoo3.train.ExperimentManager, sys.argv = original_manager, original_argv
+        rl_zoo3.train.ExperimentManager, sys.argv = original_manager, original_argv  # type: ignore[misc]
 
 
 def enjoy(argv: Sequence[str]) -> None:

@@ -38,7 +38,9 @@ def _python_object(loader: yaml.SafeLoader, suffix: str, node: yaml.Node) -> Non
 
 
 _ArgsLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
-_ArgsLoader.add_constructor("tag:yaml.org,2002:python/tuple", lambda loader, node: tuple(loader.construct_sequence(node, deep=True)))
+_ArgsLoader.add_constructor(
+    "tag:yaml.org,2002:python/tuple", lambda loader, node: tuple(loader.construct_sequence(node, deep=True))
+)
 _ArgsLoader.add_multi_constructor("tag:yaml.org,2002:python/", _python_object)
 
 
@@ -64,7 +66,9 @@ def _latest_checkpoint(folder: str) -> str | None:
     def steps(path: str) -> int:
         return int(path.split("_")[-2])
 
-    checkpoints = [path for path in glob.glob(os.path.join(glob.escape(folder), "rl_model_*_steps.zip")) if path.split("_")[-2].isdigit()]
+    checkpoints = [
+        path for path in glob.glob(os.path.join(glob.escape(folder), "rl_model_*_steps.zip")) if path.split("_")[-2].isdigit()
+    ]
     return max(checkpoints, key=steps) if checkpoints else None
 
 
@@ -97,7 +101,9 @@ def zoo_run(spec: str) -> ZooRun:
         stem = os.path.splitext(os.path.basename(model_path))[0]
         params_dirs = [d for d in params_dirs if os.path.basename(d) == stem] or params_dirs
     if len(params_dirs) > 1:
-        raise ValueError(f"zoo supervisor: {folder!r} holds several runs ({[os.path.basename(d) for d in params_dirs]}); name the zip")
+        raise ValueError(
+            f"zoo supervisor: {folder!r} holds several runs ({[os.path.basename(d) for d in params_dirs]}); name the zip"
+        )
     params_dir = params_dirs[0] if params_dirs else None
 
     if model_path is None:
@@ -111,7 +117,7 @@ def zoo_run(spec: str) -> ZooRun:
                 if not os.path.basename(p).startswith(("best_model", "rl_model_"))
             ]
             candidates += finals if len(finals) == 1 else []
-        candidates += [os.path.join(folder, "best_model.zip"), _latest_checkpoint(folder)]
+        candidates += [os.path.join(folder, "best_model.zip"), _latest_checkpoint(folder)]  # type: ignore[list-item]
         model_path = next((c for c in candidates if c is not None and os.path.isfile(c)), None)
         if model_path is None:
             raise FileNotFoundError(

@@ -86,12 +86,14 @@ def make_storage(storage: str | None) -> BaseStorage | None:
         def connect() -> BaseStorage:
             with warnings.catch_warnings():  # heartbeats: a crashed worker's running trial is failed after the grace period
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-                return optuna.storages.RDBStorage(storage, engine_kwargs={"pool_pre_ping": True}, heartbeat_interval=60, grace_period=600)
+                return optuna.storages.RDBStorage(
+                    storage, engine_kwargs={"pool_pre_ping": True}, heartbeat_interval=60, grace_period=600
+                )
 
         return _retry(connect, f"Connecting to {storage}")
     path = Path(storage).expanduser()
     path.parent.mkdir(parents=True, exist_ok=True)
-    return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
+    return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))  # type: ignore[attr-defined]
 
 
 def failure_aware_value(mean_reward: float, failures: int, failure_penalty: float) -> float:
@@ -112,7 +114,9 @@ class FailureAwareTrialEvalCallback(TrialEvalCallback):
     the pruner; with ``report=False`` (multi-objective) it only evaluates.
     """
 
-    def __init__(self, eval_env: VecEnv, trial: optuna.Trial, failure_penalty: float = 0.0, report: bool = True, **kwargs: Any):
+    def __init__(
+        self, eval_env: VecEnv, trial: optuna.Trial, failure_penalty: float = 0.0, report: bool = True, **kwargs: Any
+    ):
         super().__init__(eval_env, trial, **kwargs)
         self.failure_penalty = failure_penalty
         self.report = report
@@ -122,7 +126,7 @@ class FailureAwareTrialEvalCallback(TrialEvalCallback):
             continue_training = EvalCallback._on_step(self)
             self.eval_idx += 1
             if self.report:
-                failures = self.model.supervision_state.failures
+                failures = self.model.supervision_state.failures  # type: ignore[attr-defined]
                 self.trial.report(failure_aware_value(self.last_mean_reward, failures, self.failure_penalty), self.eval_idx)
                 if self.trial.should_prune():
                     self.is_pruned = True
@@ -178,7 +182,7 @@ class SupervisedExperimentManager(ExperimentManager):
     def load_trial(self, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True) -> dict[str, Any]:
         if not self.supervised:
             return super().load_trial(storage, study_name, trial_id, convert)
-        study = optuna.load_study(storage=make_storage(storage), study_name=study_name)
+        study = optuna.load_study(storage=make_storage(storage), study_name=study_name)  # type: ignore[arg-type]
         if trial_id is not None:
             params = study.trials[trial_id].params
         elif len(study.directions) > 1:
@@ -200,7 +204,7 @@ class SupervisedExperimentManager(ExperimentManager):
                 storage=storage,
                 study_name=self.study_name,
                 load_if_exists=True,
-                directions=directions,
+                directions=directions,  # type: ignore[arg-type]
             ),
             f"Creating study {self.study_name!r}",
         )
@@ -268,15 +272,15 @@ class SupervisedExperimentManager(ExperimentManager):
             print("============")
             print("Sampled hyperparams:")
             pprint(sampled_hyperparams)
-            record_trial_safety(trial, model, eval_callback.last_mean_reward)
+            record_trial_safety(trial, model, eval_callback.last_mean_reward)  # type: ignore[arg-type]
             raise optuna.exceptions.TrialPruned() from error
         finally:
             assert model.env is not None
             model.env.close()
             eval_env.close()
         mean_reward = float(eval_callback.last_mean_reward)
-        record_trial_safety(trial, model, mean_reward)
-        failures = int(model.supervision_state.failures)
+        record_trial_safety(trial, model, mean_reward)  # type: ignore[arg-type]
+        failures = int(model.supervision_state.failures)  # type: ignore[attr-defined]
         is_pruned = eval_callback.is_pruned
         del model.env, eval_env, model
         if is_pruned:
@@ -287,7 +291,7 @@ class SupervisedExperimentManager(ExperimentManager):
 
     # -- the optimisation loop --------------------------------------------------------------
 
-    def hyperparameters_optimization(self) -> None:
+    def hyperparameters_optimization(self) -> None:  # noqa: C901 (the zoo's own, with our storages and objective)
         if not self.supervised:
             return super().hyperparameters_optimization()
         if self.verbose > 0:
@@ -364,7 +368,10 @@ class SupervisedExperimentManager(ExperimentManager):
         best_trials = study.best_trials if self.multi_objective else [study.best_trial]
         print("Pareto front (mean_reward, failures):" if self.multi_objective else "Best trial:")
         for trial in best_trials:
-            print(f"Trial {trial.number} - Value{'s' if self.multi_objective else ''}: ", trial.values if self.multi_objective else trial.value)
+            print(
+                f"Trial {trial.number} - Value{'s' if self.multi_objective else ''}: ",
+                trial.values if self.multi_objective else trial.value,
+            )
             print("Params: ")
             for key, value in trial.params.items():
                 print(f"    {key}: {value}")

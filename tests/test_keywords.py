@@ -1,0 +1,42 @@
+"""The supervision keywords are written once: both signatures, the docstrings and the presets follow the table."""
+
+import inspect
+
+import pytest
+from stable_baselines3 import DDPG, TD3
+
+from sb3_supervised import SupervisedDDPG, SupervisedTD3
+from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
+from sb3_supervised.common.presets import MECHANISMS, PRESETS
+
+from .helpers import TINY, FixedLengthEnv, half_supervisor
+
+
+@pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3)])
+def test_signature_is_sb3s_plus_the_table(ours, theirs):
+    ours_params = inspect.signature(ours.__init__).parameters
+    theirs_params = inspect.signature(theirs.__init__).parameters
+    # SB3's keywords, in SB3's order and with SB3's defaults ...
+    sb3_names = [name for name in ours_params if name not in SUPERVISION_KEYWORDS]
+    assert sb3_names == list(theirs_params)
+    for name in sb3_names:
+        assert ours_params[name].default == theirs_params[name].default, name
+    # ... and the supervision keywords, in the table's order, with its defaults, documented with its text
+    supervision = [name for name in ours_params if name in SUPERVISION_KEYWORDS]
+    assert supervision == list(SUPERVISION_KEYWORDS)
+    docstring = " ".join(ours.__doc__.split())
+    for name, keyword in SUPERVISION_KEYWORDS.items():
+        assert ours_params[name].default == keyword.default, name
+        assert f":param {name}: {' '.join(keyword.doc.split())}" in docstring, name
+    assert issubclass(ours, theirs)
+
+
+def test_every_keyword_is_an_attribute_of_the_same_name():
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **TINY)
+    for name in SUPERVISION_KEYWORDS:
+        assert hasattr(model, name), name
+    assert set(MECHANISMS) <= set(SUPERVISION_KEYWORDS)
+    for preset in PRESETS.values():
+        assert set(preset) == set(MECHANISMS)
+    for name in MECHANISMS:
+        assert SUPERVISION_KEYWORDS[name].default is None  # None: the preset's value
