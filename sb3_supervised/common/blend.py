@@ -1,6 +1,6 @@
 """The combination factor ``k`` and the three losses of the method, as pure functions.
 
-Everything here works in the policy's *scaled* action space ``[-1, 1]`` (DESIGN.md):
+Everything here works in the policy's *scaled* action space ``[-1, 1]`` (docs/design.md):
 the supervisor's action is scaled once, when it is collected, and blended with the actor's
 tanh output there.
 """

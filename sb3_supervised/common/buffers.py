@@ -1,7 +1,7 @@
 """Replay buffer that also keeps the supervisor's action at ``s`` and ``s'``.
 
 ``mu_s`` is fixed, so its actions are computed once, when a transition is collected
-(DESIGN.md); a gradient step reads them from here and never calls the supervisor.
+(docs/design.md); a gradient step reads them from here and never calls the supervisor.
 """
 
 from typing import Any, NamedTuple

@@ -378,6 +378,7 @@ class SupervisedMixin(_MixedInto):
                 next_actions = (next_combined + noise).clamp(-1, 1)
                 next_q_values = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
                 next_q_values, _ = th.min(next_q_values, dim=1, keepdim=True)
+                # y = r + γ (1 - d) min_i Q'_i(s', clip(k μ_s(s') + (1 - k) μ_a'(s') + ε))
                 target_q_values = data.rewards + (1 - data.dones) * discounts * next_q_values
 
             current_q_values = self.critic(data.observations, data.actions)
@@ -389,6 +390,7 @@ class SupervisedMixin(_MixedInto):
             self.critic.optimizer.step()
 
             if self._n_updates % self.policy_delay == 0:
+                # L = -Q_1(s, k μ_s(s) + (1 - k) μ_a(s)) / c + λ · ½ w(s) ||μ_a(s) - μ_s(s)||²  (c, w: normalize_q, q_filter)
                 actor_loss, imitation = supervised_actor_loss(
                     self.critic.q1_forward,
                     data.observations,

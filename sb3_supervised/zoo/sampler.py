@@ -11,7 +11,8 @@ from typing import Any
 
 import optuna
 
-# ``"k"``: the paper's lambda = k (the imitation term fades with the supervisor); floats: a fixed lambda
+# ``"k"``: the paper's lambda = k (the imitation term fades with the supervisor); floats: a fixed lambda. A sampled value
+# is used as is, the preset's floor does not override it (docs/design.md, "The imitation weight")
 IMITATION_COEFS: tuple[str | float, ...] = ("k", 0.0, 0.1, 0.5, 1.0)
 SUPERVISION_PARAMS = ("k_decay", "k_decay_every", "imitation_coef", "pioneer_gradient_steps")
 

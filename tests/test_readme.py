@@ -1,0 +1,29 @@
+"""The README's API block runs as written, and every repository file the README names exists."""
+
+import re
+from pathlib import Path
+
+import torch as th
+
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text()
+
+
+def test_api_block_runs_as_written(tmp_path, monkeypatch):
+    section = README[README.index("## API") :]
+    block = re.search(r"```python\n(.*?)```", section, re.DOTALL)
+    assert block is not None
+    monkeypatch.chdir(tmp_path)
+    th.set_num_threads(1)
+    namespace: dict = {}
+    exec(compile(block.group(1), "README.md", "exec"), namespace)
+    model = namespace["model"]
+    assert model.num_timesteps == 3_000 and (tmp_path / "lander.zip").exists()
+
+
+def test_files_the_readme_names_exist():
+    named = set(re.findall(r"`((?:sb3_supervised|docs|tests|scripts|examples|hyperparams)/[\w./-]+)`", README))
+    named |= set(re.findall(r"\]\(((?:docs|sb3_supervised|tests|scripts|examples|hyperparams)/[^)#\s]+)\)", README))
+    assert named, "the README names no file"
+    missing = sorted(path for path in named if not (ROOT / path).exists())
+    assert not missing, missing
