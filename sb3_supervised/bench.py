@@ -101,6 +101,22 @@ def overhead(args: argparse.Namespace) -> None:
         print(f"plot: {args.plot}", file=sys.stderr)
 
 
+def threads(args: argparse.Namespace) -> None:
+    """Env steps per second of the default SupervisedDDPG with 1 torch thread and with PyTorch's default, interleaved."""
+    default = th.get_num_threads()
+    speeds: dict[int, list[float]] = {1: [], default: []}
+    for repeat in range(args.repeats):
+        for n in speeds:
+            th.set_num_threads(n)
+            speeds[n].append(
+                1.0 / _time_per_step(SupervisedDDPG, args.steps, repeat, args.net, supervisor="builtin:lunar_lander")
+            )
+    print(f"LunarLanderContinuous-v3, SupervisedDDPG default, net {args.net}, {args.steps} steps x {args.repeats} repeats\n")
+    print("| torch threads | env steps / s (median) |\n| --- | --- |")
+    for n, values in speeds.items():
+        print(f"| {n}{' (default)' if n == default else ''} | {np.median(values):.1f} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -111,6 +127,11 @@ def main() -> None:
     p.add_argument("--plot", default="results/bench_overhead.png", help="'' for none")
     p.add_argument("--markdown", default="results/bench_overhead.md", help="the printed table, for the README; '' for none")
     p.set_defaults(func=overhead)
+    p = sub.add_parser("threads", help="env steps per second with 1 torch thread and with the default")
+    p.add_argument("--steps", type=int, default=600)
+    p.add_argument("--repeats", type=int, default=1)
+    p.add_argument("--net", type=int, nargs="+", default=[400, 300])
+    p.set_defaults(func=threads)
     args = parser.parse_args()
     args.func(args)
 
