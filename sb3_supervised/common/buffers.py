@@ -4,6 +4,7 @@
 (docs/design.md); a gradient step reads them from here and never calls the supervisor.
 """
 
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -31,6 +32,9 @@ class SupervisedReplayBuffer(ReplayBuffer):
 
     The algorithm hands them over with :meth:`set_supervisor_actions` right before SB3's own
     ``_store_transition`` calls :meth:`add`, so SB3's terminal-observation handling is reused as is.
+    Called from outside (SB3's ``add`` / ``extend``, e.g. logged supervisor transitions), the buffer
+    computes them itself with ``supervise``, the model's scaled supervisor on raw observations
+    (batched over everything ``extend`` is given); ``supervise`` is attached by the model and never pickled.
     """
 
     def __init__(
@@ -50,6 +54,7 @@ class SupervisedReplayBuffer(ReplayBuffer):
         self.supervisor_actions = np.zeros(shape, dtype=np.float32)
         self.next_supervisor_actions = np.zeros(shape, dtype=np.float32)
         self._pending: tuple[np.ndarray, np.ndarray] | None = None
+        self.supervise: Callable[[np.ndarray], np.ndarray] | None = None
 
     def set_supervisor_actions(self, supervisor_action: np.ndarray, next_supervisor_action: np.ndarray) -> None:
         """Scaled ``mu_s(s)`` and ``mu_s(s')`` for the transition the next :meth:`add` stores."""
@@ -65,12 +70,40 @@ class SupervisedReplayBuffer(ReplayBuffer):
         infos: list[dict[str, Any]],
     ) -> None:
         if self._pending is None:
-            raise RuntimeError("SupervisedReplayBuffer.add() needs set_supervisor_actions() first")
+            self.set_supervisor_actions(*self._supervise_pair(obs, next_obs))
+        assert self._pending is not None
         supervisor_action, next_supervisor_action = self._pending
         self.supervisor_actions[self.pos] = supervisor_action.reshape(self.n_envs, self.action_dim)
         self.next_supervisor_actions[self.pos] = next_supervisor_action.reshape(self.n_envs, self.action_dim)
         self._pending = None
         super().add(obs, next_obs, action, reward, done, infos)
+
+    def extend(self, *args: Any, **kwargs: Any) -> None:
+        """SB3's ``extend`` (a batch of ``add`` calls), with the supervisor called once for the whole batch."""
+        obs, next_obs, *_ = args
+        supervisor_actions, next_supervisor_actions = self._supervise_pair(np.asarray(obs), np.asarray(next_obs))
+        shape = (len(obs), self.n_envs, self.action_dim)
+        supervisor_actions, next_supervisor_actions = supervisor_actions.reshape(shape), next_supervisor_actions.reshape(shape)
+        for i, data in enumerate(zip(*args, strict=True)):
+            self.set_supervisor_actions(supervisor_actions[i], next_supervisor_actions[i])
+            self.add(*data)
+
+    def _supervise_pair(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled ``mu_s`` at raw ``obs`` and ``next_obs`` (any leading shape), in one supervisor call."""
+        if self.supervise is None:
+            raise RuntimeError(
+                "SupervisedReplayBuffer.add() from outside the algorithm needs the model's supervisor: use the "
+                "replay_buffer of a model that has one (model.replay_buffer.add / extend, or model.prefill_replay_buffer)"
+            )
+        obs, next_obs = np.asarray(obs), np.asarray(next_obs)
+        both = np.concatenate([obs.reshape(-1, *self.obs_shape), next_obs.reshape(-1, *self.obs_shape)])
+        actions = self.supervise(both)
+        return actions[: len(actions) // 2], actions[len(actions) // 2 :]
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["supervise"] = None  # the model's, attached again when the model loads the buffer
+        return state
 
     def recent(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """The last ``n`` stored states (over all envs, newest rows first): raw observations and scaled supervisor actions."""

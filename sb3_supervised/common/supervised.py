@@ -19,7 +19,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
-from sb3_supervised.common.blend import blend, supervised_actor_loss
+from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
 from sb3_supervised.common.buffers import SupervisedReplayBuffer
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
@@ -163,6 +163,7 @@ class SupervisedMixin(_MixedInto):
             raise NotImplementedError("n-step returns are not supported with a supervisor yet")
         self.replay_buffer_class = SupervisedReplayBuffer
         super()._setup_model()  # type: ignore[misc]
+        self.replay_buffer.supervise = self.supervise  # type: ignore[union-attr]  # for add / extend from outside
         self.pioneer = None
         if self.use_pioneer:
             self.pioneer = self.policy.make_actor(features_extractor=None)
@@ -231,6 +232,70 @@ class SupervisedMixin(_MixedInto):
                 self.pioneer.load_state_dict(self.actor.state_dict())
             return
         super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)  # type: ignore[misc]
+
+    def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
+        """SB3's, with the model's supervisor attached again to the loaded buffer."""
+        super().load_replay_buffer(path, truncate_last_traj)  # type: ignore[misc]
+        self.replay_buffer.supervise = self.supervise  # type: ignore[union-attr]
+
+    # -- demonstrations ---------------------------------------------------------------------
+
+    def prefill_replay_buffer(
+        self,
+        observations: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        next_observations: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray | None = None,
+    ) -> None:
+        """
+        Put logged transitions (e.g. the supervisor's own episodes) in the replay buffer before ``learn()``.
+
+        ``mu_s`` at ``s`` and ``s'`` is computed in one batched supervisor call; with several envs the
+        transitions fill the buffer ``n_envs`` at a time.
+
+        :param observations: raw observations ``(N, *obs_shape)``
+        :param actions: the actions executed, in the env's units ``(N, *action_shape)``
+        :param rewards: ``(N,)``
+        :param next_observations: raw next observations (the terminal one where an episode ended)
+        :param terminated: ``(N,)``: the episode ended by the task (no bootstrap)
+        :param truncated: ``(N,)``: the episode was cut by a time limit (bootstrapped), default none
+        """
+        n = len(observations)
+        if n % self.n_envs != 0:
+            raise ValueError(f"prefill_replay_buffer needs a multiple of n_envs = {self.n_envs} transitions, got {n}")
+        truncated = np.zeros(n, dtype=bool) if truncated is None else np.asarray(truncated, dtype=bool)
+        done = np.logical_or(terminated, truncated)
+        rows = (n // self.n_envs, self.n_envs)
+        infos = [
+            [{"TimeLimit.truncated": bool(truncated[i * self.n_envs + j])} for j in range(self.n_envs)] for i in range(rows[0])
+        ]
+        self.replay_buffer.extend(  # type: ignore[union-attr]
+            np.asarray(observations).reshape(*rows, *self.observation_space.shape),  # type: ignore[misc]
+            np.asarray(next_observations).reshape(*rows, *self.observation_space.shape),  # type: ignore[misc]
+            self.policy.scale_action(np.asarray(actions).reshape(*rows, -1)),
+            np.asarray(rewards, dtype=np.float32).reshape(rows),
+            done.reshape(rows),
+            infos,
+        )
+
+    def pretrain_actor(self, gradient_steps: int, batch_size: int | None = None) -> float:
+        """
+        Behaviour cloning before ``learn()``: fit the actor (and its target) to the supervisor's actions
+        stored in the replay buffer, ``min 1/2 mean ||mu_a(s) - mu_s(s)||^2``. Returns the last loss.
+        """
+        self.policy.set_training_mode(True)
+        loss = th.zeros(())
+        for _ in range(gradient_steps):
+            data = self.replay_buffer.sample(batch_size or self.batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            loss = imitation_loss(self.actor(data.observations), data.supervisor_actions)  # type: ignore[union-attr]
+            self.actor.optimizer.zero_grad()
+            loss.backward()
+            self.actor.optimizer.step()
+        self.policy.set_training_mode(False)
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        return float(loss.item())
 
     # -- acting -----------------------------------------------------------------------------
 

@@ -1,0 +1,96 @@
+"""Logged supervisor transitions in the replay buffer from outside the algorithm, and behaviour cloning from them."""
+
+import numpy as np
+import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sb3_supervised import SupervisedDDPG
+
+from .helpers import TINY, FixedLengthEnv
+
+
+class CountingSupervisor:
+    """``mu_s(s) = clip(0.3 s_0 - 1, -2, 2)`` on both dimensions; counts its calls and their batch sizes."""
+
+    def __init__(self):
+        self.batches: list[int] = []
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self.batches.append(len(obs))
+        return np.clip(np.repeat(0.3 * obs[:, :1] - 1.0, 2, axis=1), -2, 2).astype(np.float32)
+
+
+def logged_episodes(episodes: int = 3, length: int = 5) -> dict[str, np.ndarray]:
+    """What running a controller in FixedLengthEnv logs: s = t, s' = t + 1, terminal at t + 1 = length."""
+    t = np.tile(np.arange(length, dtype=np.float32), episodes)
+    return dict(
+        observations=np.repeat(t[:, None], 3, axis=1),
+        actions=np.full((len(t), 2), 0.5, dtype=np.float32),
+        rewards=np.ones(len(t), dtype=np.float32),
+        next_observations=np.repeat(t[:, None] + 1, 3, axis=1),
+        terminated=(t + 1) == length,
+    )
+
+
+def test_prefill_stores_the_supervisors_actions_in_one_call():
+    supervisor = CountingSupervisor()
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=supervisor, seed=0, **TINY)
+    supervisor.batches.clear()
+    data = logged_episodes()
+    model.prefill_replay_buffer(**data)
+    rb = model.replay_buffer
+    assert rb.pos == 15 and supervisor.batches == [30]  # s and s' of 15 transitions, batched
+    t = data["observations"][:, 0]
+    np.testing.assert_allclose(rb.supervisor_actions[:15, 0, 0], (0.3 * t - 1) / 2, atol=1e-6)  # scaled: Box [-2, 2]
+    np.testing.assert_allclose(rb.next_supervisor_actions[:15, 0, 0], (0.3 * (t + 1) - 1) / 2, atol=1e-6)
+    np.testing.assert_allclose(rb.actions[:15, 0], 0.25)
+    np.testing.assert_array_equal(rb.dones[:15, 0], data["terminated"])
+
+
+def test_sb3_add_and_extend_from_outside():
+    supervisor = CountingSupervisor()
+    env = DummyVecEnv([FixedLengthEnv, FixedLengthEnv])
+    model = SupervisedDDPG("MlpPolicy", env, supervisor=supervisor, seed=0, **TINY)
+    obs = np.full((2, 3), 4.0, dtype=np.float32)
+    model.replay_buffer.add(obs, obs + 1, np.zeros((2, 2)), np.ones(2), np.zeros(2), [{}, {}])
+    np.testing.assert_allclose(model.replay_buffer.supervisor_actions[0], (0.3 * 4 - 1) / 2, atol=1e-6)
+    supervisor.batches.clear()
+    batch = np.full((6, 2, 3), 2.0, dtype=np.float32)
+    model.replay_buffer.extend(batch, batch + 1, np.zeros((6, 2, 2)), np.ones((6, 2)), np.zeros((6, 2)), [[{}, {}]] * 6)
+    assert supervisor.batches == [24] and model.replay_buffer.pos == 7
+    np.testing.assert_allclose(model.replay_buffer.next_supervisor_actions[1:7], (0.3 * 3 - 1) / 2, atol=1e-6)
+
+
+def test_pretrain_actor_clones_the_supervisor():
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=CountingSupervisor(), seed=0, learning_rate=3e-3, **TINY)
+    model.prefill_replay_buffer(**logged_episodes(episodes=8))
+    obs = logged_episodes(episodes=1)["observations"]
+    target = np.clip(0.3 * obs[:, :1] - 1.0, -2, 2).repeat(2, axis=1)
+
+    def error() -> float:
+        return float(np.abs(model.predict(obs, deterministic=True)[0] - target).mean())
+
+    before = error()
+    loss = model.pretrain_actor(gradient_steps=400)
+    assert error() < 0.2 * before and loss < 0.01
+    for name, value in model.actor.state_dict().items():
+        assert (value == model.actor_target.state_dict()[name]).all()
+
+
+def test_prefill_checks_the_batch_against_n_envs():
+    model = SupervisedDDPG("MlpPolicy", DummyVecEnv([FixedLengthEnv, FixedLengthEnv]), supervisor=CountingSupervisor(), **TINY)
+    with pytest.raises(ValueError, match="multiple of n_envs = 2"):
+        model.prefill_replay_buffer(**logged_episodes(episodes=1))
+
+
+def test_buffer_saved_without_the_supervisor_and_reattached(tmp_path):
+    supervisor = CountingSupervisor()
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=supervisor, seed=0, **TINY)
+    model.prefill_replay_buffer(**logged_episodes())
+    model.save_replay_buffer(tmp_path / "buffer")
+    other = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=supervisor, seed=0, **TINY)
+    other.load_replay_buffer(tmp_path / "buffer")
+    assert other.replay_buffer.pos == 15 and other.replay_buffer.supervise is not None
+    obs = np.zeros((1, 3), np.float32)
+    other.replay_buffer.add(obs, obs, np.zeros((1, 2)), np.ones(1), np.zeros(1), [{}])
+    assert other.replay_buffer.pos == 16
