@@ -43,3 +43,17 @@ def test_same_parameters_as_sb3_after_the_same_steps(ours, theirs, supervisor, z
     for name in ref_params:
         assert th.equal(ref_params[name], params[name]), name
     np.testing.assert_array_equal(model.replay_buffer.actions[:450], reference.replay_buffer.actions[:450])
+
+
+@pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3)])
+def test_n_step_returns_as_sb3_at_k_zero(ours, theirs):
+    common = dict(policy_kwargs=dict(net_arch=[16, 16]), learning_starts=50, batch_size=32, seed=5, n_steps=3)
+    reference = theirs("MlpPolicy", "Pendulum-v1", **common).learn(300)
+    model = ours(
+        "MlpPolicy", "Pendulum-v1", supervisor=pendulum_supervisor, k=0.0, imitation_coef=0.0, use_pioneer=False, **common
+    )
+    model.learn(300)
+    assert type(reference.replay_buffer).__name__ == "NStepReplayBuffer"
+    assert model.replay_buffer.n_steps == 3 and model.replay_buffer.gamma == model.gamma
+    for name, value in reference.policy.state_dict().items():
+        assert th.equal(value, model.policy.state_dict()[name]), name

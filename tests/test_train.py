@@ -90,3 +90,18 @@ def test_train_never_calls_the_supervisor():
 
     model.supervisor.act = forbidden
     model.train(gradient_steps=3, batch_size=16)
+
+
+def test_n_step_bootstraps_at_the_nth_next_state_with_its_supervisor_action():
+    model = filled_model(SupervisedTD3, k=0.3, n_steps=3, gamma=0.9)
+    model.learn(3, reset_num_timesteps=False)  # 63 steps: the buffer ends with an episode (SB3 cuts returns at its end)
+    data = model.replay_buffer.sample(64)
+    obs, next_obs = data.observations[:, 0].numpy(), data.next_observations[:, 0].numpy()
+    steps = np.minimum(3, 7 - obs)  # FixedLengthEnv(length=7): s = t, the episode ends at t = 7
+    np.testing.assert_allclose(next_obs, obs + steps)
+    np.testing.assert_allclose(data.discounts[:, 0].numpy(), 0.9**steps, rtol=1e-6)
+    np.testing.assert_allclose(data.rewards[:, 0].numpy(), (1 - 0.9**steps) / (1 - 0.9), rtol=1e-5)  # reward 1 per step
+    np.testing.assert_allclose(
+        data.next_supervisor_actions.numpy(), scaled(obs_supervisor(data.next_observations.numpy())), atol=1e-6
+    )
+    np.testing.assert_allclose(data.supervisor_actions.numpy(), scaled(obs_supervisor(data.observations.numpy())), atol=1e-6)

@@ -1,4 +1,4 @@
-"""Replay buffer that also keeps the supervisor's action at ``s`` and ``s'``.
+"""Replay buffers that also keep the supervisor's action at ``s`` and ``s'`` (one-step and n-step).
 
 ``mu_s`` is fixed, so its actions are computed once, when a transition is collected
 (docs/design.md); a gradient step reads them from here and never calls the supervisor.
@@ -10,7 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.vec_env import VecNormalize
 
 
@@ -46,9 +46,17 @@ class SupervisedReplayBuffer(ReplayBuffer):
         n_envs: int = 1,
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
+        **kwargs: Any,
     ):
         super().__init__(
-            buffer_size, observation_space, action_space, device, n_envs, optimize_memory_usage, handle_timeout_termination
+            buffer_size,
+            observation_space,
+            action_space,
+            device,
+            n_envs,
+            optimize_memory_usage,
+            handle_timeout_termination,
+            **kwargs,
         )
         shape = (self.buffer_size, self.n_envs, self.action_dim)
         self.supervisor_actions = np.zeros(shape, dtype=np.float32)
@@ -131,3 +139,48 @@ class SupervisedReplayBuffer(ReplayBuffer):
             self.next_supervisor_actions[batch_inds, env_indices, :],
         )
         return SupervisedReplayBufferSamples(*tuple(map(self.to_torch, data)))
+
+
+class SupervisedNStepReplayBuffer(SupervisedReplayBuffer, NStepReplayBuffer):
+    """
+    SB3's :class:`NStepReplayBuffer` (``n_steps > 1``) with the supervisor columns: the bootstrap
+    state is the n-th next one (or the first terminal / truncated one), so ``next_supervisor_actions``
+    is ``mu_s`` there, and the critic target blends at that state.
+    """
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> SupervisedReplayBufferSamples:  # type: ignore[override]
+        # Mirrors NStepReplayBuffer._get_samples (same random draws: SB3's n-step DDPG at k = 0), plus the
+        # supervisor columns: at the sampled state and at the state the n-step return bootstraps from.
+        env_indices = np.random.randint(0, self.n_envs, size=batch_inds.shape)
+        last_valid_index = self.pos - 1
+        original_timeout_values = self.timeouts[last_valid_index].copy()
+        self.timeouts[last_valid_index] = np.logical_or(original_timeout_values, np.logical_not(self.dones[last_valid_index]))
+        steps = np.arange(self.n_steps).reshape(1, -1)
+        indices = (batch_inds[:, None] + steps) % self.buffer_size
+        rewards_seq = self._normalize_reward(self.rewards[indices, env_indices[:, None]], env)
+        dones_seq = self.dones[indices, env_indices[:, None]]
+        truncated_seq = self.timeouts[indices, env_indices[:, None]]
+        done_or_truncated = np.logical_or(dones_seq, truncated_seq)
+        done_idx = done_or_truncated.argmax(axis=1)
+        done_idx = np.where(done_or_truncated.any(axis=1), done_idx, self.n_steps - 1)
+        mask = np.arange(self.n_steps).reshape(1, -1) <= done_idx[:, None]
+        target_q_discounts = self.gamma ** mask.sum(axis=1, keepdims=True).astype(np.float32)  # γ^(steps taken)
+        discounts = self.gamma ** np.arange(self.n_steps, dtype=np.float32).reshape(1, -1)
+        n_step_returns = (rewards_seq * discounts * mask).sum(axis=1, keepdims=True)  # Σ_i γ^i r_i up to the end
+        last_indices = (batch_inds + done_idx) % self.buffer_size
+        next_obs = self._normalize_obs(self.next_observations[last_indices, env_indices], env)
+        next_dones = self.dones[last_indices, env_indices][:, None].astype(np.float32)
+        next_timeouts = self.timeouts[last_indices, env_indices][:, None].astype(np.float32)
+        final_dones = next_dones * (1.0 - next_timeouts)
+        self.timeouts[last_valid_index] = original_timeout_values
+        obs = self._normalize_obs(self.observations[batch_inds, env_indices], env)
+        return SupervisedReplayBufferSamples(
+            observations=self.to_torch(obs),  # type: ignore[arg-type]
+            actions=self.to_torch(self.actions[batch_inds, env_indices]),
+            next_observations=self.to_torch(next_obs),  # type: ignore[arg-type]
+            dones=self.to_torch(final_dones),
+            rewards=self.to_torch(n_step_returns),
+            supervisor_actions=self.to_torch(self.supervisor_actions[batch_inds, env_indices]),
+            next_supervisor_actions=self.to_torch(self.next_supervisor_actions[last_indices, env_indices]),
+            discounts=self.to_torch(target_q_discounts),
+        )

@@ -7,6 +7,7 @@ import difflib
 import inspect
 import math
 import pathlib
+import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -20,7 +21,7 @@ from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
 from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
-from sb3_supervised.common.buffers import SupervisedReplayBuffer
+from sb3_supervised.common.buffers import SupervisedNStepReplayBuffer, SupervisedReplayBuffer
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
 from sb3_supervised.common.pioneer import PioneerBuffer, train_pioneer
@@ -157,12 +158,16 @@ class SupervisedMixin(_MixedInto):
         overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
         if overrides:
             self._apply_load_overrides(overrides)
-        if self.replay_buffer_class not in (None, SupervisedReplayBuffer):
+        if self.replay_buffer_class not in (None, SupervisedReplayBuffer, SupervisedNStepReplayBuffer):
             raise ValueError(f"{type(self).__name__} needs its own SupervisedReplayBuffer, not {self.replay_buffer_class}")
-        if self.n_steps > 1:
-            raise NotImplementedError("n-step returns are not supported with a supervisor yet")
-        self.replay_buffer_class = SupervisedReplayBuffer
-        super()._setup_model()  # type: ignore[misc]
+        if self.n_steps > 1:  # SB3's n-step returns; the bootstrap blends at the n-th next state
+            self.replay_buffer_class = SupervisedNStepReplayBuffer
+            self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_steps": self.n_steps, "gamma": self.gamma}
+        else:
+            self.replay_buffer_class = SupervisedReplayBuffer
+        with warnings.catch_warnings():  # SB3 warns that n_steps is "ignored" with a buffer class given: it is not
+            warnings.filterwarnings("ignore", message="`n_steps=")
+            super()._setup_model()  # type: ignore[misc]
         self.replay_buffer.supervise = self.supervise  # type: ignore[union-attr]  # for add / extend from outside
         self.pioneer = None
         if self.use_pioneer:
