@@ -1,6 +1,7 @@
 """The pioneer buffer's return-threshold rule and the pioneer's fit."""
 
 import numpy as np
+import pytest
 import torch as th
 
 from sb3_supervised import SupervisedDDPG
@@ -77,3 +78,44 @@ def test_pioneer_fits_the_next_blend():
     loss = model.refresh_pioneer(k_next)
     assert loss is not None
     assert error() < 0.2 * before
+
+
+def noisy_model(**kwargs):
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    noise = NormalActionNoise(np.zeros(2), 0.3 * np.ones(2))
+    return SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5, k_decay=0.0, action_noise=noise,
+                          pioneer_batch_size=16, seed=0, **{**TINY, "learning_starts": 1000, **kwargs})  # fmt: skip
+
+
+@pytest.mark.parametrize("target", ["buffer", "executed"])
+def test_pioneer_buffer_keeps_the_blend_or_the_executed_action(target):
+    model = noisy_model(pioneer_target=target)
+    model.learn(20)  # 4 episodes of 5
+    kept = np.concatenate([a for _, _, a in model.pioneer_buffer.episodes])
+    executed = model.replay_buffer.actions[:20, 0]
+    learner = model.policy.scale_action(model.predict(model.replay_buffer.observations[:20, 0], deterministic=True)[0])
+    blend_without_noise = 0.5 * 0.5 + 0.5 * learner  # no training yet (learning_starts): the actor is the one that acted
+    expected = executed if target == "executed" else blend_without_noise
+    np.testing.assert_allclose(kept, expected, atol=1e-6)
+    assert not np.allclose(executed, blend_without_noise, atol=1e-3)  # the two differ by the noise
+
+
+def test_current_blend_target_makes_the_next_blend_the_current_one():
+    model = noisy_model(pioneer_target="current_blend", pioneer_gradient_steps=400)
+    model.learn(40)
+    obs, supervisor_action = model.replay_buffer.recent(1000)
+    obs_t, sup_t = th.as_tensor(obs), th.as_tensor(supervisor_action)
+    with th.no_grad():
+        now = blend(0.5, sup_t, model.actor(obs_t))
+    fit = model.refresh_pioneer(0.2)
+    with th.no_grad():
+        after = blend(0.2, sup_t, model.pioneer(obs_t))
+        unfitted = blend(0.2, sup_t, model.actor(obs_t))  # what k' = 0.2 with the learner would do
+    assert fit is not None and fit.last < fit.first
+    assert (after - now).norm(dim=1).mean() < 0.2 * (unfitted - now).norm(dim=1).mean()
+
+
+def test_pioneer_target_is_checked():
+    with pytest.raises(ValueError, match="pioneer_target must be one of"):
+        noisy_model(pioneer_target="best")

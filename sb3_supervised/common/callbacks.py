@@ -18,7 +18,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_supervised.common.episodes import RunningEpisodes
-from sb3_supervised.common.pioneer import PioneerBuffer
+from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit
 from sb3_supervised.common.safety import FailureFn, resolve_failure
 from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k, record_decay
 
@@ -30,7 +30,8 @@ class SupervisedModel(Protocol):
     pioneer_buffer: PioneerBuffer  # R_p
     pioneer: Any  # the pioneer actor, or None when use_pioneer=False
     running_episodes: RunningEpisodes | None  # set by learn()
-    last_supervision_step: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # (raw s, mu_s(s), mu_c(s)) of the last step
+    last_supervision_step: tuple[np.ndarray, ...] | None  # (raw s, mu_s(s), mu_c(s), executed a) of the last step
+    pioneer_target: str
     failure: Any
     k_decay: float
     k_decay_every: int
@@ -43,7 +44,7 @@ class SupervisedModel(Protocol):
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
 
-    def refresh_pioneer(self, k_next: float) -> float | None: ...
+    def refresh_pioneer(self, k_next: float) -> PioneerFit | None: ...
 
     def handover_predicted_worse(self, k_next: float) -> bool: ...
 
@@ -66,7 +67,10 @@ class SupervisionCallback(BaseCallback):
         model = self.model
         episodes = model.running_episodes
         assert episodes is not None
-        step = model.last_supervision_step if model.pioneer is not None else None
+        step = None
+        if model.pioneer is not None and model.last_supervision_step is not None:
+            raw_obs, supervisor_action, combined, executed = model.last_supervision_step
+            step = (raw_obs, supervisor_action, executed if model.pioneer_target == "executed" else combined)
         infos = self.locals["infos"]
         episodes.add_step(model.raw_rewards(self.locals["rewards"]), infos, step)
         for i in np.flatnonzero(self.locals["dones"]):
@@ -82,10 +86,18 @@ class SupervisionCallback(BaseCallback):
         terminated = not info.get("TimeLimit.truncated", False)
         state.record_episode(episode_return, self._failure(episode_return, terminated, info), model.k_target_window)
         k_next = next_k(state.k, model.k_decay, model.k_min)
-        due = decay_due(
-            state, model.k_decay_every, model.k_min, model.k_target_return, model.k_target_window,
-            model.k_require_no_failure, model.k_require_no_worse,
-        )  # fmt: skip
+        due = (
+            decay_due(
+                state,
+                model.k_decay_every,
+                model.k_min,
+                model.k_target_return,
+                model.k_target_window,
+                model.k_require_no_failure,
+                model.k_require_no_worse,
+            )
+            and k_next < state.k
+        )  # fmt: skip  (k_decay = 0: k never drops, so no hand-over either)
         if model.pioneer is not None:
             if steps:
                 obs, supervisor_action, combined = (np.stack(column) for column in zip(*steps, strict=False))
@@ -94,9 +106,11 @@ class SupervisionCallback(BaseCallback):
             # one fitted after an episode without a hand-over would be overwritten by the next refresh
             # before any use, so this is the paper's per-episode refresh without the wasted fits.
             if due:
-                pioneer_loss = model.refresh_pioneer(k_next)  # fitted for k', the k it will act at
-                if pioneer_loss is not None:
-                    self.logger.record("supervision/pioneer_loss", pioneer_loss)
+                fit = model.refresh_pioneer(k_next)  # fitted for k', the k it will act at
+                if fit is not None:
+                    self.logger.record("supervision/pioneer_loss", fit.mean)
+                    self.logger.record("supervision/pioneer_loss_first", fit.first)
+                    self.logger.record("supervision/pioneer_loss_last", fit.last)
         if due and model.k_critic_check and model.handover_predicted_worse(k_next):
             state.holds += 1  # checked again after the next episode
             due = False

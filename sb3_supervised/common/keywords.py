@@ -48,6 +48,12 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "pioneer_threshold": Keyword(
         None, "initial return threshold ``r_p`` of ``R_p`` (None: accept every episode until it is full)"
     ),
+    "pioneer_target": Keyword(
+        "buffer",
+        'what the next blend is fitted to reproduce: ``"buffer"`` (``R_p``\'s noise-free blend, docs/design.md), '
+        '``"executed"`` (``R_p``\'s executed actions, noise included) or ``"current_blend"`` (the current blend on the last '
+        "``pioneer_buffer_size`` replay states)",
+    ),
     "handover_states": Keyword(
         1000, "recent states (over all envs) on which the hand-over jump and the critic check are measured"
     ),

@@ -6,6 +6,7 @@ When the schedule lowers ``k``, it replaces the learner: the hand-over is then (
 """
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 import torch as th
@@ -91,6 +92,18 @@ class PioneerBuffer:
         return state
 
 
+class PioneerFit(NamedTuple):
+    """The pioneer loss at the first and the last gradient step of a fit, and its mean: did the fit converge?"""
+
+    first: float
+    last: float
+    mean: float
+
+
+# What the pioneer is fitted to reproduce at the next k (``pioneer_target``)
+PIONEER_TARGETS = ("buffer", "executed", "current_blend")
+
+
 def train_pioneer(
     pioneer: Actor,
     buffer: PioneerBuffer,
@@ -99,11 +112,11 @@ def train_pioneer(
     batch_size: int,
     to_tensor: Callable[[np.ndarray], th.Tensor],
     normalize_obs: Callable[[np.ndarray], np.ndarray],
-) -> float | None:
+) -> PioneerFit | None:
     """
     Fit the pioneer on ``R_p`` with :func:`~sb3_supervised.common.blend.pioneer_loss` at ``k_next``.
 
-    :return: mean loss over the steps, or None when ``R_p`` holds less than one batch
+    :return: the losses of the fit, or None when ``R_p`` holds less than one batch
     """
     if len(buffer) < batch_size or gradient_steps <= 0:
         return None
@@ -117,4 +130,4 @@ def train_pioneer(
         pioneer.optimizer.step()
         losses.append(loss.item())
     pioneer.set_training_mode(False)
-    return float(np.mean(losses))
+    return PioneerFit(losses[0], losses[-1], float(np.mean(losses)))

@@ -24,12 +24,12 @@ from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_
 from sb3_supervised.common.buffers import SupervisedNStepReplayBuffer, SupervisedReplayBuffer
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
-from sb3_supervised.common.pioneer import PioneerBuffer, train_pioneer
+from sb3_supervised.common.pioneer import PIONEER_TARGETS, PioneerBuffer, PioneerFit, train_pioneer
 from sb3_supervised.common.presets import MECHANISMS, resolve_preset
 from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
 from sb3_supervised.common.supervisor import Supervisor, check_actions, load_supervisor
 
-SupervisionStep = tuple[np.ndarray, np.ndarray, np.ndarray]
+SupervisionStep = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # raw s, mu_s(s), mu_c(s), executed a
 
 if TYPE_CHECKING:  # what the mixin is mixed into, for the type checker
     from stable_baselines3 import TD3 as _MixedInto
@@ -78,6 +78,7 @@ class SupervisedMixin(_MixedInto):
     pioneer_batch_size: int
     pioneer_buffer_size: int
     pioneer_threshold: float | None
+    pioneer_target: str
     handover_states: int
     failure: Any
     preset: str
@@ -128,6 +129,8 @@ class SupervisedMixin(_MixedInto):
         if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
             raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")
         check_unit_interval("imitation_release_k", values["imitation_release_k"])
+        if values["pioneer_target"] not in PIONEER_TARGETS:
+            raise ValueError(f"pioneer_target must be one of {PIONEER_TARGETS}, got {values['pioneer_target']!r}")
         if values["fallback_threshold"] is not None and math.isinf(values["fallback_threshold"]):
             values["fallback_threshold"] = None
         for name, value in values.items():
@@ -351,7 +354,7 @@ class SupervisedMixin(_MixedInto):
             self.supervision_state.fallbacks += int(departs.sum())
         if action_noise is not None or self.fallback_threshold is not None:
             scaled_action = np.clip(scaled_action, -1, 1)
-        self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined)
+        self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined, scaled_action)
         return self.policy.unscale_action(scaled_action), scaled_action
 
     def _store_transition(
@@ -494,13 +497,26 @@ class SupervisedMixin(_MixedInto):
     def _normalize_obs(self, raw_obs: np.ndarray) -> np.ndarray:
         return self._vec_normalize_env.normalize_obs(raw_obs) if self._vec_normalize_env is not None else raw_obs  # type: ignore[return-value]
 
-    def refresh_pioneer(self, k_next: float) -> float | None:
-        """``theta_p <- theta``, then fit the pioneer on ``R_p`` at ``k_next``; returns its mean loss."""
+    def refresh_pioneer(self, k_next: float) -> PioneerFit | None:
+        """
+        ``theta_p <- theta``, then fit the pioneer at ``k_next`` so that the next blend reproduces
+        ``pioneer_target``: ``R_p``'s noise-free blend (``"buffer"``, docs/design.md), ``R_p``'s executed
+        actions, noise included (``"executed"``, the paper's wording), or the current blend on the last
+        ``pioneer_buffer_size`` replay states (``"current_blend"``: distillation of what acts now).
+        """
         assert self.pioneer is not None
+        buffer = self.pioneer_buffer
+        if self.pioneer_target == "current_blend":
+            raw_obs, supervisor_action = self.replay_buffer.recent(self.pioneer_buffer_size)  # type: ignore[union-attr]
+            obs = th.as_tensor(self._normalize_obs(raw_obs), dtype=th.float32, device=self.device)
+            with th.no_grad():  # the target: k mu_s + (1 - k) mu_a at the current k, before the refresh
+                current = blend(self.k, th.as_tensor(supervisor_action, device=self.device), self.actor(obs)).cpu().numpy()
+            buffer = PioneerBuffer(max(len(raw_obs), 1))
+            buffer.add_episode(0.0, raw_obs, supervisor_action, current)
         self.pioneer.load_state_dict(self.actor.state_dict())
         return train_pioneer(
             self.pioneer,
-            self.pioneer_buffer,
+            buffer,
             k_next,
             self.pioneer_gradient_steps,
             self.pioneer_batch_size,
