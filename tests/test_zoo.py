@@ -205,7 +205,8 @@ def test_continue_training_keeps_the_schedule(trained, tmp_path):
     root, _ = trained
     shutil.copytree(root / "logs", tmp_path / "logs")
     zoo("train", "--algo", "supervised_ddpg", "--env", "Pendulum-v1", "-n", "50", "-f", "logs", "--eval-freq", "-1",
-        "-i", str(run_folder(tmp_path) / "Pendulum-v1.zip"), "-params", "k_decay:0.25", "preset:'paper'", *FAST, cwd=tmp_path)  # fmt: skip
+        "-i", str(run_folder(tmp_path) / "Pendulum-v1.zip"), "-params", "k_decay:0.25", "preset:'paper'", *FAST,
+        cwd=tmp_path)  # fmt: skip
     model = SupervisedDDPG.load(run_folder(tmp_path, run_id=2) / "Pendulum-v1.zip", device="cpu")
     assert model.k_decay == 0.25 and model.num_timesteps == 50  # the zoo restarts the step count
     # the yml keys reach load(): a preset given there re-resolves the mechanisms, as in the constructor

@@ -42,6 +42,9 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         Method("ddpg", "DDPG (no supervisor)", "DDPG"),
         Method("td3", "TD3 (no supervisor)", "TD3"),
         Method("supervisor", f"{quality} supervisor alone", None, good),
+        # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
+        Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
+        Method("residual", f"residual RL (TD3) on the {quality} supervisor", "ResidualTD3", good),
         _supervised("paper", f"paper: {quality} supervisor + pioneer", good, **schedule),
         _supervised("paper_no_pioneer", f"paper: {quality} supervisor, no pioneer", good, use_pioneer=False, **schedule),
         _supervised("safe", f"safe default: {quality} supervisor", good, preset="safe", **schedule),
@@ -95,6 +98,8 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
     if weak is not None:
         methods += [
             Method("weak_supervisor", "weak supervisor alone", None, weak),
+            Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
+            Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
             _supervised("paper_weak", "paper: weak supervisor + pioneer", weak, **schedule),
             _supervised("safe_weak", "safe default: weak supervisor", weak, preset="safe", **schedule),
             _supervised(
@@ -113,7 +118,8 @@ def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
     paper = [m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods]
     safe = [m for m in ("safe", "safe_no_pioneer", "safe_weak") if m in methods]
     ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
-    return {"reproduce": paper, "handover": safe, "ablation": ablation, "all": list(methods)}  # type: ignore[dict-item]
+    peers = [m for m in ("jsrl", "residual", "jsrl_weak", "residual_weak") if m in methods]
+    return {"reproduce": paper, "handover": safe, "ablation": ablation, "peers": peers, "all": list(methods)}  # type: ignore[dict-item]
 
 
 def _experiment(

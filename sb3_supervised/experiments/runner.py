@@ -16,10 +16,19 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_supervised import SupervisedDDPG, SupervisedTD3, load_supervisor
+from sb3_supervised.experiments.baselines import JSRLTD3, ResidualWrapper
 from sb3_supervised.experiments.configs import EXPERIMENTS, Experiment, Method
 from sb3_supervised.common.safety import resolve_failure
 
-ALGOS = {"DDPG": DDPG, "TD3": TD3, "SupervisedDDPG": SupervisedDDPG, "SupervisedTD3": SupervisedTD3}
+# "ResidualTD3": TD3 on the env wrapped by ResidualWrapper (its deployed controller is supervisor + residual)
+ALGOS = {
+    "DDPG": DDPG,
+    "TD3": TD3,
+    "SupervisedDDPG": SupervisedDDPG,
+    "SupervisedTD3": SupervisedTD3,
+    "JSRLTD3": JSRLTD3,
+    "ResidualTD3": TD3,
+}
 COLUMNS = ["episode", "timesteps", "return", "length", "failure", "k", "handover_jump", "fallbacks"]
 EVAL_EPISODES = 20
 
@@ -37,6 +46,7 @@ class EpisodeRecorder(BaseCallback):
 
     def _on_step(self) -> bool:
         state = getattr(self.model, "supervision_state", None)
+        share = getattr(self.model, "k", 0.0)  # JSRL: the guided share of the horizon
         for info, done in zip(self.locals["infos"], self.locals["dones"], strict=False):
             if not done or "episode" not in info:
                 continue
@@ -51,7 +61,7 @@ class EpisodeRecorder(BaseCallback):
                     timesteps=self.num_timesteps,
                     length=int(info["episode"]["l"]),
                     failure=int(self.failure(ret, terminated, info)),
-                    k=state.k if state is not None else 0.0,
+                    k=state.k if state is not None else share,
                     handover_jump=jump,
                     fallbacks=state.fallbacks if state is not None else 0,
                     **{"return": ret},
@@ -95,10 +105,18 @@ def _run_supervisor_alone(
     return rows
 
 
+def make_env(experiment: Experiment, method: Method) -> gym.Env:
+    """The experiment's env, with residual RL's wrapper for ``ResidualTD3``, in a Monitor (the env's own returns)."""
+    env = gym.make(experiment.env_id)
+    if method.algo == "ResidualTD3":
+        env = ResidualWrapper(env, method.supervisor)  # type: ignore[arg-type]
+    return Monitor(env)
+
+
 def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_log: str | None = None) -> Any:
     """The model of one run, with the experiment's hyperparameters."""
     params = dict(experiment.hyperparams)
-    env = Monitor(gym.make(experiment.env_id))
+    env = make_env(experiment, method)
     act_dim = env.action_space.shape[0]  # type: ignore[index]
     noise = NormalActionNoise(np.zeros(act_dim), params.pop("noise_std") * np.ones(act_dim))
     kwargs = dict(
@@ -108,16 +126,18 @@ def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_lo
         seed=seed,
         tensorboard_log=tensorboard_log,
     )
-    if method.supervisor is not None:
+    if method.algo == "JSRLTD3":
+        kwargs.update(guide=method.supervisor, horizon=env.spec.max_episode_steps if env.spec else 1000)  # type: ignore[union-attr]
+    elif method.supervisor is not None and method.algo != "ResidualTD3":
         kwargs.update(supervisor=method.supervisor, failure=experiment.failure)
     return ALGOS[method.algo](  # type: ignore[index]
         "MlpPolicy", env, **kwargs, **method.kwargs
     )
 
 
-def learner_returns(model: Any, experiment: Experiment, seed: int) -> list[float]:
-    """The learner alone (k = 0), deterministic, on a separately seeded env: one return per episode."""
-    env = Monitor(gym.make(experiment.env_id))
+def learner_returns(model: Any, experiment: Experiment, method: Method, seed: int) -> list[float]:
+    """The learner alone (k = 0; residual RL: its deployed controller), deterministic, on a separately seeded env."""
+    env = make_env(experiment, method)
     env.reset(seed=10_000 + seed)
     returns, _ = evaluate_policy(model, env, n_eval_episodes=EVAL_EPISODES, deterministic=True, return_episode_rewards=True)
     return [float(r) for r in returns]  # type: ignore[union-attr]
@@ -145,7 +165,7 @@ def run_one(
         recorder = EpisodeRecorder(episodes, experiment.failure, progress)
         model.learn(total_timesteps=10**9, callback=recorder)
         model.save(folder / f"seed{seed}.zip")  # the trained learner, to replay or to use as a supervisor
-        rows, learner = recorder.rows, learner_returns(model, experiment, seed)
+        rows, learner = recorder.rows, learner_returns(model, experiment, method, seed)
     if progress is not None:
         progress.close()
     with open(folder / f"seed{seed}.csv", "w", newline="") as file:

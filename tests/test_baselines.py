@@ -1,0 +1,73 @@
+"""The comparison methods (JSRL, residual RL) against values computed by hand, and in the runner."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sb3_supervised.experiments.baselines import JSRLTD3, ResidualWrapper
+from sb3_supervised.experiments.runner import run_one
+
+from .helpers import FixedLengthEnv, half_supervisor
+
+SMALL = dict(policy_kwargs=dict(net_arch=[8]), learning_starts=1000, batch_size=16, buffer_size=2_000, seed=0)
+
+
+class RecordingEnv(FixedLengthEnv):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.executed: list[np.ndarray] = []
+
+    def step(self, action):
+        self.executed.append(np.asarray(action).copy())
+        return super().step(action)
+
+
+def test_residual_executes_the_supervisor_plus_the_correction():
+    env = RecordingEnv()  # Box [-2, 2]: half_supervisor's action 1.0 is 0.5 scaled
+    wrapped = ResidualWrapper(env, half_supervisor, residual_scale=0.5)
+    assert wrapped.action_space.low.tolist() == [-1, -1] and wrapped.action_space.high.tolist() == [1, 1]
+    wrapped.reset(seed=0)
+    for residual, expected in (([0.0, 0.0], [1.0, 1.0]), ([1.0, -1.0], [2.0, 0.0]), ([1.0, 1.0], [2.0, 2.0])):
+        wrapped.step(np.array(residual, dtype=np.float32))
+        # scaled: 0.5 + 0.5 * residual, clipped to [-1, 1], then back to [-2, 2]
+        np.testing.assert_allclose(env.executed[-1], expected, atol=1e-6)
+
+
+def test_jsrl_guide_acts_for_the_first_h_steps():
+    env = RecordingEnv(length=5)
+    model = JSRLTD3("MlpPolicy", env, guide=half_supervisor, horizon=5, stages=5, window=1000, **SMALL)
+    model.stage = 3  # h = 5 * (1 - 3/5) = 2
+    assert model.guide_steps == 2 and model.k == pytest.approx(0.4)
+    model.learn(15)  # 3 episodes
+    executed = np.array(env.executed).reshape(3, 5, 2)
+    np.testing.assert_allclose(executed[:, :2], 1.0)  # the guide's action
+    assert not np.allclose(executed[:, 2:], 1.0)  # the learner's (random before learning_starts)
+    stored = model.replay_buffer.actions[:15, 0].reshape(3, 5, 2)
+    np.testing.assert_allclose(stored[:, :2], 0.5)  # stored as executed, in the scaled space
+
+
+def test_jsrl_curriculum_by_hand():
+    model = JSRLTD3(
+        "MlpPolicy", FixedLengthEnv(), guide=half_supervisor, horizon=100, stages=4, window=2, tolerance=0.1, **SMALL
+    )
+    for ret in (10.0, 10.0):  # stage 0 (the guide alone): its window mean, 10, is the reference
+        model._end_episode(ret)
+    assert model.stage == 1 and model.guide_steps == 75 and model.best_window_mean == 10.0
+    for ret in (5.0, 8.0):  # 6.5 < 10 - 1
+        model._end_episode(ret)
+    assert model.stage == 1
+    model._end_episode(12.0)  # last two: 8, 12 -> 10 >= 9
+    assert model.stage == 2 and model.best_window_mean == 10.0 and model.stage_returns == []
+
+
+@pytest.mark.parametrize("method", ["jsrl", "residual"])
+def test_runner_rows(tmp_path, method):
+    summary = run_one("lunar", method, seed=0, episodes=2, out=str(tmp_path), progress_bar=False)
+    df = pd.read_csv(tmp_path / "lunar" / method / "seed0.csv")
+    assert summary["episodes"] == 2 and len(df) == 2
+    assert len(json.loads((tmp_path / "lunar" / method / "seed0.json").read_text())["learner_returns"]) == 20
+    if method == "jsrl":
+        assert (df["k"] == 1.0).all()  # the first stage: the guide flies whole episodes
+        assert (df["failure"] == 0).all()  # and it is the good heuristic
