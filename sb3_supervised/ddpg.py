@@ -96,6 +96,11 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
         k_critic_check: bool | None = None,
         fallback_threshold: float | None = None,
         normalize_q: bool | None = None,
+        arbitration: bool | None = None,
+        arbitration_margin: float | None = None,
+        release_confident: bool | None = None,
+        ensemble_size: int | None = None,
+        target_subset: int | None = None,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         verbose: int = 0,
@@ -145,6 +150,11 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
             k_critic_check=k_critic_check,
             fallback_threshold=fallback_threshold,
             normalize_q=normalize_q,
+            arbitration=arbitration,
+            arbitration_margin=arbitration_margin,
+            release_confident=release_confident,
+            ensemble_size=ensemble_size,
+            target_subset=target_subset,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
             verbose=verbose,
@@ -156,7 +166,7 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
             target_policy_noise=0.1,
             _init_setup_model=False,
         )
-        if "n_critics" not in self.policy_kwargs:  # one critic
-            self.policy_kwargs["n_critics"] = 1
+        if "n_critics" not in self.policy_kwargs:  # one critic (in a copy: SB3's DDPG writes into the caller's dict)
+            self.policy_kwargs = {**self.policy_kwargs, "n_critics": 1}
         if _init_setup_model:
             self._setup_model()

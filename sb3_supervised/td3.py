@@ -108,6 +108,11 @@ class SupervisedTD3(SupervisedMixin, TD3):
         k_critic_check: bool | None = None,
         fallback_threshold: float | None = None,
         normalize_q: bool | None = None,
+        arbitration: bool | None = None,
+        arbitration_margin: float | None = None,
+        release_confident: bool | None = None,
+        ensemble_size: int | None = None,
+        target_subset: int | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -172,6 +177,11 @@ class SupervisedTD3(SupervisedMixin, TD3):
             k_critic_check=k_critic_check,
             fallback_threshold=fallback_threshold,
             normalize_q=normalize_q,
+            arbitration=arbitration,
+            arbitration_margin=arbitration_margin,
+            release_confident=release_confident,
+            ensemble_size=ensemble_size,
+            target_subset=target_subset,
         )
         if _init_setup_model:
             self._setup_model()

@@ -13,16 +13,16 @@ import torch as th
 ArrayT = TypeVar("ArrayT", np.ndarray, th.Tensor)
 
 
-def blend(k: float, supervisor_action: ArrayT, learner_action: ArrayT) -> ArrayT:
+def blend(k: float | np.ndarray | th.Tensor, supervisor_action: ArrayT, learner_action: ArrayT) -> ArrayT:
     """
     The combined policy ``mu_c = k * mu_s + (1 - k) * mu_a`` (noise-free).
 
-    :param k: combination factor in [0, 1], the supervisor's weight
+    :param k: combination factor in [0, 1], the supervisor's weight (or one per state, shape ``(batch, 1)``)
     :param supervisor_action: scaled supervisor action(s)
     :param learner_action: scaled learner (or pioneer) action(s)
     :return: the combined action(s)
     """
-    return k * supervisor_action + (1 - k) * learner_action
+    return k * supervisor_action + (1 - k) * learner_action  # type: ignore[return-value]
 
 
 def imitation_loss(learner_action: th.Tensor, supervisor_action: th.Tensor, weights: th.Tensor | None = None) -> th.Tensor:
@@ -47,6 +47,7 @@ def supervised_actor_loss(
     policy_gradient: bool = True,
     normalize_q: bool = False,
     q_filter: bool = False,
+    imitation_weights: th.Tensor | None = None,
 ) -> tuple[th.Tensor, th.Tensor]:
     """
     Actor loss: ``-mean Q(s, mu_c(s)) + lambda * 1/2 mean ||mu_a(s) - mu_s(s)||^2``.
@@ -65,6 +66,8 @@ def supervised_actor_loss(
         so that lambda weighs imitation against a policy gradient of scale 1 whatever the reward scale
     :param q_filter: imitate only on samples where ``Q(s, mu_s(s)) >= Q(s, mu_c(s))``: where the
         critic rates the supervisor's action at least as high as the executed blend
+    :param imitation_weights: a further per-sample 0/1 mask of the imitation term (the arbitration's
+        release: 0 where the ensemble is confident the learner beats the supervisor)
     :return: the scalar loss and its imitation term (before lambda)
     """
     if not policy_gradient:
@@ -75,6 +78,8 @@ def supervised_actor_loss(
     if q_filter:
         with th.no_grad():
             weights = (q_value_fn(observations, supervisor_action) >= q_values).float().squeeze(-1)
+    if imitation_weights is not None:
+        weights = imitation_weights if weights is None else weights * imitation_weights
     imitation = imitation_loss(learner_action, supervisor_action, weights)
     scale = q_values.abs().mean().detach().clamp_min(1e-6) if normalize_q else 1.0
     loss = -q_values.mean() / scale

@@ -117,6 +117,8 @@ class SupervisionCallback(BaseCallback):
         if due:
             record_decay(state, model.hand_over(k_next))
             self.logger.record("supervision/handover_jump", state.last_handover_jump)
+        for name, value in state.close_steps().items():  # supervisor_share, override_rate, disagreement
+            self.logger.record(f"supervision/{name}", value)
         self.logger.record("supervision/k", state.k)
         self.logger.record("supervision/r_p", model.pioneer_buffer.threshold)
         self.logger.record("supervision/pioneer_buffer_size", len(model.pioneer_buffer))

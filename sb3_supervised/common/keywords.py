@@ -85,6 +85,15 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "per dimension in the scaled space; ``inf`` turns a preset's fallback off",
     ),
     "normalize_q": Keyword(None, "divide the actor's Q term by its batch mean ``|Q|`` (TD3+BC) while ``k > 0``"),
+    "arbitration": Keyword(
+        None,
+        "per state, the supervisor's weight is ``k`` where an ensemble of critics is confident the learner's action "
+        "beats the supervisor's, 1 elsewhere (:mod:`sb3_supervised.common.arbitration`); needs ``ensemble_size >= 2``",
+    ),
+    "arbitration_margin": Keyword(None, "confident: mean advantage minus this many ensemble standard deviations above 0"),
+    "release_confident": Keyword(None, "no imitation on the states where the ensemble is confident the learner is better"),
+    "ensemble_size": Keyword(None, "critics in the ensemble (sets ``policy_kwargs['n_critics']`` at construction)"),
+    "target_subset": Keyword(None, "the critic target's min over this many members drawn at random (REDQ); None: all"),
 }
 
 

@@ -48,6 +48,11 @@ MECHANISMS = (
     "fallback_threshold",
     "normalize_q",
     "imitation_release_k",
+    "arbitration",
+    "arbitration_margin",
+    "release_confident",
+    "ensemble_size",
+    "target_subset",
 )
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -62,6 +67,11 @@ PRESETS: dict[str, dict[str, Any]] = {
         "fallback_threshold": None,
         "normalize_q": False,
         "imitation_release_k": 0.0,
+        "arbitration": False,
+        "arbitration_margin": 1.0,
+        "release_confident": False,
+        "ensemble_size": None,
+        "target_subset": None,
     },
     # chosen on LunarLander (README, "Safe hand-over"): normalised Q with Q-filtered imitation at
     # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-worse
@@ -78,7 +88,24 @@ PRESETS: dict[str, dict[str, Any]] = {
         "fallback_threshold": None,
         "normalize_q": True,
         "imitation_release_k": 0.0,
+        "arbitration": False,
+        "arbitration_margin": 1.0,
+        "release_confident": False,
+        "ensemble_size": None,
+        "target_subset": None,
     },
+}
+
+
+# the safe preset with the per-state arbitration of common/arbitration.py (issue: "safe and better"); not yet measured
+PRESETS["arbitrated"] = {
+    **PRESETS["safe"],
+    "q_filter": False,
+    "arbitration": True,
+    "arbitration_margin": 1.0,
+    "release_confident": True,
+    "ensemble_size": 5,
+    "target_subset": 2,
 }
 
 

@@ -20,6 +20,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
+from sb3_supervised.common.arbitration import advantage_lower_bound, ensemble_q, subset_min, supervisor_weight
 from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
 from sb3_supervised.common.buffers import SupervisedNStepReplayBuffer, SupervisedReplayBuffer
 from sb3_supervised.common.episodes import RunningEpisodes
@@ -91,6 +92,11 @@ class SupervisedMixin(_MixedInto):
     k_critic_check: bool
     fallback_threshold: float | None
     normalize_q: bool
+    arbitration: bool
+    arbitration_margin: float
+    release_confident: bool
+    ensemble_size: int | None
+    target_subset: int | None
 
     def _init_supervision(self, **keywords: Any) -> None:
         unknown = set(keywords) - set(SUPERVISION_KEYWORDS)
@@ -100,6 +106,8 @@ class SupervisedMixin(_MixedInto):
         self.supervision_state = SupervisionState(k=check_unit_interval("k", keywords.get("k", 1.0)))
         self.supervision_given: list[str] = []
         self._configure_supervision(keywords)
+        if self.ensemble_size is not None and "n_critics" not in self.policy_kwargs:  # a copy: never the caller's dict
+            self.policy_kwargs = {**self.policy_kwargs, "n_critics": int(self.ensemble_size)}
         self.pioneer_buffer = PioneerBuffer(self.pioneer_buffer_size, self.pioneer_threshold)
         self.running_episodes: RunningEpisodes | None = None
         self._supervisor_cache: tuple[Any, np.ndarray] | None = None
@@ -172,6 +180,11 @@ class SupervisedMixin(_MixedInto):
             warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()  # type: ignore[misc]
         self.replay_buffer.supervise = self.supervise  # type: ignore[union-attr]  # for add / extend from outside
+        if self.arbitration and len(self.critic.q_networks) < 2:
+            raise ValueError(
+                f"arbitration needs an ensemble of critics, this model has {len(self.critic.q_networks)}: "
+                "pass ensemble_size >= 2 (or policy_kwargs=dict(n_critics=...))"
+            )
         self.pioneer = None
         if self.use_pioneer:
             self.pioneer = self.policy.make_actor(features_extractor=None)
@@ -190,7 +203,13 @@ class SupervisedMixin(_MixedInto):
         if "supervisor" in overrides:
             self.supervisor = overrides["supervisor"]
             self.supervisor_spec = supervisor_spec_of(self.supervisor)
+        n_critics = self.policy_kwargs.get("n_critics")
         self._configure_supervision(overrides)
+        if self.ensemble_size is not None and n_critics is not None and self.ensemble_size != n_critics:
+            raise ValueError(
+                f"ensemble_size={self.ensemble_size} at load: the saved model has {n_critics} critics, whose weights "
+                "are loaded; the ensemble's size is chosen at construction"
+            )
         if "k" in overrides:
             self.k = overrides["k"]
         if "pioneer_buffer_size" in overrides or "pioneer_threshold" in overrides:
@@ -344,7 +363,17 @@ class SupervisedMixin(_MixedInto):
         else:
             learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)  # type: ignore[arg-type]
         learner_action = self.policy.scale_action(learner_unscaled)
-        combined = blend(self.k, supervisor_action, learner_action)  # mu_c(s) = k mu_s(s) + (1 - k) mu_a(s)
+        weight: float | np.ndarray = self.k
+        if self.arbitration and 0 < self.k < 1:  # per state: k where the ensemble trusts the learner, else 1
+            obs = th.as_tensor(self._last_obs, dtype=th.float32, device=self.device)
+            confident, disagreement = self.learner_confident(
+                obs, th.as_tensor(supervisor_action), th.as_tensor(learner_action)
+            )
+            weight = np.where(confident.cpu().numpy(), self.k, 1.0)[:, None].astype(np.float32)
+            self.supervision_state.record_steps(weight[:, 0].tolist(), int(confident.sum()), float(disagreement.sum()))
+        else:
+            self.supervision_state.record_steps([self.k] * n_envs)
+        combined = blend(weight, supervisor_action, learner_action)  # mu_c(s) = w mu_s(s) + (1 - w) mu_a(s), w = k
         scaled_action = combined if action_noise is None else combined + action_noise()
         if self.fallback_threshold is not None and self.k > 0:
             # shield: project the executed action onto the box of half-width `fallback_threshold` around mu_s(s)
@@ -356,6 +385,18 @@ class SupervisedMixin(_MixedInto):
             scaled_action = np.clip(scaled_action, -1, 1)
         self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined, scaled_action)
         return self.policy.unscale_action(scaled_action), scaled_action
+
+    def learner_confident(
+        self, obs: th.Tensor, supervisor_action: th.Tensor, learner_action: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Where the ensemble's lower bound says the learner's action beats the supervisor's, and its disagreement."""
+        with th.no_grad():
+            lower_bound, disagreement = advantage_lower_bound(
+                ensemble_q(self.critic, obs, learner_action.to(self.device)),
+                ensemble_q(self.critic, obs, supervisor_action.to(self.device)),
+                self.arbitration_margin,
+            )
+        return lower_bound > 0, disagreement
 
     def _store_transition(
         self,
@@ -447,10 +488,16 @@ class SupervisedMixin(_MixedInto):
                 # Target policy smoothing as in TD3 (zero noise for DDPG), around the combined target policy
                 noise = data.actions.clone().data.normal_(0, self.target_policy_noise)
                 noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
-                next_combined = blend(k, data.next_supervisor_actions, self.actor_target(data.next_observations))  # type: ignore[union-attr]
+                next_learner = self.actor_target(data.next_observations)
+                next_weight: float | th.Tensor = k
+                if self.arbitration and 0 < k < 1:  # the target follows what acts: the per-state blend at s'
+                    trusted, _ = self.learner_confident(data.next_observations, data.next_supervisor_actions, next_learner)  # type: ignore[union-attr]
+                    next_weight = supervisor_weight(k, trusted)
+                next_combined = blend(next_weight, data.next_supervisor_actions, next_learner)  # type: ignore[union-attr]
                 next_actions = (next_combined + noise).clamp(-1, 1)
-                next_q_values = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
-                next_q_values, _ = th.min(next_q_values, dim=1, keepdim=True)
+                next_q_values = subset_min(
+                    th.cat(self.critic_target(data.next_observations, next_actions), dim=1), self.target_subset
+                )
                 # y = r + γ (1 - d) min_i Q'_i(s', clip(k μ_s(s') + (1 - k) μ_a'(s') + ε))
                 target_q_values = data.rewards + (1 - data.dones) * discounts * next_q_values
 
@@ -463,6 +510,15 @@ class SupervisedMixin(_MixedInto):
             self.critic.optimizer.step()
 
             if self._n_updates % self.policy_delay == 0:
+                release = None
+                if self.release_confident and 0 < k < 1:  # imitation kept where the ensemble is unsure
+                    with th.no_grad():
+                        trusted, _ = self.learner_confident(
+                            data.observations,
+                            data.supervisor_actions,  # type: ignore[union-attr]
+                            self.actor(data.observations),
+                        )
+                    release = (~trusted).float()
                 # L = -Q_1(s, k μ_s(s) + (1 - k) μ_a(s)) / c + λ · ½ w(s) ||μ_a(s) - μ_s(s)||²  (c, w: normalize_q, q_filter)
                 actor_loss, imitation = supervised_actor_loss(
                     self.critic.q1_forward,
@@ -474,6 +530,7 @@ class SupervisedMixin(_MixedInto):
                     policy_gradient=not (k > 0 and self._n_updates <= self.critic_burn_in),
                     normalize_q=self.normalize_q and k > 0,
                     q_filter=self.q_filter and k > 0,
+                    imitation_weights=release,
                 )
                 actor_losses.append(actor_loss.item())
                 imitation_losses.append(imitation.item())

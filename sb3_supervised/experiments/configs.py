@@ -42,6 +42,14 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         Method("ddpg", "DDPG (no supervisor)", "DDPG"),
         Method("td3", "TD3 (no supervisor)", "TD3"),
         Method("supervisor", f"{quality} supervisor alone", None, good),
+        _supervised(
+            "arbitrated",
+            f"arbitrated (TD3, 5 critics): {quality} supervisor",
+            good,
+            preset="arbitrated",
+            algo="SupervisedTD3",
+            **schedule,
+        ),  # fmt: skip
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
         Method("residual", f"residual RL (TD3) on the {quality} supervisor", "ResidualTD3", good),
@@ -98,6 +106,14 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
     if weak is not None:
         methods += [
             Method("weak_supervisor", "weak supervisor alone", None, weak),
+            _supervised(
+                "arbitrated_weak",
+                "arbitrated (TD3, 5 critics): weak supervisor",
+                weak,
+                preset="arbitrated",
+                algo="SupervisedTD3",
+                **schedule,
+            ),  # fmt: skip
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
             Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
             _supervised("paper_weak", "paper: weak supervisor + pioneer", weak, **schedule),
@@ -118,7 +134,7 @@ def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
     paper = [m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods]
     safe = [m for m in ("safe", "safe_no_pioneer", "safe_weak") if m in methods]
     ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
-    peers = [m for m in ("jsrl", "residual", "jsrl_weak", "residual_weak") if m in methods]
+    peers = [m for m in ("arbitrated", "jsrl", "residual", "arbitrated_weak", "jsrl_weak", "residual_weak") if m in methods]
     return {"reproduce": paper, "handover": safe, "ablation": ablation, "peers": peers, "all": list(methods)}  # type: ignore[dict-item]
 
 

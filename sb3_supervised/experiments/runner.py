@@ -29,7 +29,7 @@ ALGOS = {
     "JSRLTD3": JSRLTD3,
     "ResidualTD3": TD3,
 }
-COLUMNS = ["episode", "timesteps", "return", "length", "failure", "k", "handover_jump", "fallbacks"]
+COLUMNS = ["episode", "timesteps", "return", "length", "failure", "k", "handover_jump", "fallbacks", "supervisor_share"]
 EVAL_EPISODES = 20
 
 
@@ -64,6 +64,8 @@ class EpisodeRecorder(BaseCallback):
                     k=state.k if state is not None else share,
                     handover_jump=jump,
                     fallbacks=state.fallbacks if state is not None else 0,
+                    # the supervisor's mean weight in the executed actions since the previous episode's end
+                    supervisor_share=state.last_supervisor_share if state is not None else share,
                     **{"return": ret},
                 )
             )
@@ -96,6 +98,7 @@ def _run_supervisor_alone(
                 k=1.0,
                 handover_jump=float("nan"),
                 fallbacks=0,
+                supervisor_share=1.0,
                 **{"return": ret},
             )
         )

@@ -1,0 +1,57 @@
+"""Per-state arbitration between the supervisor and the learner, by an ensemble of critics.
+
+One global ``k`` cannot be right for every state: the supervisor is worth following where it is
+good and the learner is unsure, and worth overriding where the critic has learned that it is bad.
+With ``arbitration=True`` the executed blend weight of the supervisor is, per state,
+
+    w(s) = k   where the ensemble is confident that the learner's action beats the supervisor's,
+    w(s) = 1   elsewhere,
+
+so ``k`` stays the cap on how much the learner may take over (the paper's schedule still applies)
+and the ensemble decides where it may. "Confident" is a lower confidence bound on the advantage,
+over the ensemble's members ``Q_i`` (IBRL proposes between the two actions by Q; CHEQ sets the
+weight from the ensemble's disagreement):
+
+    LB(s) = mean_i D_i(s) - margin * std_i D_i(s) > 0,   D_i(s) = Q_i(s, mu_a(s)) - Q_i(s, mu_s(s)).
+
+The imitation term is released on the same states (``release_confident``), and the critic target
+can take the min over a random subset of the ensemble (REDQ's ``target_subset``).
+"""
+
+import torch as th
+
+
+def advantage_lower_bound(q_learner: th.Tensor, q_supervisor: th.Tensor, margin: float) -> tuple[th.Tensor, th.Tensor]:
+    """
+    ``LB = mean_i D_i - margin * std_i D_i`` and the ensemble's disagreement ``std_i D_i``.
+
+    :param q_learner: ``Q_i(s, mu_a(s))``, shape ``(n_critics, batch)``
+    :param q_supervisor: ``Q_i(s, mu_s(s))``, same shape
+    :param margin: how many standard deviations of disagreement the mean advantage must clear
+    :return: ``(LB, disagreement)``, each of shape ``(batch,)``
+    """
+    advantage = q_learner - q_supervisor
+    disagreement = advantage.std(dim=0, unbiased=False)
+    return advantage.mean(dim=0) - margin * disagreement, disagreement
+
+
+def supervisor_weight(k: float, confident: th.Tensor) -> th.Tensor:
+    """``w(s)``: ``k`` where the learner is confidently better, 1 (the supervisor) elsewhere; shape ``(batch, 1)``."""
+    return th.where(confident, th.as_tensor(k, dtype=th.float32), th.ones(())).float().unsqueeze(-1)
+
+
+def ensemble_q(critic: th.nn.Module, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
+    """Every member's ``Q_i(s, a)``, stacked: ``(n_critics, batch)``."""
+    return th.cat(critic(observations, actions), dim=1).T
+
+
+def subset_min(q_values: th.Tensor, subset: int | None) -> th.Tensor:
+    """
+    The critic target's ``min``: over every member (TD3), or over ``subset`` members drawn at random (REDQ).
+
+    :param q_values: ``(batch, n_critics)``
+    :return: ``(batch, 1)``
+    """
+    if subset is not None and subset < q_values.shape[1]:
+        q_values = q_values[:, th.randperm(q_values.shape[1], device=q_values.device)[:subset]]
+    return th.min(q_values, dim=1, keepdim=True)[0]

@@ -1,0 +1,96 @@
+"""Per-state arbitration by an ensemble of critics: the bound, the weight, the acting rule, the REDQ target."""
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.logger import configure
+
+from sb3_supervised import SupervisedDDPG, SupervisedTD3
+from sb3_supervised.common.arbitration import advantage_lower_bound, subset_min, supervisor_weight
+from sb3_supervised.common.blend import supervised_actor_loss
+
+from .helpers import TINY, FixedLengthEnv, half_supervisor
+
+
+def test_lower_bound_by_hand():
+    q_learner = th.tensor([[3.0, 1.0], [5.0, 3.0]])  # 2 critics x 2 states
+    q_supervisor = th.tensor([[1.0, 2.0], [1.0, 0.0]])
+    # advantages: state 0: 2, 4 (mean 3, std 1); state 1: -1, 3 (mean 1, std 2)
+    lower_bound, disagreement = advantage_lower_bound(q_learner, q_supervisor, margin=1.0)
+    np.testing.assert_allclose(lower_bound.numpy(), [3 - 1, 1 - 2])
+    np.testing.assert_allclose(disagreement.numpy(), [1, 2])
+    np.testing.assert_allclose(supervisor_weight(0.3, lower_bound > 0).numpy(), [[0.3], [1.0]])
+
+
+def test_subset_min():
+    q = th.tensor([[4.0, 1.0, 3.0, 2.0]])
+    assert subset_min(q, None).item() == 1.0
+    th.manual_seed(0)
+    picked = th.randperm(4)[:2]
+    th.manual_seed(0)
+    assert subset_min(q, 2).item() == q[0, picked].min().item()
+
+
+def test_imitation_weights_mask_by_hand():
+    learner = th.tensor([[1.0], [2.0], [3.0]], requires_grad=True)
+    _, imitation = supervised_actor_loss(
+        lambda o, a: a, th.zeros(3, 1), learner, th.zeros(3, 1), 0.5, 1.0, imitation_weights=th.tensor([1.0, 0.0, 1.0])
+    )
+    assert imitation.item() == pytest.approx(0.5 * (1 + 9) / 3)
+
+
+class FakeEnsemble(th.nn.Module):
+    """Three critics scoring ``Q_i(s, a) = c_i(s) * a_0``: by state, they agree or disagree on which action is better."""
+
+    # per state t = s_0: the members' slopes. t=0: all +, t=1: mean + but split, t=2: all -
+    SLOPES = th.tensor([[1.0, 1.1, 0.9], [3.0, -2.0, 0.5], [-1.0, -1.0, -1.0]])
+
+    def forward(self, obs, actions):
+        slopes = self.SLOPES[obs[:, 0].long()]
+        return tuple((slopes[:, i] * actions[:, 0]).unsqueeze(1) for i in range(3))
+
+
+def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
+    env = FixedLengthEnv()
+    model = SupervisedTD3("MlpPolicy", env, supervisor=half_supervisor, arbitration=True, ensemble_size=3, k=0.25, k_decay=0.0,
+                          seed=0, **TINY)  # fmt: skip
+    assert len(model.critic.q_networks) == 3
+    model.critic = FakeEnsemble()
+    obs = np.array([[0.0] * 3, [1.0] * 3, [2.0] * 3], dtype=np.float32)
+    learner = np.array([[0.9, 0.0], [0.9, 0.0], [0.9, 0.0]], dtype=np.float32)  # scaled; the supervisor's is 0.5
+    confident, disagreement = model.learner_confident(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
+    # advantage = slope * (0.9 - 0.5): state 0 agrees (+), state 1 has mean > 0 but a wide spread, state 2 agrees (-)
+    assert confident.tolist() == [True, False, False]
+    assert disagreement[1] > disagreement[0]
+    # the executed blend: k = 0.25 where confident, the supervisor (w = 1) elsewhere
+    model._last_obs, model.num_timesteps = obs, 1_000
+    model.predict = lambda o, deterministic=False: (model.policy.unscale_action(learner), None)
+    model.n_envs = 3
+    _, executed = model._sample_action(learning_starts=0, n_envs=3)
+    np.testing.assert_allclose(executed[0], 0.25 * 0.5 + 0.75 * learner[0], atol=1e-6)
+    np.testing.assert_allclose(executed[1:], 0.5, atol=1e-6)
+    # a single critic (the first one) would have trusted the learner in state 1 too
+    assert FakeEnsemble.SLOPES[1, 0] > 0
+
+
+def test_arbitrated_preset_trains_and_logs(tmp_path):
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5, k_decay=0.1, k_decay_every=2,
+                          failure="negative_return", seed=0, **{**TINY, "preset": "arbitrated"})  # fmt: skip
+    assert (model.arbitration, model.release_confident, model.q_filter, model.target_subset) == (True, True, False, 2)
+    assert len(model.critic.q_networks) == 5
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(60, log_interval=1)
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    for key in ("supervision/supervisor_share", "supervision/override_rate", "supervision/disagreement"):
+        assert key in header, key
+    share = model.supervision_state.last_supervisor_share
+    assert model.k <= share <= 1.0
+
+
+def test_arbitration_needs_an_ensemble(tmp_path):
+    with pytest.raises(ValueError, match="arbitration needs an ensemble of critics, this model has 1"):
+        SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, arbitration=True, **TINY)
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, **TINY)
+    model.save(tmp_path / "model")
+    with pytest.raises(ValueError, match="ensemble_size=5 at load: the saved model has 3 critics"):
+        SupervisedTD3.load(tmp_path / "model", supervisor=half_supervisor, ensemble_size=5)
