@@ -49,7 +49,7 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             preset="arbitrated",
             algo="SupervisedTD3",
             **schedule,
-        ),  # fmt: skip
+        ),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
         Method("residual", f"residual RL (TD3) on the {quality} supervisor", "ResidualTD3", good),
@@ -113,7 +113,7 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
                 preset="arbitrated",
                 algo="SupervisedTD3",
                 **schedule,
-            ),  # fmt: skip
+            ),
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
             Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
             _supervised("paper_weak", "paper: weak supervisor + pioneer", weak, **schedule),
