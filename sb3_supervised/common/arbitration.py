@@ -40,7 +40,7 @@ def supervisor_weight(k: float, confident: th.Tensor) -> th.Tensor:
     return th.where(confident, th.as_tensor(k, dtype=th.float32), th.ones(())).float().unsqueeze(-1)
 
 
-def ensemble_q(critic: th.nn.Module, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
+def ensemble_q(critic: th.nn.Module, observations: th.Tensor | dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
     """Every member's ``Q_i(s, a)``, stacked: ``(n_critics, batch)``."""
     return th.cat(critic(observations, actions), dim=1).T
 

@@ -10,8 +10,10 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_supervised.common.observations import batch_size, concatenate, flatten_rows, take
 
 
 class SupervisedReplayBufferSamples(NamedTuple):
@@ -89,12 +91,12 @@ class SupervisedReplayBuffer(ReplayBuffer):
     def extend(self, *args: Any, **kwargs: Any) -> None:
         """SB3's ``extend`` (a batch of ``add`` calls), with the supervisor called once for the whole batch."""
         obs, next_obs, *_ = args
-        supervisor_actions, next_supervisor_actions = self._supervise_pair(np.asarray(obs), np.asarray(next_obs))
-        shape = (len(obs), self.n_envs, self.action_dim)
+        supervisor_actions, next_supervisor_actions = self._supervise_pair(obs, next_obs)
+        shape = (-1, self.n_envs, self.action_dim)
         supervisor_actions, next_supervisor_actions = supervisor_actions.reshape(shape), next_supervisor_actions.reshape(shape)
-        for i, data in enumerate(zip(*args, strict=True)):
+        for i in range(batch_size(obs)):
             self.set_supervisor_actions(supervisor_actions[i], next_supervisor_actions[i])
-            self.add(*data)
+            self.add(take(obs, i), take(next_obs, i), *(column[i] for column in args[2:]))  # type: ignore[arg-type]
 
     def _supervise_pair(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Scaled ``mu_s`` at raw ``obs`` and ``next_obs`` (any leading shape), in one supervisor call."""
@@ -103,9 +105,8 @@ class SupervisedReplayBuffer(ReplayBuffer):
                 "SupervisedReplayBuffer.add() from outside the algorithm needs the model's supervisor: use the "
                 "replay_buffer of a model that has one (model.replay_buffer.add / extend, or model.prefill_replay_buffer)"
             )
-        obs, next_obs = np.asarray(obs), np.asarray(next_obs)
-        both = np.concatenate([obs.reshape(-1, *self.obs_shape), next_obs.reshape(-1, *self.obs_shape)])
-        actions = self.supervise(both)
+        both = concatenate([flatten_rows(obs, self.observation_space), flatten_rows(next_obs, self.observation_space)])
+        actions = self.supervise(both)  # type: ignore[arg-type]
         return actions[: len(actions) // 2], actions[len(actions) // 2 :]
 
     def __getstate__(self) -> dict[str, Any]:
@@ -118,8 +119,13 @@ class SupervisedReplayBuffer(ReplayBuffer):
         size = self.buffer_size if self.full else self.pos
         rows = min(-(-n // self.n_envs), size)  # each row holds one state per env
         indices = (self.pos - 1 - np.arange(rows)) % self.buffer_size
-        obs = self.observations[indices].reshape(-1, *self.obs_shape)[:n]
-        return obs, self.supervisor_actions[indices].reshape(-1, self.action_dim)[:n]
+        stored = (
+            {key: value[indices] for key, value in self.observations.items()}
+            if isinstance(self.observations, dict)
+            else self.observations[indices]
+        )
+        obs = take(flatten_rows(stored, self.observation_space), slice(n))
+        return obs, self.supervisor_actions[indices].reshape(-1, self.action_dim)[:n]  # type: ignore[return-value]
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> SupervisedReplayBufferSamples:  # type: ignore[override]
         # Mirrors ReplayBuffer._get_samples (same random draws, so plain DDPG is reproduced
@@ -183,4 +189,28 @@ class SupervisedNStepReplayBuffer(SupervisedReplayBuffer, NStepReplayBuffer):
             supervisor_actions=self.to_torch(self.supervisor_actions[batch_inds, env_indices]),
             next_supervisor_actions=self.to_torch(self.next_supervisor_actions[last_indices, env_indices]),
             discounts=self.to_torch(target_q_discounts),
+        )
+
+
+class SupervisedDictReplayBuffer(SupervisedReplayBuffer, DictReplayBuffer):  # type: ignore[misc]
+    """SB3's :class:`DictReplayBuffer` (Dict observation spaces, ``MultiInputPolicy``) with the supervisor columns."""
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> SupervisedReplayBufferSamples:  # type: ignore[override]
+        # Mirrors DictReplayBuffer._get_samples (same random draws), plus the supervisor columns
+        env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        obs = self._normalize_obs({key: obs[batch_inds, env_indices, :] for key, obs in self.observations.items()}, env)
+        next_obs = self._normalize_obs(
+            {key: obs[batch_inds, env_indices, :] for key, obs in self.next_observations.items()}, env
+        )
+        assert isinstance(obs, dict) and isinstance(next_obs, dict)
+        return SupervisedReplayBufferSamples(
+            observations={key: self.to_torch(value) for key, value in obs.items()},  # type: ignore[arg-type]
+            actions=self.to_torch(self.actions[batch_inds, env_indices]),
+            next_observations={key: self.to_torch(value) for key, value in next_obs.items()},  # type: ignore[arg-type]
+            dones=self.to_torch(self.dones[batch_inds, env_indices] * (1 - self.timeouts[batch_inds, env_indices])).reshape(
+                -1, 1
+            ),
+            rewards=self.to_torch(self._normalize_reward(self.rewards[batch_inds, env_indices].reshape(-1, 1), env)),
+            supervisor_actions=self.to_torch(self.supervisor_actions[batch_inds, env_indices]),
+            next_supervisor_actions=self.to_torch(self.next_supervisor_actions[batch_inds, env_indices]),
         )

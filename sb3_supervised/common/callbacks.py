@@ -18,6 +18,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_supervised.common.episodes import RunningEpisodes
+from sb3_supervised.common.observations import stack
 from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit
 from sb3_supervised.common.safety import FailureFn, resolve_failure
 from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k, record_decay
@@ -100,8 +101,8 @@ class SupervisionCallback(BaseCallback):
         )  # fmt: skip  (k_decay = 0: k never drops, so no hand-over either)
         if model.pioneer is not None:
             if steps:
-                obs, supervisor_action, combined = (np.stack(column) for column in zip(*steps, strict=False))
-                model.pioneer_buffer.add_episode(episode_return, obs, supervisor_action, combined)
+                obs, supervisor_action, combined = (stack(list(column)) for column in zip(*steps, strict=True))
+                model.pioneer_buffer.add_episode(episode_return, obs, supervisor_action, combined)  # type: ignore[arg-type]
             # The pioneer is refreshed from the learner and fitted only when it is about to replace it:
             # one fitted after an episode without a hand-over would be overwritten by the next refresh
             # before any use, so this is the paper's per-episode refresh without the wasted fits.

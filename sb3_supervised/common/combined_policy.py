@@ -5,6 +5,7 @@ from typing import Any
 import numpy as np
 
 from sb3_supervised.common.blend import blend
+from sb3_supervised.common.observations import is_single, take
 
 
 class CombinedPolicy:
@@ -35,9 +36,13 @@ class CombinedPolicy:
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         model = self.model
         k = model.k if self.k is None else self.k
-        obs = np.asarray(observation)
-        single = obs.shape == model.observation_space.shape
-        batch = obs[None] if single else obs
+        obs = (
+            {key: np.asarray(value) for key, value in observation.items()}
+            if isinstance(observation, dict)
+            else np.asarray(observation)
+        )
+        single = is_single(obs, model.observation_space)
+        batch = take(obs, None) if single else obs  # a leading batch axis
         vec_normalize = model._vec_normalize_env
         raw = vec_normalize.unnormalize_obs(batch) if vec_normalize is not None else batch
         learner, _ = model.predict(batch, deterministic=True)

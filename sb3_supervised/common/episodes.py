@@ -8,6 +8,8 @@ instead of recording a truncated episode.
 
 import numpy as np
 
+from sb3_supervised.common.observations import take
+
 
 class RunningEpisodes:
     """
@@ -32,7 +34,7 @@ class RunningEpisodes:
                 self.costs[i] += float(info["cost"])
                 self.reports_cost[i] = True
             if step is not None:
-                self.steps[i].append((step[0][i], step[1][i], step[2][i]))
+                self.steps[i].append((take(step[0], i), step[1][i], step[2][i]))  # type: ignore[arg-type]
 
     def pop(self, env_idx: int) -> tuple[float, float | None, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
         """The finished episode of one env, ``(return, summed cost or None, steps)``; that env starts afresh."""

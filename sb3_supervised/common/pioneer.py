@@ -13,6 +13,8 @@ import torch as th
 from stable_baselines3.td3.policies import Actor
 
 from sb3_supervised.common.blend import pioneer_loss
+from sb3_supervised.common.observations import batch_size as count
+from sb3_supervised.common.observations import concatenate, take
 
 
 class PioneerBuffer:
@@ -37,7 +39,7 @@ class PioneerBuffer:
         self._flat: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __len__(self) -> int:
-        return sum(len(obs) for obs, _, _ in self.episodes)
+        return sum(count(obs) for obs, _, _ in self.episodes)
 
     def add_episode(
         self, episode_return: float, observations: np.ndarray, supervisor_actions: np.ndarray, actions: np.ndarray
@@ -47,9 +49,10 @@ class PioneerBuffer:
 
         :return: whether it was kept
         """
-        if episode_return < self.threshold or len(observations) == 0:
+        if episode_return < self.threshold or count(observations) == 0:
             return False
-        episode = (np.asarray(observations), np.asarray(supervisor_actions), np.asarray(actions))
+        obs = observations if isinstance(observations, dict) else np.asarray(observations)
+        episode = (obs, np.asarray(supervisor_actions), np.asarray(actions))
         self.returns.append(float(episode_return))
         self.episodes.append(episode)
         self._evict()
@@ -81,10 +84,10 @@ class PioneerBuffer:
     def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Uniform minibatch of raw observations, scaled supervisor actions and target actions."""
         if self._flat is None:
-            self._flat = tuple(np.concatenate(column) for column in zip(*self.episodes, strict=False))  # type: ignore[assignment]
+            self._flat = tuple(concatenate(list(column)) for column in zip(*self.episodes, strict=False))  # type: ignore[assignment]
         assert self._flat is not None
-        indices = np.random.randint(0, len(self._flat[0]), size=batch_size)
-        return tuple(column[indices] for column in self._flat)  # type: ignore[return-value]
+        indices = np.random.randint(0, count(self._flat[0]), size=batch_size)
+        return tuple(take(column, indices) for column in self._flat)  # type: ignore[return-value]
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

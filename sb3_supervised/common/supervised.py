@@ -22,9 +22,10 @@ from torch.nn import functional as F
 
 from sb3_supervised.common.arbitration import advantage_lower_bound, ensemble_q, subset_min, supervisor_weight
 from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
-from sb3_supervised.common.buffers import SupervisedNStepReplayBuffer, SupervisedReplayBuffer
+from sb3_supervised.common.buffers import SupervisedDictReplayBuffer, SupervisedNStepReplayBuffer, SupervisedReplayBuffer
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
+from sb3_supervised.common.observations import batch_size, stack, to_tensor
 from sb3_supervised.common.pioneer import PIONEER_TARGETS, PioneerBuffer, PioneerFit, train_pioneer
 from sb3_supervised.common.presets import MECHANISMS, resolve_preset
 from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
@@ -169,9 +170,18 @@ class SupervisedMixin(_MixedInto):
         overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
         if overrides:
             self._apply_load_overrides(overrides)
-        if self.replay_buffer_class not in (None, SupervisedReplayBuffer, SupervisedNStepReplayBuffer):
+        if self.replay_buffer_class not in (
+            None,
+            SupervisedReplayBuffer,
+            SupervisedNStepReplayBuffer,
+            SupervisedDictReplayBuffer,
+        ):
             raise ValueError(f"{type(self).__name__} needs its own SupervisedReplayBuffer, not {self.replay_buffer_class}")
-        if self.n_steps > 1:  # SB3's n-step returns; the bootstrap blends at the n-th next state
+        if isinstance(self.observation_space, spaces.Dict):
+            if self.n_steps > 1:
+                raise NotImplementedError("n-step returns are not supported for Dict observation spaces (nor by SB3)")
+            self.replay_buffer_class = SupervisedDictReplayBuffer
+        elif self.n_steps > 1:  # SB3's n-step returns; the bootstrap blends at the n-th next state
             self.replay_buffer_class = SupervisedNStepReplayBuffer
             self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_steps": self.n_steps, "gamma": self.gamma}
         else:
@@ -328,10 +338,11 @@ class SupervisedMixin(_MixedInto):
 
     def supervise(self, raw_obs: np.ndarray) -> np.ndarray:
         """Scaled, clipped ``mu_s`` on a batch of raw observations; zeros when there is no supervisor (k = 0 only)."""
+        n = batch_size(raw_obs)
         if self.supervisor is None:
-            return np.zeros((len(raw_obs), *self.action_space.shape), dtype=np.float32)  # type: ignore[misc]
+            return np.zeros((n, *self.action_space.shape), dtype=np.float32)  # type: ignore[misc]
         actions = self.supervisor(raw_obs)
-        check_actions(self.supervisor, actions, len(raw_obs), self.action_space, when=f" at step {self.num_timesteps}")  # type: ignore[arg-type]
+        check_actions(self.supervisor, actions, n, self.action_space, when=f" at step {self.num_timesteps}")  # type: ignore[arg-type]
         return np.clip(self.policy.scale_action(actions), -1.0, 1.0).astype(np.float32)
 
     def _raw_last_obs(self) -> np.ndarray:
@@ -365,10 +376,10 @@ class SupervisedMixin(_MixedInto):
         learner_action = self.policy.scale_action(learner_unscaled)
         weight: float | np.ndarray = self.k
         if self.arbitration and 0 < self.k < 1:  # per state: k where the ensemble trusts the learner, else 1
-            obs = th.as_tensor(self._last_obs, dtype=th.float32, device=self.device)
+            obs = to_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
             confident, disagreement = self.learner_confident(
                 obs, th.as_tensor(supervisor_action), th.as_tensor(learner_action)
-            )
+            )  # type: ignore[arg-type]
             weight = np.where(confident.cpu().numpy(), self.k, 1.0)[:, None].astype(np.float32)
             self.supervision_state.record_steps(weight[:, 0].tolist(), int(confident.sum()), float(disagreement.sum()))
         else:
@@ -387,7 +398,7 @@ class SupervisedMixin(_MixedInto):
         return self.policy.unscale_action(scaled_action), scaled_action
 
     def learner_confident(
-        self, obs: th.Tensor, supervisor_action: th.Tensor, learner_action: th.Tensor
+        self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor]:
         """Where the ensemble's lower bound says the learner's action beats the supervisor's, and its disagreement."""
         with th.no_grad():
@@ -413,10 +424,10 @@ class SupervisedMixin(_MixedInto):
         next_supervisor_action = new_supervisor_action.copy()
         ended = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
         if ended:
-            terminal = np.stack([infos[i]["terminal_observation"] for i in ended])
+            terminal = stack([infos[i]["terminal_observation"] for i in ended])
             if self._vec_normalize_env is not None:  # SB3 hands terminal observations over normalised
-                terminal = self._vec_normalize_env.unnormalize_obs(terminal)  # type: ignore[assignment]
-            next_supervisor_action[ended] = self.supervise(terminal)
+                terminal = self._vec_normalize_env.unnormalize_obs(terminal)  # type: ignore[assignment, arg-type]
+            next_supervisor_action[ended] = self.supervise(terminal)  # type: ignore[arg-type]
         assert self.last_supervision_step is not None
         replay_buffer.set_supervisor_actions(self.last_supervision_step[1], next_supervisor_action)
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)  # type: ignore[misc]
@@ -565,10 +576,10 @@ class SupervisedMixin(_MixedInto):
         buffer = self.pioneer_buffer
         if self.pioneer_target == "current_blend":
             raw_obs, supervisor_action = self.replay_buffer.recent(self.pioneer_buffer_size)  # type: ignore[union-attr]
-            obs = th.as_tensor(self._normalize_obs(raw_obs), dtype=th.float32, device=self.device)
+            obs = to_tensor(self._normalize_obs(raw_obs), self.device)
             with th.no_grad():  # the target: k mu_s + (1 - k) mu_a at the current k, before the refresh
                 current = blend(self.k, th.as_tensor(supervisor_action, device=self.device), self.actor(obs)).cpu().numpy()
-            buffer = PioneerBuffer(max(len(raw_obs), 1))
+            buffer = PioneerBuffer(max(batch_size(raw_obs), 1))
             buffer.add_episode(0.0, raw_obs, supervisor_action, current)
         self.pioneer.load_state_dict(self.actor.state_dict())
         return train_pioneer(
@@ -577,17 +588,17 @@ class SupervisedMixin(_MixedInto):
             k_next,
             self.pioneer_gradient_steps,
             self.pioneer_batch_size,
-            lambda array: th.as_tensor(array, dtype=th.float32, device=self.device),
+            lambda array: to_tensor(array, self.device),  # type: ignore[arg-type, return-value]
             self._normalize_obs,
         )
 
     def _recent_states(self) -> tuple[th.Tensor, th.Tensor] | None:
         """The last ``handover_states`` states (normalised) and their scaled supervisor actions, as tensors."""
         raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)  # type: ignore[attr-defined, union-attr]
-        if len(raw_obs) == 0:
+        if batch_size(raw_obs) == 0:
             return None
-        obs = th.as_tensor(self._normalize_obs(raw_obs), dtype=th.float32, device=self.device)
-        return obs, th.as_tensor(supervisor_action, device=self.device)
+        obs = to_tensor(self._normalize_obs(raw_obs), self.device)
+        return obs, th.as_tensor(supervisor_action, device=self.device)  # type: ignore[return-value]
 
     def handover_jump(self, k_next: float) -> float:
         """Mean ``||mu_c,before(s) - mu_c,after(s)||`` over the last ``handover_states`` states."""

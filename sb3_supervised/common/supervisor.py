@@ -64,11 +64,11 @@ class Supervisor:
         self.observation_space = observation_space
         self.env_id = env_id
 
-    def __call__(self, observations: np.ndarray) -> np.ndarray:
-        obs = np.asarray(observations)
+    def __call__(self, observations: np.ndarray | dict[str, np.ndarray]) -> np.ndarray:
+        obs = observations if isinstance(observations, dict) else np.asarray(observations)
         if self.obs_normalizer is not None:
             obs = self.obs_normalizer.normalize_obs(obs)  # type: ignore[assignment]
-        return np.asarray(self.act(obs), dtype=np.float32)
+        return np.asarray(self.act(obs), dtype=np.float32)  # type: ignore[arg-type]
 
     def __repr__(self) -> str:
         return f"Supervisor({self.spec or self.act!r})"
@@ -199,7 +199,7 @@ def load_supervisor(
     if action_space is not None and not isinstance(action_space, spaces.Box):
         raise ValueError(f"Supervised RL blends continuous actions: the action space must be a Box, not {action_space}")
     own_space = supervisor.observation_space
-    if observation_space is not None and own_space is not None and own_space.shape != observation_space.shape:
+    if observation_space is not None and own_space is not None and _shapes(own_space) != _shapes(observation_space):
         raise ValueError(
             f"Supervisor {supervisor.describe()} expects observations of shape {own_space.shape}, "
             f"the env gives {observation_space.shape}"
@@ -214,8 +214,17 @@ def load_supervisor_for_env(spec: SupervisorSpec, env: Any, n_checks: int = 16) 
     return load_supervisor(spec, env, n_checks=n_checks)
 
 
-def _sample_observations(observation_space: spaces.Space, n: int) -> np.ndarray:
+def _shapes(space: spaces.Space) -> Any:
+    """A Box's shape, or a Dict's shape per key: what a supervisor built for one space needs of another."""
+    if isinstance(space, spaces.Dict):
+        return {key: subspace.shape for key, subspace in space.spaces.items()}
+    return space.shape
+
+
+def _sample_observations(observation_space: spaces.Space, n: int) -> np.ndarray | dict[str, np.ndarray]:
     """Observations to probe the supervisor with: samples, kept finite where the space is unbounded."""
+    if isinstance(observation_space, spaces.Dict):
+        return {key: _sample_observations(subspace, n) for key, subspace in observation_space.spaces.items()}  # type: ignore[misc]
     assert isinstance(observation_space, spaces.Box)
     low = np.where(np.isfinite(observation_space.low), observation_space.low, -1.0)
     high = np.where(np.isfinite(observation_space.high), observation_space.high, 1.0)
@@ -242,8 +251,9 @@ def check_supervisor(supervisor: Supervisor, observation_space: spaces.Space, ac
     """
     if not isinstance(action_space, spaces.Box):
         raise ValueError(f"Supervised RL blends continuous actions: the action space must be a Box, not {action_space}")
-    if not isinstance(observation_space, spaces.Box):
-        raise ValueError(f"Only Box observation spaces are supported, not {observation_space}")
+    boxes = observation_space.spaces.values() if isinstance(observation_space, spaces.Dict) else [observation_space]
+    if not all(isinstance(space, spaces.Box) for space in boxes):
+        raise ValueError(f"Observation spaces must be a Box or a Dict of Boxes, not {observation_space}")
     actions = supervisor(_sample_observations(observation_space, n))
     check_actions(supervisor, actions, n, action_space)
     tolerance = 1e-5 * np.maximum(1.0, action_space.high - action_space.low)
