@@ -11,6 +11,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_supervised.common.observations import batch_size, concatenate, flatten_rows, take
@@ -54,10 +55,10 @@ class SupervisedReplayBuffer(ReplayBuffer):
             buffer_size,
             observation_space,
             action_space,
-            device,
-            n_envs,
-            optimize_memory_usage,
-            handle_timeout_termination,
+            device=device,
+            n_envs=n_envs,
+            optimize_memory_usage=optimize_memory_usage,
+            handle_timeout_termination=handle_timeout_termination,
             **kwargs,
         )
         shape = (self.buffer_size, self.n_envs, self.action_dim)
@@ -110,7 +111,7 @@ class SupervisedReplayBuffer(ReplayBuffer):
         return actions[: len(actions) // 2], actions[len(actions) // 2 :]
 
     def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
+        state = dict(super().__getstate__())  # type: ignore[call-overload, misc]  # HER's drops its env too
         state["supervise"] = None  # the model's, attached again when the model loads the buffer
         return state
 
@@ -213,4 +214,30 @@ class SupervisedDictReplayBuffer(SupervisedReplayBuffer, DictReplayBuffer):  # t
             rewards=self.to_torch(self._normalize_reward(self.rewards[batch_inds, env_indices].reshape(-1, 1), env)),
             supervisor_actions=self.to_torch(self.supervisor_actions[batch_inds, env_indices]),
             next_supervisor_actions=self.to_torch(self.next_supervisor_actions[batch_inds, env_indices]),
+        )
+
+
+class SupervisedHerReplayBuffer(SupervisedReplayBuffer, HerReplayBuffer):  # type: ignore[misc]
+    """
+    SB3's :class:`HerReplayBuffer` for a supervised model. A relabelled goal changes what the
+    supervisor would have done, so ``mu_s`` is computed at sampling time on the sampled (relabelled)
+    raw observations, in one batched call for ``s`` and ``s'``: the one place where a gradient step
+    calls the supervisor. (The stored columns still serve ``recent()`` and the pioneer.)
+    """
+
+    def sample(self, batch_size: int, env: VecNormalize | None = None) -> SupervisedReplayBufferSamples:  # type: ignore[override]
+        data = HerReplayBuffer.sample(self, batch_size, env)
+        obs = {key: value.cpu().numpy() for key, value in data.observations.items()}  # type: ignore[union-attr]
+        next_obs = {key: value.cpu().numpy() for key, value in data.next_observations.items()}  # type: ignore[union-attr]
+        if env is not None:  # the supervisor acts on raw observations
+            obs, next_obs = env.unnormalize_obs(obs), env.unnormalize_obs(next_obs)  # type: ignore[assignment]
+        supervisor_actions, next_supervisor_actions = self._supervise_pair(obs, next_obs)  # type: ignore[arg-type]
+        return SupervisedReplayBufferSamples(
+            observations=data.observations,  # type: ignore[arg-type]
+            actions=data.actions,
+            next_observations=data.next_observations,  # type: ignore[arg-type]
+            dones=data.dones,
+            rewards=data.rewards,
+            supervisor_actions=self.to_torch(supervisor_actions),
+            next_supervisor_actions=self.to_torch(next_supervisor_actions),
         )

@@ -18,11 +18,17 @@ from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from sb3_supervised.common.arbitration import advantage_lower_bound, ensemble_q, subset_min, supervisor_weight
 from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
-from sb3_supervised.common.buffers import SupervisedDictReplayBuffer, SupervisedNStepReplayBuffer, SupervisedReplayBuffer
+from sb3_supervised.common.buffers import (
+    SupervisedDictReplayBuffer,
+    SupervisedHerReplayBuffer,
+    SupervisedNStepReplayBuffer,
+    SupervisedReplayBuffer,
+)
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
 from sb3_supervised.common.observations import batch_size, stack, to_tensor
@@ -170,14 +176,16 @@ class SupervisedMixin(_MixedInto):
         overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
         if overrides:
             self._apply_load_overrides(overrides)
-        if self.replay_buffer_class not in (
-            None,
-            SupervisedReplayBuffer,
-            SupervisedNStepReplayBuffer,
-            SupervisedDictReplayBuffer,
-        ):
-            raise ValueError(f"{type(self).__name__} needs its own SupervisedReplayBuffer, not {self.replay_buffer_class}")
-        if isinstance(self.observation_space, spaces.Dict):
+        her = self.replay_buffer_class is not None and issubclass(self.replay_buffer_class, HerReplayBuffer)
+        own = (None, SupervisedReplayBuffer, SupervisedNStepReplayBuffer, SupervisedDictReplayBuffer)
+        if not her and self.replay_buffer_class not in own:
+            raise ValueError(
+                f"{type(self).__name__} needs its own replay buffer (ReplayBuffer, n-step, Dict or HerReplayBuffer), "
+                f"not {self.replay_buffer_class}"
+            )
+        if her:  # SB3's HER, with the supervisor's action at the relabelled observations
+            self.replay_buffer_class = SupervisedHerReplayBuffer
+        elif isinstance(self.observation_space, spaces.Dict):
             if self.n_steps > 1:
                 raise NotImplementedError("n-step returns are not supported for Dict observation spaces (nor by SB3)")
             self.replay_buffer_class = SupervisedDictReplayBuffer

@@ -1,0 +1,80 @@
+"""HER with a supervisor: relabelled samples carry the supervisor's action at the relabelled observation."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import DDPG, TD3, HerReplayBuffer
+
+from sb3_supervised import SupervisedDDPG, SupervisedTD3
+from sb3_supervised.common.buffers import SupervisedHerReplayBuffer
+
+SMALL = dict(policy_kwargs=dict(net_arch=[8]), learning_starts=30, batch_size=16, buffer_size=2_000)
+HER = dict(replay_buffer_class=HerReplayBuffer, replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"))
+
+
+class PointGoalEnv(gym.Env):
+    """A goal-conditioned point: ``{observation, achieved_goal, desired_goal}``, reward -1 until within 0.1, 8 steps."""
+
+    def __init__(self):
+        box = spaces.Box(-5.0, 5.0, (2,), np.float32)
+        self.observation_space = spaces.Dict({"observation": box, "achieved_goal": box, "desired_goal": box})
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    def _obs(self):
+        return {"observation": self.position.copy(), "achieved_goal": self.position.copy(), "desired_goal": self.goal.copy()}
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.position = np.zeros(2, np.float32)
+        self.goal = self.np_random.uniform(-2, 2, 2).astype(np.float32)
+        self.t = 0
+        return self._obs(), {}
+
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        return -(np.linalg.norm(achieved_goal - desired_goal, axis=-1) > 0.1).astype(np.float32)
+
+    def step(self, action):
+        self.position = np.clip(self.position + 0.5 * np.asarray(action, np.float32), -5, 5)
+        self.t += 1
+        reward = float(self.compute_reward(self.position, self.goal, {}))
+        return self._obs(), reward, reward == 0.0, self.t >= 8, {"is_success": reward == 0.0}
+
+
+def to_goal(obs: dict) -> np.ndarray:
+    """The scripted controller: towards the desired goal."""
+    return np.clip(2.0 * (obs["desired_goal"] - obs["achieved_goal"]), -1, 1).astype(np.float32)
+
+
+@pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3])
+def test_relabelled_samples_get_the_supervisor_at_the_relabelled_goal(algo, tmp_path):
+    model = algo("MultiInputPolicy", PointGoalEnv(), supervisor=to_goal, k_decay=0.2, k_decay_every=2, seed=0, **SMALL, **HER)
+    assert isinstance(model.replay_buffer, SupervisedHerReplayBuffer)
+    model.learn(80)
+    data = model.replay_buffer.sample(64)
+    obs = {key: value.numpy() for key, value in data.observations.items()}
+    next_obs = {key: value.numpy() for key, value in data.next_observations.items()}
+    stored_goals = model.replay_buffer.observations["desired_goal"][: model.replay_buffer.pos, 0]
+    relabelled = ~(obs["desired_goal"][:, None, :] == stored_goals[None]).all(axis=2).any(axis=1)
+    assert relabelled.sum() > 0  # 4 of 5 samples are relabelled (future strategy): their goal was never the env's
+    np.testing.assert_allclose(data.supervisor_actions.numpy(), to_goal(obs), atol=1e-6)  # Box [-1, 1]: scaled = raw
+    np.testing.assert_allclose(data.next_supervisor_actions.numpy(), to_goal(next_obs), atol=1e-6)
+    model.save(tmp_path / "model")
+    model.save_replay_buffer(tmp_path / "buffer")
+    loaded = algo.load(tmp_path / "model", env=PointGoalEnv(), supervisor=to_goal)
+    loaded.load_replay_buffer(tmp_path / "buffer")
+    assert loaded.replay_buffer.pos == 80
+    loaded.learn(16, reset_num_timesteps=False)
+
+
+@pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3)])
+def test_her_at_k_zero_is_sb3(ours, theirs):
+    common = dict(**SMALL, **HER, seed=2)
+    reference = theirs("MultiInputPolicy", PointGoalEnv(), **common).learn(80)
+    model = ours(
+        "MultiInputPolicy", PointGoalEnv(), supervisor=to_goal, k=0.0, imitation_coef=0.0, use_pioneer=False, **common
+    )
+    model.learn(80)
+    for name, value in reference.policy.state_dict().items():
+        assert th.equal(value, model.policy.state_dict()[name]), name
