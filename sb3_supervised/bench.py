@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import torch as th
-from stable_baselines3 import DDPG
+from stable_baselines3 import DDPG, TD3
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_supervised import SupervisedDDPG
+from sb3_supervised import SupervisedDDPG, SupervisedTD3
 
 ENV_ID = "LunarLanderContinuous-v3"
 BASELINE = "DDPG (SB3)"
@@ -37,22 +37,47 @@ def _time_per_step(algo: type, steps: int, seed: int, net: list[int], **kwargs) 
     return (time.perf_counter() - start) / steps
 
 
+SUPERVISOR = {"supervisor": "builtin:lunar_lander"}
+# suite -> variant label -> (algorithm, keywords); the first row is the baseline the ratios divide by
+SUITES: dict[str, dict[str, tuple[type, dict]]] = {
+    "default": {
+        BASELINE: (DDPG, {}),
+        "SupervisedDDPG, default (safe preset, pioneer on)": (SupervisedDDPG, SUPERVISOR),
+        "SupervisedDDPG, pioneer off": (SupervisedDDPG, {**SUPERVISOR, "use_pioneer": False}),
+        "SupervisedDDPG, paper preset, pioneer on": (SupervisedDDPG, {**SUPERVISOR, "preset": "paper"}),
+    },
+    # the arbitrated preset's ensemble against SB3's TD3 (issue "safe and better": at most 1.3x), N critics
+    "arbitration": {
+        "TD3 (SB3)": (TD3, {}),
+        "SupervisedTD3, default (safe preset)": (SupervisedTD3, SUPERVISOR),
+        **{
+            f"SupervisedTD3, arbitrated, {n} critics": (
+                SupervisedTD3,
+                {**SUPERVISOR, "preset": "arbitrated", "ensemble_size": n},
+            )
+            for n in (2, 5, 10)
+        },
+    },
+}
+
+
 def overhead_table(times: dict[str, list[float]], env_id: str, net: list[int], steps: int, repeats: int) -> str:
     """The markdown that ``bench overhead`` prints and writes: a line naming the setup, then one row per variant.
 
     :param times: variant label -> seconds per env step in each repeat, in the order of the rows;
-        the ratios divide by ``times[BASELINE]`` repeat by repeat
+        the ratios divide by the first row's repeat by repeat
     :param env_id: the env timed
     :param net: the hidden layers of actor and critic
     :param steps: env steps per repeat
     :param repeats: repeats per variant
     :return: the markdown, without a final newline
     """
-    base = np.array(times[BASELINE])
+    baseline = next(iter(times))
+    base = np.array(times[baseline])
     lines = [
         f"{env_id}, net {'x'.join(map(str, net))}, {steps} steps x {repeats} repeats (interleaved), 1 torch thread",
         "",
-        "| variant | ms / env step (median) | ratio to DDPG (median of per-repeat ratios) |",
+        f"| variant | ms / env step (median) | ratio to {baseline.split(' ')[0]} (median of per-repeat ratios) |",
         "| --- | --- | --- |",
     ]
     for name, values in times.items():
@@ -63,15 +88,7 @@ def overhead_table(times: dict[str, list[float]], env_id: str, net: list[int], s
 def overhead(args: argparse.Namespace) -> None:
     """Time the variants interleaved over ``args.repeats``; print the table, write it to ``args.markdown``, plot it."""
     th.set_num_threads(1)
-    variants = {
-        BASELINE: (DDPG, {}),
-        "SupervisedDDPG, default (safe preset, pioneer on)": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander"}),
-        "SupervisedDDPG, pioneer off": (SupervisedDDPG, {"supervisor": "builtin:lunar_lander", "use_pioneer": False}),
-        "SupervisedDDPG, paper preset, pioneer on": (
-            SupervisedDDPG,
-            {"supervisor": "builtin:lunar_lander", "preset": "paper"},
-        ),
-    }
+    variants = SUITES[getattr(args, "suite", "default")]
     times: dict[str, list[float]] = {name: [] for name in variants}
     for repeat in range(args.repeats):
         for name, (algo, kwargs) in variants.items():
@@ -82,7 +99,7 @@ def overhead(args: argparse.Namespace) -> None:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
         Path(args.markdown).write_text(markdown + "\n")
         print(f"markdown: {args.markdown}", file=sys.stderr)
-    base = np.array(times[BASELINE])
+    base = np.array(next(iter(times.values())))
     ratios = {name: float(np.median(np.array(values) / base)) for name, values in times.items()}
     if args.plot:
         import matplotlib
@@ -91,9 +108,14 @@ def overhead(args: argparse.Namespace) -> None:
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(6, 3))
-        ax.barh(list(ratios), list(ratios.values()), color=["grey", "tab:pink", "tab:blue", "tab:green"])
-        ax.axvline(1.10, color="red", linestyle="--", label="target 1.10")
-        ax.set_xlabel("wall time per env step / DDPG's")
+        ax.barh(
+            list(ratios),
+            list(ratios.values()),
+            color=["grey", "tab:pink", "tab:blue", "tab:green", "tab:orange"][: len(ratios)],
+        )
+        target = 1.3 if getattr(args, "suite", "default") == "arbitration" else 1.10
+        ax.axvline(target, color="red", linestyle="--", label=f"target {target:.2f}")
+        ax.set_xlabel(f"wall time per env step / {next(iter(ratios))}'s")
         ax.legend()
         fig.tight_layout()
         Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
@@ -126,6 +148,9 @@ def main() -> None:
     p.add_argument("--net", type=int, nargs="+", default=[256, 256])
     p.add_argument("--plot", default="results/bench_overhead.png", help="'' for none")
     p.add_argument("--markdown", default="results/bench_overhead.md", help="the printed table, for the README; '' for none")
+    p.add_argument(
+        "--suite", choices=sorted(SUITES), default="default", help="default: DDPG variants; arbitration: TD3 + ensemble"
+    )
     p.set_defaults(func=overhead)
     p = sub.add_parser("threads", help="env steps per second with 1 torch thread and with the default")
     p.add_argument("--steps", type=int, default=600)
