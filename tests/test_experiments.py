@@ -113,3 +113,13 @@ def test_cheetah_labels_name_its_supervisor_weak():
     assert cheetah.methods["supervisor"].supervisor == "builtin:half_cheetah_weak"
     assert EXPERIMENTS["lunar"].methods["paper"].label == "paper: good supervisor + pioneer"
     assert "safe_no_pioneer" in cheetah.default_methods and cheetah.methods["safe_no_pioneer"].kwargs["use_pioneer"] is False
+
+
+def test_supervisor_share_column_by_hand():
+    from sb3_supervised.experiments.report import run_metrics as metrics
+
+    df = pd.DataFrame({"return": [1.0] * 6, "failure": [0] * 6, "k": [1.0, 0.9, 0.5, 0.2, 0.1, 0.05],
+                       "handover_jump": [np.nan] * 6, "timesteps": np.arange(1, 7) * 10, "fallbacks": [0] * 6,
+                       "supervisor_share": [1.0, 0.95, 0.6, 0.04, 0.1, 0.03]})  # fmt: skip
+    assert metrics(df, {}, EXPERIMENTS["lunar"])["share_done_episode"] == 4  # the first episode at or below 5 %
+    assert np.isnan(metrics(df.drop(columns="supervisor_share"), {}, EXPERIMENTS["lunar"])["share_done_episode"])

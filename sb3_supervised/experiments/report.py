@@ -50,12 +50,21 @@ def run_metrics(df: pd.DataFrame, summary: dict, experiment: Experiment) -> dict
         "worst10_during_decay": float(worst10),
         "final_k": float(df["k"].iloc[-1]),
         "k_done_episode": float(done[0] + 1) if len(done) else float("nan"),
+        "share_done_episode": _share_done_episode(df),
         "handover_jump": float(np.nanmean(df["handover_jump"])) if df["handover_jump"].notna().any() else float("nan"),
         "last20_mean": float(np.mean(returns[-20:])),
         "fallback_pct_last50": _fallback_pct(df.tail(51)),
         "learner_return": float(summary.get("learner_return", float("nan"))),
         "wall_time_s": float(summary.get("wall_time_s", float("nan"))),
     }
+
+
+def _share_done_episode(df: pd.DataFrame) -> float:
+    """The first episode whose mean supervisor weight in the executed actions is at most ``K_DONE`` (nan: never)."""
+    if "supervisor_share" not in df or df["supervisor_share"].isna().all():
+        return float("nan")
+    done = np.flatnonzero(df["supervisor_share"].to_numpy() <= K_DONE)
+    return float(done[0] + 1) if len(done) else float("nan")
 
 
 def decay_returns(returns: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -118,6 +127,7 @@ TABLE_COLUMNS = [
     ("learner_return", 0),
     ("handover_jump", 3),
     ("fallback_pct_last50", 1),
+    ("share_done_episode", 0),
 ]
 
 
@@ -131,7 +141,8 @@ def table(experiment: Experiment, methods: list[str], out: Path) -> str:
     """
     header = (
         "| method | seeds | crashes | landed % | episodes to 20-ep mean ≥ {t:g} | worst 10-ep mean in k-decay | "
-        "final k | last-20 mean | learner alone (k=0) | handover jump | fallback % (last 50 ep) |\n|" + " --- |" * 11
+        "final k | last-20 mean | learner alone (k=0) | handover jump | fallback % (last 50 ep) | "
+        "episode supervisor share ≤ 5 % |\n|" + " --- |" * 12
     ).format(t=experiment.target)
     lines, partial = [header], False
     for method in methods:
