@@ -91,6 +91,21 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             normalize_q=True,
             **schedule,
         ),
+        # what the pioneer is fitted to reproduce (pioneer_target), under the paper's preset
+        _supervised(
+            "paper+executed", "paper, pioneer fitted to the executed actions", good, pioneer_target="executed", **schedule
+        ),
+        _supervised(
+            "paper+distill", "paper, pioneer fitted to the current blend", good, pioneer_target="current_blend", **schedule
+        ),
+        _supervised(
+            "safe+distill",
+            "safe default, pioneer fitted to the current blend",
+            good,
+            preset="safe",
+            pioneer_target="current_blend",
+            **schedule,
+        ),
         _supervised("paper+td3", "paper on TD3 (twin critics)", good, algo="SupervisedTD3", **schedule),
         _supervised("safe_td3", "safe default on TD3", good, preset="safe", algo="SupervisedTD3", **schedule),
         _supervised(
@@ -134,8 +149,18 @@ def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
     paper = [m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods]
     safe = [m for m in ("safe", "safe_no_pioneer", "safe_weak") if m in methods]
     ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
+    pioneer = [
+        m for m in ("paper", "paper_no_pioneer", "paper+executed", "paper+distill", "safe", "safe_no_pioneer", "safe+distill")
+    ]
     peers = [m for m in ("arbitrated", "jsrl", "residual", "arbitrated_weak", "jsrl_weak", "residual_weak") if m in methods]
-    return {"reproduce": paper, "handover": safe, "ablation": ablation, "peers": peers, "all": list(methods)}  # type: ignore[dict-item]
+    return {
+        "reproduce": paper,
+        "handover": safe,
+        "ablation": ablation,
+        "peers": peers,
+        "pioneer": pioneer,
+        "all": list(methods),
+    }  # type: ignore[dict-item]
 
 
 def _experiment(
