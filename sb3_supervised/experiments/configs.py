@@ -146,21 +146,23 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
 
 
 def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
-    paper = [m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods]
-    safe = [m for m in ("safe", "safe_no_pioneer", "safe_weak") if m in methods]
-    ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
-    pioneer = [
-        m for m in ("paper", "paper_no_pioneer", "paper+executed", "paper+distill", "safe", "safe_no_pioneer", "safe+distill")
+    paper: list[str] = [
+        m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods
     ]
-    peers = [m for m in ("arbitrated", "jsrl", "residual", "arbitrated_weak", "jsrl_weak", "residual_weak") if m in methods]
-    return {
+    safe: list[str] = [m for m in ("safe", "safe_no_pioneer", "safe_weak") if m in methods]
+    ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
+    pioneer = ["paper", "paper_no_pioneer", "paper+executed", "paper+distill", "safe", "safe_no_pioneer", "safe+distill"]
+    peers: list[str] = [
+        m for m in ("arbitrated", "jsrl", "residual", "arbitrated_weak", "jsrl_weak", "residual_weak") if m in methods
+    ]
+    groups: dict[str, list[str]] = {
         "reproduce": paper,
         "handover": safe,
         "ablation": ablation,
         "peers": peers,
         "pioneer": pioneer,
-        "all": list(methods),
-    }  # type: ignore[dict-item]
+    }
+    return {**groups, "all": list(methods)}
 
 
 def _experiment(
