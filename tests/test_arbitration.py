@@ -71,6 +71,10 @@ def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
     np.testing.assert_allclose(executed[1:], 0.5, atol=1e-6)
     # a single critic (the first one) would have trusted the learner in state 1 too
     assert FakeEnsemble.SLOPES[1, 0] > 0
+    # the learner by default: the supervisor acts only where surely better (state 2)
+    model.arbitration_default = "learner"
+    trusted, _ = model.learner_confident(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
+    assert trusted.tolist() == [True, True, False]
 
 
 def test_arbitrated_preset_trains_and_logs(tmp_path):

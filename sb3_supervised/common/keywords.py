@@ -91,6 +91,11 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "beats the supervisor's, 1 elsewhere (:mod:`sb3_supervised.common.arbitration`); needs ``ensemble_size >= 2``",
     ),
     "arbitration_margin": Keyword(None, "confident: mean advantage minus this many ensemble standard deviations above 0"),
+    "arbitration_default": Keyword(
+        None,
+        'who acts where the ensemble is unsure: ``"supervisor"`` (the learner only where surely better) or ``"learner"`` '
+        "(the supervisor only where surely better)",
+    ),
     "release_confident": Keyword(None, "no imitation on the states where the ensemble is confident the learner is better"),
     "ensemble_size": Keyword(None, "critics in the ensemble (sets ``policy_kwargs['n_critics']`` at construction)"),
     "target_subset": Keyword(None, "the critic target's min over this many members drawn at random (REDQ); None: all"),

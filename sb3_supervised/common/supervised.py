@@ -101,6 +101,7 @@ class SupervisedMixin(_MixedInto):
     normalize_q: bool
     arbitration: bool
     arbitration_margin: float
+    arbitration_default: str
     release_confident: bool
     ensemble_size: int | None
     target_subset: int | None
@@ -144,6 +145,8 @@ class SupervisedMixin(_MixedInto):
         if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
             raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")
         check_unit_interval("imitation_release_k", values["imitation_release_k"])
+        if values["arbitration_default"] not in ("supervisor", "learner"):
+            raise ValueError(f"arbitration_default must be 'supervisor' or 'learner', got {values['arbitration_default']!r}")
         if values["pioneer_target"] not in PIONEER_TARGETS:
             raise ValueError(f"pioneer_target must be one of {PIONEER_TARGETS}, got {values['pioneer_target']!r}")
         if values["fallback_threshold"] is not None and math.isinf(values["fallback_threshold"]):
@@ -408,13 +411,19 @@ class SupervisedMixin(_MixedInto):
     def learner_confident(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor]:
-        """Where the ensemble's lower bound says the learner's action beats the supervisor's, and its disagreement."""
+        """
+        Where the learner may act, and the ensemble's disagreement: where the lower bound of its advantage
+        is above 0 (``arbitration_default="supervisor"``: the supervisor acts wherever the ensemble is unsure),
+        or where its upper bound is not below 0 (``"learner"``: the supervisor acts only where it is surely better).
+        """
         with th.no_grad():
             lower_bound, disagreement = advantage_lower_bound(
                 ensemble_q(self.critic, obs, learner_action.to(self.device)),
                 ensemble_q(self.critic, obs, supervisor_action.to(self.device)),
                 self.arbitration_margin,
             )
+        if self.arbitration_default == "learner":
+            return lower_bound + 2 * self.arbitration_margin * disagreement >= 0, disagreement  # mean + margin * std >= 0
         return lower_bound > 0, disagreement
 
     def _store_transition(

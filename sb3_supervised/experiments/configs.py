@@ -50,6 +50,15 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             algo="SupervisedTD3",
             **schedule,
         ),
+        _supervised(
+            "arbitrated_learner",
+            f"arbitrated, learner acts unless surely worse: {quality} supervisor",
+            good,
+            preset="arbitrated",
+            algo="SupervisedTD3",
+            arbitration_default="learner",
+            **schedule,
+        ),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
         Method("residual", f"residual RL (TD3) on the {quality} supervisor", "ResidualTD3", good),
@@ -129,6 +138,15 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
                 algo="SupervisedTD3",
                 **schedule,
             ),
+            _supervised(
+                "arbitrated_learner_weak",
+                "arbitrated, learner acts unless surely worse: weak supervisor",
+                weak,
+                preset="arbitrated",
+                algo="SupervisedTD3",
+                arbitration_default="learner",
+                **schedule,
+            ),
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
             Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
             _supervised("paper_weak", "paper: weak supervisor + pioneer", weak, **schedule),
@@ -153,7 +171,18 @@ def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
     ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
     pioneer = ["paper", "paper_no_pioneer", "paper+executed", "paper+distill", "safe", "safe_no_pioneer", "safe+distill"]
     peers: list[str] = [
-        m for m in ("arbitrated", "jsrl", "residual", "arbitrated_weak", "jsrl_weak", "residual_weak") if m in methods
+        m
+        for m in (
+            "arbitrated",
+            "arbitrated_learner",
+            "jsrl",
+            "residual",
+            "arbitrated_weak",
+            "arbitrated_learner_weak",
+            "jsrl_weak",
+            "residual_weak",
+        )
+        if m in methods
     ]
     groups: dict[str, list[str]] = {
         "reproduce": paper,
