@@ -107,6 +107,11 @@ class PioneerFit(NamedTuple):
 PIONEER_TARGETS = ("buffer", "executed", "current_blend")
 
 
+def mean_action(actor: th.nn.Module, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
+    """The actor's deterministic action: TD3's actor is deterministic, SAC's samples unless told not to."""
+    return actor(obs, deterministic=True) if hasattr(actor, "action_dist") else actor(obs)
+
+
 def train_pioneer(
     pioneer: Actor,
     buffer: PioneerBuffer,
@@ -127,7 +132,9 @@ def train_pioneer(
     losses = []
     for _ in range(gradient_steps):
         obs, supervisor_action, target = buffer.sample(batch_size)
-        loss = pioneer_loss(pioneer(to_tensor(normalize_obs(obs))), to_tensor(supervisor_action), to_tensor(target), k_next)
+        loss = pioneer_loss(
+            mean_action(pioneer, to_tensor(normalize_obs(obs))), to_tensor(supervisor_action), to_tensor(target), k_next
+        )
         pioneer.optimizer.zero_grad()
         loss.backward()
         pioneer.optimizer.step()

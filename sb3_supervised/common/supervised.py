@@ -32,7 +32,7 @@ from sb3_supervised.common.buffers import (
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
 from sb3_supervised.common.observations import batch_size, stack, to_tensor
-from sb3_supervised.common.pioneer import PIONEER_TARGETS, PioneerBuffer, PioneerFit, train_pioneer
+from sb3_supervised.common.pioneer import PIONEER_TARGETS, PioneerBuffer, PioneerFit, mean_action, train_pioneer
 from sb3_supervised.common.presets import MECHANISMS, resolve_preset
 from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
 from sb3_supervised.common.supervisor import Supervisor, check_actions, load_supervisor
@@ -337,12 +337,13 @@ class SupervisedMixin(_MixedInto):
         loss = th.zeros(())
         for _ in range(gradient_steps):
             data = self.replay_buffer.sample(batch_size or self.batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            loss = imitation_loss(self.actor(data.observations), data.supervisor_actions)  # type: ignore[union-attr]
+            loss = imitation_loss(mean_action(self.actor, data.observations), data.supervisor_actions)  # type: ignore[union-attr]
             self.actor.optimizer.zero_grad()
             loss.backward()
             self.actor.optimizer.step()
         self.policy.set_training_mode(False)
-        self.actor_target.load_state_dict(self.actor.state_dict())
+        for target in self._actor_targets():
+            target.load_state_dict(self.actor.state_dict())
         return float(loss.item())
 
     # -- acting -----------------------------------------------------------------------------
@@ -595,7 +596,8 @@ class SupervisedMixin(_MixedInto):
             raw_obs, supervisor_action = self.replay_buffer.recent(self.pioneer_buffer_size)  # type: ignore[union-attr]
             obs = to_tensor(self._normalize_obs(raw_obs), self.device)
             with th.no_grad():  # the target: k mu_s + (1 - k) mu_a at the current k, before the refresh
-                current = blend(self.k, th.as_tensor(supervisor_action, device=self.device), self.actor(obs)).cpu().numpy()
+                sup = th.as_tensor(supervisor_action, device=self.device)
+                current = blend(self.k, sup, mean_action(self.actor, obs)).cpu().numpy()
             buffer = PioneerBuffer(max(batch_size(raw_obs), 1))
             buffer.add_episode(0.0, raw_obs, supervisor_action, current)
         self.pioneer.load_state_dict(self.actor.state_dict())
@@ -608,6 +610,10 @@ class SupervisedMixin(_MixedInto):
             lambda array: to_tensor(array, self.device),  # type: ignore[arg-type, return-value]
             self._normalize_obs,
         )
+
+    def _actor_targets(self) -> list[th.nn.Module]:
+        """The actor's target network(s): TD3's one; SAC has none."""
+        return [self.actor_target] if hasattr(self, "actor_target") else []
 
     def _recent_states(self) -> tuple[th.Tensor, th.Tensor] | None:
         """The last ``handover_states`` states (normalised) and their scaled supervisor actions, as tensors."""
@@ -625,8 +631,8 @@ class SupervisedMixin(_MixedInto):
         obs, supervisor_action = recent
         successor = self.pioneer if self.pioneer is not None else self.actor
         with th.no_grad():
-            before = blend(self.k, supervisor_action, self.actor(obs))
-            after = blend(k_next, supervisor_action, successor(obs))
+            before = blend(self.k, supervisor_action, mean_action(self.actor, obs))
+            after = blend(k_next, supervisor_action, mean_action(successor, obs))
         return float(th.linalg.vector_norm(before - after, dim=1).mean())
 
     def handover_predicted_worse(self, k_next: float, tolerance: float = 0.01) -> bool:
@@ -637,8 +643,8 @@ class SupervisedMixin(_MixedInto):
         obs, supervisor_action = recent
         successor = self.pioneer if self.pioneer is not None else self.actor
         with th.no_grad():
-            q_now = self.critic.q1_forward(obs, blend(self.k, supervisor_action, self.actor(obs))).mean().item()
-            q_next = self.critic.q1_forward(obs, blend(k_next, supervisor_action, successor(obs))).mean().item()
+            q_now = self.critic.q1_forward(obs, blend(self.k, supervisor_action, mean_action(self.actor, obs))).mean().item()
+            q_next = self.critic.q1_forward(obs, blend(k_next, supervisor_action, mean_action(successor, obs))).mean().item()
         return q_next < q_now - tolerance * abs(q_now)
 
     def hand_over(self, k_next: float) -> float:
@@ -646,7 +652,8 @@ class SupervisedMixin(_MixedInto):
         jump = self.handover_jump(k_next)
         if self.pioneer is not None:
             self.actor.load_state_dict(self.pioneer.state_dict())
-            self.actor_target.load_state_dict(self.pioneer.state_dict())
+            for target in self._actor_targets():
+                target.load_state_dict(self.pioneer.state_dict())
         self.k = k_next
         return jump
 
