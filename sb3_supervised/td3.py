@@ -149,7 +149,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
             target_noise_clip=target_noise_clip,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
-            policy_kwargs=policy_kwargs,
+            policy_kwargs=None if policy_kwargs is None else dict(policy_kwargs),  # SB3 writes into it: a copy
             verbose=verbose,
             seed=seed,
             device=device,

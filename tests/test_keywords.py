@@ -3,16 +3,16 @@
 import inspect
 
 import pytest
-from stable_baselines3 import DDPG, TD3
+from stable_baselines3 import DDPG, SAC, TD3
 
-from sb3_supervised import SupervisedDDPG, SupervisedTD3
+from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
 from sb3_supervised.common.presets import MECHANISMS, PRESETS
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
 
-@pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3)])
+@pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3), (SupervisedSAC, SAC)])
 def test_signature_is_sb3s_plus_the_table(ours, theirs):
     ours_params = inspect.signature(ours.__init__).parameters
     theirs_params = inspect.signature(theirs.__init__).parameters
@@ -40,3 +40,11 @@ def test_every_keyword_is_an_attribute_of_the_same_name():
         assert set(preset) == set(MECHANISMS)
     for name in MECHANISMS:
         assert SUPERVISION_KEYWORDS[name].default is None  # None: the preset's value
+
+
+def test_the_callers_policy_kwargs_are_not_written_into():
+    """SB3 writes use_sde (SAC) and n_critics (DDPG) into the dict it is given: a TD3 built from it later would break."""
+    policy_kwargs = dict(net_arch=[8])
+    for algo in (SupervisedSAC, SupervisedDDPG, SupervisedTD3):
+        algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, policy_kwargs=policy_kwargs, ensemble_size=3)
+    assert policy_kwargs == {"net_arch": [8]}

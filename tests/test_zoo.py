@@ -91,7 +91,9 @@ def test_hyperparams_entry(env_id):
 
 
 @pytest.mark.parametrize(
-    ("algo", "env_id"), [("supervised_ddpg", env_id) for env_id in ENTRIES] + [("supervised_td3", "Pendulum-v1")]
+    ("algo", "env_id"),
+    [("supervised_ddpg", env_id) for env_id in ENTRIES]
+    + [("supervised_td3", "Pendulum-v1"), ("supervised_sac", "Pendulum-v1")],
 )
 def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path):
     """The zoo's own preprocessing (schedules, noise, policy_kwargs) turns each entry into a SupervisedDDPG."""

@@ -167,3 +167,19 @@ def test_two_optimize_trials_multi_objective(tmp_path):
     model = SupervisedDDPG.load(folder / "Pendulum-v1.zip", device="cpu")
     assert model.k_decay == pytest.approx(study.trials[1].params["k_decay"])
     assert model.pioneer_gradient_steps == study.trials[1].params["pioneer_gradient_steps"]
+
+
+def test_supervised_sac_sampler_is_the_zoos_sac_space_plus_the_schedule():
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
+
+    from sb3_supervised.zoo.sampler import SAMPLERS, SUPERVISION_PARAMS
+
+    ours = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
+    extra = {"using_her_replay_buffer": False, "her_kwargs": {}}
+    params = SAMPLERS["supervised_sac"](ours, 1, 1, extra)
+    theirs = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
+    zoo = HYPERPARAMS_SAMPLER["sac"](theirs, 1, 1, extra)
+    assert set(params) == set(zoo) | set(SUPERVISION_PARAMS)
+    assert {name: params[name] for name in zoo if name != "policy_kwargs"} == {
+        name: zoo[name] for name in zoo if name != "policy_kwargs"
+    }

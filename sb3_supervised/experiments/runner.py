@@ -15,7 +15,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_supervised import SupervisedDDPG, SupervisedTD3, load_supervisor
+from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3, load_supervisor
 from sb3_supervised.experiments.baselines import JSRLTD3, ResidualWrapper
 from sb3_supervised.experiments.configs import EXPERIMENTS, Experiment, Method
 from sb3_supervised.common.safety import resolve_failure
@@ -26,6 +26,7 @@ ALGOS = {
     "TD3": TD3,
     "SupervisedDDPG": SupervisedDDPG,
     "SupervisedTD3": SupervisedTD3,
+    "SupervisedSAC": SupervisedSAC,
     "JSRLTD3": JSRLTD3,
     "ResidualTD3": TD3,
 }

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 COMMANDS = ("train", "enjoy", "optimize")
-SUPERVISED_ALGOS = ("supervised_ddpg", "supervised_td3")
+SUPERVISED_ALGOS = ("supervised_ddpg", "supervised_td3", "supervised_sac")
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
 
 USAGE = f"""usage: python -m sb3_supervised.zoo {{{",".join(COMMANDS)}}} [rl_zoo3 flags]
@@ -50,10 +50,11 @@ def register() -> None:
     from rl_zoo3.utils import ALGOS
 
     from sb3_supervised.ddpg import SupervisedDDPG
+    from sb3_supervised.sac import SupervisedSAC
     from sb3_supervised.td3 import SupervisedTD3
     from sb3_supervised.zoo.sampler import register_samplers
 
-    ALGOS.update({"supervised_ddpg": SupervisedDDPG, "supervised_td3": SupervisedTD3})
+    ALGOS.update({"supervised_ddpg": SupervisedDDPG, "supervised_td3": SupervisedTD3, "supervised_sac": SupervisedSAC})
     register_samplers()
 
 

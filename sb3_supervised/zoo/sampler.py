@@ -69,8 +69,26 @@ def convert_supervised_td3_params(params: dict[str, Any]) -> dict[str, Any]:
     return _convert("td3", params)
 
 
-SAMPLERS = {"supervised_ddpg": sample_supervised_ddpg_params, "supervised_td3": sample_supervised_td3_params}
-CONVERTERS = {"supervised_ddpg": convert_supervised_ddpg_params, "supervised_td3": convert_supervised_td3_params}
+def sample_supervised_sac_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """SupervisedSAC: the zoo's ``sac`` space plus :func:`sample_supervision_params`."""
+    return _sample("sac", trial, n_actions, n_envs, additional_args)
+
+
+def convert_supervised_sac_params(params: dict[str, Any]) -> dict[str, Any]:
+    """A stored trial's params -> SupervisedSAC hyperparameters (``--trial-id``)."""
+    return _convert("sac", params)
+
+
+SAMPLERS = {
+    "supervised_ddpg": sample_supervised_ddpg_params,
+    "supervised_td3": sample_supervised_td3_params,
+    "supervised_sac": sample_supervised_sac_params,
+}
+CONVERTERS = {
+    "supervised_ddpg": convert_supervised_ddpg_params,
+    "supervised_td3": convert_supervised_td3_params,
+    "supervised_sac": convert_supervised_sac_params,
+}
 
 
 def register_samplers() -> None:
