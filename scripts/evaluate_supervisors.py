@@ -29,6 +29,8 @@ SUPERVISOR_ENVS: dict[str, tuple[str, str]] = {
     "inverted_pendulum_weak": ("InvertedPendulum-v5", "terminated"),
     "reacher": ("Reacher-v5", "terminated"),
     "half_cheetah_weak": ("HalfCheetah-v5", "terminated"),
+    "lunar_lander_ddpg": ("LunarLanderContinuous-v3", "negative_return"),
+    "lunar_lander_ddpg_weak": ("LunarLanderContinuous-v3", "negative_return"),
 }
 
 

@@ -15,6 +15,12 @@ seed) and keeps a checkpoint at every evaluation, so both supervisors come from 
 
     nice -n 10 python scripts/train_lunar_lander_supervisors.py --folder /tmp/lander_ddpg --max-minutes 60
     python scripts/train_lunar_lander_supervisors.py --folder /tmp/lander_ddpg --select
+
+The shipped pair (seed 0, ``--total-steps 170000 --eval-every 5000``, about 9 minutes here) came from
+``--select --weak-steps 65000 --good-steps 110000``: measured over 100 episodes, the rule's weak pick
+(100 000 steps: mean 175, 18 crashes, 66 landings) is a fair lander, while 65 000 steps (mean 70,
+24 crashes, 9 landings) matches the paper's bad supervisor (54 crashes and 30 landings in 300
+episodes). The good one, 110 000 steps (the best 20-episode evaluation, 275), is also the rule's pick.
 """
 
 import argparse
@@ -104,9 +110,10 @@ def train(args: argparse.Namespace) -> None:
 def select(args: argparse.Namespace) -> None:
     with open(os.path.join(args.folder, "history.jsonl")) as file:
         history = [json.loads(line) for line in file]
+    by_steps = {r["steps"]: r for r in history}
     weak_candidates = [r for r in history if 15 <= r["eval_crash_pct"] <= 40] or history
-    weak = min(weak_candidates, key=lambda r: abs(r["eval_mean"] - args.weak_target))
-    good = max(history, key=lambda r: r["eval_mean"])
+    weak = by_steps[args.weak_steps] if args.weak_steps else min(weak_candidates, key=lambda r: abs(r["eval_mean"] - args.weak_target))
+    good = by_steps[args.good_steps] if args.good_steps else max(history, key=lambda r: r["eval_mean"])
     env = gym.make(ENV_ID)
     for name, record in (("lunar_lander_ddpg_weak", weak), ("lunar_lander_ddpg", good)):
         model = DDPG.load(record["path"], device="cpu")
@@ -134,6 +141,8 @@ def main() -> None:
     parser.add_argument("--net-arch", type=int, nargs="+", default=[64, 64])
     parser.add_argument("--weak-target", type=float, default=100.0)
     parser.add_argument("--good-min", type=float, default=200.0)
+    parser.add_argument("--weak-steps", type=int, help="ship this checkpoint as the weak supervisor instead of the rule's")
+    parser.add_argument("--good-steps", type=int, help="ship this checkpoint as the good supervisor instead of the rule's")
     args = parser.parse_args()
     select(args) if args.select else train(args)
 

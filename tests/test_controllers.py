@@ -101,3 +101,27 @@ def _check_half_cheetah_weak():
     by_name = load_supervisor_for_env("builtin:half_cheetah_weak", env)
     assert by_name.spec == "builtin:half_cheetah_weak"
     np.testing.assert_allclose(by_name(obs), supervisor(obs), rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "name, low, high",
+    [("lunar_lander_ddpg", 200.0, np.inf), ("lunar_lander_ddpg_weak", -np.inf, 200.0)],
+)
+def test_lunar_lander_ddpg_supervisors_are_the_saved_ddpg_policies(name, low, high):
+    """The paper's network supervisors: the builtin name gives exactly SB3's DDPG.predict of the shipped zip,
+    and the good one lands where the weak one does not (seeds 0..4: good 248 mean, weak -22, 2 crashes)."""
+    from stable_baselines3 import DDPG
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        env = gym.make("LunarLanderContinuous-v3")
+        supervisor = load_supervisor_for_env(f"builtin:{name}", env)
+        assert supervisor.spec == f"builtin:{name}"
+        policy = DDPG.load(BUILTIN_MODELS[name], device="cpu")
+        obs = np.stack([env.reset(seed=seed)[0] for seed in range(4)])
+        np.testing.assert_allclose(supervisor(obs), policy.predict(obs, deterministic=True)[0], rtol=1e-6)
+        returns, _ = run_episodes(supervisor, "LunarLanderContinuous-v3", 5)
+        assert low < returns.mean() < high
+    finally:
+        torch.set_num_threads(threads)

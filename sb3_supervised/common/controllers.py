@@ -135,11 +135,17 @@ BUILTIN_ENVS: dict[str, tuple[str, int]] = {
     "inverted_pendulum_weak": ("InvertedPendulum-v5", 4),
     "reacher": ("Reacher-v5", 10),
     "half_cheetah_weak": ("HalfCheetah-v5", 17),
+    "lunar_lander_ddpg": ("LunarLanderContinuous-v3", 8),
+    "lunar_lander_ddpg_weak": ("LunarLanderContinuous-v3", 8),
 }
 
+_DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
 BUILTIN_MODELS: dict[str, str] = {
     # TD3 policy trained by scripts/train_half_cheetah_supervisor.py (seed 0); loaded like a user's saved zip
-    "half_cheetah_weak": os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "half_cheetah_weak.zip"),
+    "half_cheetah_weak": os.path.join(_DATA, "half_cheetah_weak.zip"),
+    # DDPG policies (64 x 64) from one run of scripts/train_lunar_lander_supervisors.py (seed 0)
+    "lunar_lander_ddpg": os.path.join(_DATA, "lunar_lander_ddpg.zip"),
+    "lunar_lander_ddpg_weak": os.path.join(_DATA, "lunar_lander_ddpg_weak.zip"),
 }
 """
 Built-in supervisors that are saved SB3 models (package data) rather than functions: name -> zip path.
@@ -148,4 +154,12 @@ Built-in supervisors that are saved SB3 models (package data) rather than functi
 net_arch [128, 128], stopped at 80 000 steps, the first evaluation past 4000 (10 episodes: 4288.5).
 Over 100 episodes (seeds 0..99) on HalfCheetah-v5, deterministic: mean return 4433.1 (std 560.8,
 median 4550, 4 episodes below 3000, worst 971); HalfCheetah never terminates, so no failures.
+
+``lunar_lander_ddpg`` and ``lunar_lander_ddpg_weak``: the paper's LunarLander supervisors, DDPG networks
+with the learner's structure (64 x 64), two checkpoints of one SB3 DDPG run (seed 0, the zoo's
+LunarLanderContinuous settings; ``scripts/train_lunar_lander_supervisors.py``). Over 100 episodes
+(seeds 0..99), deterministic: the good one (110 000 steps, 238 training episodes) returns 261.8
+(std 44.0), 1 crash (return < 0), 98 landings (> 200); the weak one (65 000 steps, 157 episodes)
+returns 70.0 (std 122.1), 24 crashes, 9 landings (the paper's: about 100, 54 crashes and 30 landings
+in 300 episodes).
 """

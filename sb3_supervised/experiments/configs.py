@@ -238,6 +238,20 @@ EXPERIMENTS: dict[str, Experiment] = {
         "builtin:lunar_lander_weak",
         dict(k_decay=0.06, k_decay_every=4),
     ),
+    # the paper's own kind of supervisor: SB3 DDPG networks of the learner's structure (64 x 64),
+    # made by scripts/train_lunar_lander_supervisors.py; same task, budget and schedule as "lunar"
+    "lunar_net": _experiment(
+        "lunar_net",
+        "LunarLanderContinuous-v3",
+        300,
+        200.0,
+        200.0,
+        "negative_return",
+        dict(gamma=0.98, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1),
+        "builtin:lunar_lander_ddpg",
+        "builtin:lunar_lander_ddpg_weak",
+        dict(k_decay=0.06, k_decay_every=4),
+    ),
     "pendulum": _experiment(
         "pendulum",
         "InvertedPendulum-v5",
