@@ -112,7 +112,8 @@ def select(args: argparse.Namespace) -> None:
         history = [json.loads(line) for line in file]
     by_steps = {r["steps"]: r for r in history}
     weak_candidates = [r for r in history if 15 <= r["eval_crash_pct"] <= 40] or history
-    weak = by_steps[args.weak_steps] if args.weak_steps else min(weak_candidates, key=lambda r: abs(r["eval_mean"] - args.weak_target))
+    weak = min(weak_candidates, key=lambda r: abs(r["eval_mean"] - args.weak_target))
+    weak = by_steps[args.weak_steps] if args.weak_steps else weak
     good = by_steps[args.good_steps] if args.good_steps else max(history, key=lambda r: r["eval_mean"])
     env = gym.make(ENV_ID)
     for name, record in (("lunar_lander_ddpg_weak", weak), ("lunar_lander_ddpg", good)):

@@ -123,3 +123,23 @@ def test_supervisor_share_column_by_hand():
                        "supervisor_share": [1.0, 0.95, 0.6, 0.04, 0.1, 0.03]})  # fmt: skip
     assert metrics(df, {}, EXPERIMENTS["lunar"])["share_done_episode"] == 4  # the first episode at or below 5 %
     assert np.isnan(metrics(df.drop(columns="supervisor_share"), {}, EXPERIMENTS["lunar"])["share_done_episode"])
+
+
+def test_figures_hold_at_most_six_lines_per_panel():
+    from sb3_supervised.experiments.report import panels
+
+    names = [f"m{i}" for i in range(11)]  # the old all-methods figure: 11 lines, repeated colours
+    assert panels(names) == [names[:6], names[6:]]
+    assert panels(names[:6]) == [names[:6]]
+    assert panels(names[:7]) == [names[:4], names[4:7]]
+    assert panels([]) == [[]]
+
+
+def test_seed_band_is_the_mean_and_range_of_the_smoothed_seeds():
+    from sb3_supervised.experiments.report import seed_band
+
+    mean, low, high = seed_band([np.array([0.0, 2.0, 4.0]), np.array([2.0, 2.0, 2.0])], window=2)
+    # seed 0 smoothed: 0, 1, 3; seed 1: 2, 2, 2
+    np.testing.assert_allclose(mean, [1.0, 1.5, 2.5])
+    np.testing.assert_allclose(low, [0.0, 1.0, 2.0])
+    np.testing.assert_allclose(high, [2.0, 2.0, 3.0])

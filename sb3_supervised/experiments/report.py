@@ -158,37 +158,66 @@ def table(experiment: Experiment, methods: list[str], out: Path) -> str:
     return "\n".join(lines)
 
 
+LINES_PER_PANEL = 6  # more lines than this in one panel cannot be told apart
+
+
+def panels(methods: list[str], per_panel: int = LINES_PER_PANEL) -> list[list[str]]:
+    """Split the methods of one figure into panels of at most ``per_panel`` lines, as evenly as possible.
+
+    :param methods: the methods to draw, in order
+    :param per_panel: the most lines one panel may hold
+    :return: the methods of each panel, in order (one panel when they fit)
+    """
+    if not methods:
+        return [[]]
+    n_panels = -(-len(methods) // per_panel)
+    size = -(-len(methods) // n_panels)
+    return [methods[i : i + size] for i in range(0, len(methods), size)]
+
+
+def seed_band(curves: list[np.ndarray], window: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean over seeds of the ``window``-episode average, and the lowest and highest seed's average (the spread).
+
+    :param curves: one per-episode return array per seed, of equal length
+    :param window: episodes in the running average
+    :return: (mean, low, high) per episode
+    """
+    smooth = np.array([pd.Series(c).rolling(window, min_periods=1).mean().to_numpy() for c in curves])
+    return smooth.mean(axis=0), smooth.min(axis=0), smooth.max(axis=0)
+
+
 def _curves(experiment: Experiment, methods: list[str], out: Path, path: Path, title: str) -> None:
+    """One panel per ``LINES_PER_PANEL`` methods: mean return over seeds with the seeds' spread shaded, k dotted."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    k_axis = ax.twinx()
-    for i, method in enumerate(methods):
-        runs = _runs(out, experiment, method)
-        if not runs:
-            continue
-        n = min(len(df) for df, _ in runs)
-        returns = np.mean([df["return"].to_numpy()[:n] for df, _ in runs], axis=0)
-        color = f"C{i}"
-        ax.plot(
-            np.arange(1, n + 1),
-            pd.Series(returns).rolling(10, min_periods=1).mean(),
-            color=color,
-            label=f"{experiment.methods[method].label} ({len(runs)} seeds)",
-        )
-        if experiment.methods[method].supervisor is not None and experiment.methods[method].algo is not None:
-            k = np.mean([df["k"].to_numpy()[:n] for df, _ in runs], axis=0)
-            k_axis.plot(np.arange(1, n + 1), k, color=color, linestyle=":", alpha=0.6)
-    ax.axhline(experiment.success, color="grey", linewidth=0.8, linestyle="--")
-    ax.set_xlabel("training episode")
-    ax.set_ylabel("return (mean over seeds, 10-ep average)")
-    k_axis.set_ylabel("k (dotted)")
-    k_axis.set_ylim(0, 1.05)
-    ax.set_title(title)
-    ax.legend(fontsize=7, loc="lower right")
+    groups = panels(methods)
+    fig, axes = plt.subplots(len(groups), 1, figsize=(8, 4.5 * len(groups)), squeeze=False)
+    for ax, group in zip(axes[:, 0], groups, strict=True):
+        k_axis = ax.twinx()
+        for i, method in enumerate(group):
+            runs = _runs(out, experiment, method)
+            if not runs:
+                continue
+            n = min(len(df) for df, _ in runs)
+            episodes = np.arange(1, n + 1)
+            mean, low, high = seed_band([df["return"].to_numpy()[:n] for df, _ in runs])
+            color = plt.get_cmap("tab10")(i)  # at most LINES_PER_PANEL per panel: never a repeated colour
+            ax.plot(episodes, mean, color=color, label=f"{experiment.methods[method].label} ({len(runs)} seeds)")
+            if len(runs) > 1:
+                ax.fill_between(episodes, low, high, color=color, alpha=0.15, linewidth=0)
+            if experiment.methods[method].supervisor is not None and experiment.methods[method].algo is not None:
+                k = np.mean([df["k"].to_numpy()[:n] for df, _ in runs], axis=0)
+                k_axis.plot(episodes, k, color=color, linestyle=":", alpha=0.7)
+        ax.axhline(experiment.success, color="grey", linewidth=0.8, linestyle="--")
+        ax.set_xlabel("training episode")
+        ax.set_ylabel("return (10-ep average; mean, band: seeds' range)")
+        k_axis.set_ylabel("k (dotted)")
+        k_axis.set_ylim(0, 1.05)
+        ax.legend(fontsize=7, loc="lower right")
+    axes[0, 0].set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -198,6 +227,11 @@ def _curves(experiment: Experiment, methods: list[str], out: Path, path: Path, t
 FIGURES = {
     "returns": ("all methods", None, None),
     "pioneer": ("pioneer vs no pioneer", ["paper", "paper_no_pioneer", "safe", "safe_no_pioneer"], None),
+    "pioneer_target": (
+        "what the pioneer is fitted to",
+        ["paper", "paper_no_pioneer", "paper+executed", "paper+distill", "safe", "safe+distill"],
+        ["paper+executed", "paper+distill", "safe+distill"],
+    ),
     "good_vs_bad": ("good vs weak supervisor", ["paper", "paper_weak", "safe", "safe_weak"], ["paper_weak", "safe_weak"]),
     "weak_alone": ("weak supervisor alone vs combined", ["weak_supervisor", "paper_weak", "safe_weak"], ["weak_supervisor"]),
     "safe_vs_paper": ("safe default vs the paper's schedule", ["paper", "safe", "supervisor", "ddpg"], None),
