@@ -1,8 +1,9 @@
 """Measure the built-in supervisors: mean return, std and failure rate over seeded episodes.
 
 Episode ``i`` starts from ``env.reset(seed=i)``, ``i = 0 .. n-1``; the supervisor acts on the raw
-observation, deterministically. A failure is a return below 0 on LunarLander (a crash) and a
-termination before the time limit on MuJoCo (the pole fell); Reacher and HalfCheetah never terminate.
+observation, deterministically. A failure is a return below 0 on LunarLander (a crash), a
+termination before the time limit on MuJoCo (the pole fell; Reacher and HalfCheetah never terminate),
+and an episode that ends without ``info["is_success"]`` on PandaPush (the goal missed).
 
     python scripts/evaluate_supervisors.py                      # all, 100 episodes each
     python scripts/evaluate_supervisors.py -n 20 lunar_lander_weak reacher
@@ -18,6 +19,7 @@ import numpy as np
 import torch
 
 from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
+from sb3_supervised.common.observations import stack
 from sb3_supervised.common.supervisor import load_supervisor
 
 # name -> (env id, failure kind)
@@ -31,6 +33,7 @@ SUPERVISOR_ENVS: dict[str, tuple[str, str]] = {
     "half_cheetah_weak": ("HalfCheetah-v5", "terminated"),
     "lunar_lander_ddpg": ("LunarLanderContinuous-v3", "negative_return"),
     "lunar_lander_ddpg_weak": ("LunarLanderContinuous-v3", "negative_return"),
+    "panda_push": ("PandaPush-v3", "not_success"),
 }
 
 
@@ -45,17 +48,22 @@ def run_episodes(
     controller: Callable[[np.ndarray], np.ndarray], env_id: str, n_episodes: int, failure: str, first_seed: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Returns and failure flags of ``n_episodes`` episodes, episode ``i`` reset with ``seed=first_seed + i``."""
+    if env_id.startswith("Panda"):
+        import panda_gym  # noqa: F401  (registers the Panda envs)
     env = gym.make(env_id)
     returns, failures = [], []
     for i in range(first_seed, first_seed + n_episodes):
         obs, _ = env.reset(seed=i)
-        total, terminated, truncated = 0.0, False, False
+        total, terminated, truncated, info = 0.0, False, False, {}
         while not (terminated or truncated):
-            action = np.asarray(controller(obs[None]))[0]
-            obs, reward, terminated, truncated, _ = env.step(action)
+            action = np.asarray(controller(stack([obs])))[0]
+            obs, reward, terminated, truncated, info = env.step(action)
             total += float(reward)
         returns.append(total)
-        failures.append(total < 0 if failure == "negative_return" else terminated)
+        if failure == "negative_return":
+            failures.append(total < 0)
+        else:
+            failures.append(not info.get("is_success", False) if failure == "not_success" else terminated)
     env.close()
     return np.array(returns), np.array(failures)
 

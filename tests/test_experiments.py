@@ -143,3 +143,63 @@ def test_seed_band_is_the_mean_and_range_of_the_smoothed_seeds():
     np.testing.assert_allclose(mean, [1.0, 1.5, 2.5])
     np.testing.assert_allclose(low, [0.0, 1.0, 2.0])
     np.testing.assert_allclose(high, [2.0, 2.0, 3.0])
+
+
+class _CostlyEpisodes:
+    """Episodes of 5 steps; every second episode reports cost 1 at its third step only (0 at its last)."""
+
+    def __new__(cls):
+        import gymnasium as gym
+        from gymnasium import spaces
+
+        class Env(gym.Env):
+            observation_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+            action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+            episodes = 0
+
+            def reset(self, *, seed=None, options=None):
+                super().reset(seed=seed)
+                self.t, Env.episodes = 0, Env.episodes + 1
+                return np.zeros(2, np.float32), {}
+
+            def step(self, action):
+                self.t += 1
+                cost = float(self.t == 3 and Env.episodes % 2 == 0)
+                return np.zeros(2, np.float32), 0.0, self.t == 5, False, {"cost": cost}
+
+        return Env()
+
+
+def test_runner_sums_the_cost_of_each_episode(tmp_path, monkeypatch):
+    """failure='cost' reads the episode's summed cost; the last step's alone (0 here) would count no failure."""
+    import dataclasses
+
+    from sb3_supervised.experiments.configs import Method
+
+    experiment = dataclasses.replace(
+        EXPERIMENTS["panda"],
+        name="costly",
+        make_env=_CostlyEpisodes,
+        policy="MlpPolicy",
+        hyperparams=dict(learning_starts=1_000, noise_std=0.1),
+        methods={
+            "td3": Method("td3", "TD3", "TD3"),
+            "supervisor": Method("supervisor", "zero", None, lambda obs: obs[:, :1] * 0),  # type: ignore[arg-type]
+        },
+    )
+    monkeypatch.setitem(EXPERIMENTS, "costly", experiment)
+    for method in ("td3", "supervisor"):
+        run_one("costly", method, seed=0, episodes=4, out=str(tmp_path), progress_bar=False)
+        failures = pd.read_csv(tmp_path / "costly" / method / "seed0.csv")["failure"].tolist()
+        assert sum(failures) == 2 and failures in ([0, 1, 0, 1], [1, 0, 1, 0]), (method, failures)
+
+
+def test_cube_off_the_table_is_a_cost():
+    pytest.importorskip("panda_gym")
+    from sb3_supervised.experiments.envs import make_panda_push
+
+    env = make_panda_push()
+    env.reset(seed=0)
+    assert env.step(np.zeros(3, np.float32))[4]["cost"] == 0.0
+    env.unwrapped.sim.set_base_pose("object", np.array([0.0, 0.0, -0.3]), np.array([0.0, 0.0, 0.0, 1.0]))
+    assert env.step(np.zeros(3, np.float32))[4]["cost"] == 1.0

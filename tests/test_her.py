@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-from stable_baselines3 import DDPG, TD3, HerReplayBuffer
+from stable_baselines3 import DDPG, SAC, TD3, HerReplayBuffer
 
-from sb3_supervised import SupervisedDDPG, SupervisedTD3
+from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
 from sb3_supervised.common.buffers import SupervisedHerReplayBuffer
 
 SMALL = dict(policy_kwargs=dict(net_arch=[8]), learning_starts=30, batch_size=16, buffer_size=2_000)
@@ -47,7 +47,7 @@ def to_goal(obs: dict) -> np.ndarray:
     return np.clip(2.0 * (obs["desired_goal"] - obs["achieved_goal"]), -1, 1).astype(np.float32)
 
 
-@pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3])
+@pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3, SupervisedSAC])
 def test_relabelled_samples_get_the_supervisor_at_the_relabelled_goal(algo, tmp_path):
     model = algo("MultiInputPolicy", PointGoalEnv(), supervisor=to_goal, k_decay=0.2, k_decay_every=2, seed=0, **SMALL, **HER)
     assert isinstance(model.replay_buffer, SupervisedHerReplayBuffer)
@@ -68,7 +68,7 @@ def test_relabelled_samples_get_the_supervisor_at_the_relabelled_goal(algo, tmp_
     loaded.learn(16, reset_num_timesteps=False)
 
 
-@pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3)])
+@pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3), (SupervisedSAC, SAC)])
 def test_her_at_k_zero_is_sb3(ours, theirs):
     common = dict(**SMALL, **HER, seed=2)
     reference = theirs("MultiInputPolicy", PointGoalEnv(), **common).learn(80)

@@ -117,6 +117,39 @@ def reacher(obs: np.ndarray) -> np.ndarray:
     return np.clip(action, -1.0, 1.0).astype(np.float32)
 
 
+CUBE_HALF_SIZE = 0.02  # panda-gym's cube: 4 cm, its centre 2 cm above the table
+
+
+def panda_push(obs: dict[str, np.ndarray]) -> np.ndarray:
+    """
+    A scripted push for panda-gym's ``PandaPush-v3`` (goal-conditioned Dict observations).
+
+    Stateless, so it reads its phase off the geometry: with ``u`` the unit vector from the cube to the
+    goal on the table, the gripper goes (raised, over the cube) to the point behind the cube on the
+    line ``-u``, descends there, and pushes through the cube along ``u`` (no further than the goal);
+    knocked off the line, it raises and goes behind again. It holds still once the cube is within
+    1.5 cm of the goal. Actions are end-effector displacements (the env scales them by 5 cm).
+    """
+    o = np.asarray(obs["observation"], dtype=np.float64).reshape(-1, 18)
+    goal = np.asarray(obs["desired_goal"], dtype=np.float64).reshape(-1, 3)
+    gripper, cube = o[:, 0:3], o[:, 6:9]
+    to_goal = goal[:, :2] - cube[:, :2]
+    distance = np.linalg.norm(to_goal, axis=1, keepdims=True)
+    u = to_goal / np.maximum(distance, 1e-6)
+    offset = gripper[:, :2] - cube[:, :2]
+    along = np.sum(offset * u, axis=1)
+    lateral = np.linalg.norm(offset - along[:, None] * u, axis=1)
+    behind = cube[:, :2] - u * (CUBE_HALF_SIZE + 0.025)
+    pushing = (along < -CUBE_HALF_SIZE) & (lateral < 0.012) & (gripper[:, 2] < 0.04)
+    near_behind = np.linalg.norm(gripper[:, :2] - behind, axis=1) < 0.01
+    target = np.empty_like(gripper)
+    target[:, :2] = np.where(pushing[:, None], cube[:, :2] + u * np.minimum(distance, 0.03), behind)
+    target[:, 2] = np.where(pushing | near_behind, CUBE_HALF_SIZE, 0.07)  # low to push, high to go round
+    arrived = distance[:, 0] < 0.015
+    target[arrived] = gripper[arrived]
+    return np.clip(10.0 * (target - gripper), -1.0, 1.0).astype(np.float32)
+
+
 BUILTIN_SUPERVISORS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "lunar_lander": lunar_lander,
     "lunar_lander_weak": lunar_lander_weak,
@@ -124,16 +157,19 @@ BUILTIN_SUPERVISORS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "inverted_pendulum": inverted_pendulum,
     "inverted_pendulum_weak": inverted_pendulum_weak,
     "reacher": reacher,
+    "panda_push": panda_push,  # type: ignore[dict-item]  # a Dict-observation controller
 }
 
-# name -> (the environment it was written for, its observation size): checked before training
-BUILTIN_ENVS: dict[str, tuple[str, int]] = {
+# name -> (the environment it was written for, its observation size, per key for Dict observations):
+# checked before training
+BUILTIN_ENVS: dict[str, tuple[str, int | dict[str, int]]] = {
     "lunar_lander": ("LunarLanderContinuous-v3", 8),
     "lunar_lander_weak": ("LunarLanderContinuous-v3", 8),
     "pendulum": ("Pendulum-v1", 3),
     "inverted_pendulum": ("InvertedPendulum-v5", 4),
     "inverted_pendulum_weak": ("InvertedPendulum-v5", 4),
     "reacher": ("Reacher-v5", 10),
+    "panda_push": ("PandaPush-v3", {"achieved_goal": 3, "desired_goal": 3, "observation": 18}),
     "half_cheetah_weak": ("HalfCheetah-v5", 17),
     "lunar_lander_ddpg": ("LunarLanderContinuous-v3", 8),
     "lunar_lander_ddpg_weak": ("LunarLanderContinuous-v3", 8),

@@ -149,9 +149,12 @@ def _from_string(spec: str) -> Supervisor:
         if name in BUILTIN_MODELS:  # a saved model shipped as package data: the same path a user's zip takes
             supervisor = _from_path(BUILTIN_MODELS[name], spec)
         else:
-            supervisor = Supervisor(
-                BUILTIN_SUPERVISORS[name], spec=spec, observation_space=spaces.Box(-np.inf, np.inf, (obs_dim,))
+            space: spaces.Space = (
+                spaces.Dict({key: spaces.Box(-np.inf, np.inf, (dim,)) for key, dim in obs_dim.items()})
+                if isinstance(obs_dim, dict)
+                else spaces.Box(-np.inf, np.inf, (obs_dim,))
             )
+            supervisor = Supervisor(BUILTIN_SUPERVISORS[name], spec=spec, observation_space=space)
         supervisor.env_id = env_id
         return supervisor
     if spec.startswith(ZOO_PREFIX):
@@ -201,8 +204,8 @@ def load_supervisor(
     own_space = supervisor.observation_space
     if observation_space is not None and own_space is not None and _shapes(own_space) != _shapes(observation_space):
         raise ValueError(
-            f"Supervisor {supervisor.describe()} expects observations of shape {own_space.shape}, "
-            f"the env gives {observation_space.shape}"
+            f"Supervisor {supervisor.describe()} expects observations of shape {_shapes(own_space)}, "
+            f"the env gives {_shapes(observation_space)}"
         )
     if observation_space is not None and action_space is not None:
         check_supervisor(supervisor, observation_space, action_space, n_checks)

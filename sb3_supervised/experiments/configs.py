@@ -1,7 +1,13 @@
 """The experiments: environment, budget, hyperparameters and the methods compared on it."""
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+
+import gymnasium as gym
+from stable_baselines3 import HerReplayBuffer
+
+from sb3_supervised.experiments.envs import make_panda_push
 
 
 @dataclass(frozen=True)
@@ -28,6 +34,8 @@ class Experiment:
     groups: dict[str, list[str]]
     default_methods: list[str]
     net: tuple[int, ...] = (64, 64)
+    policy: str = "MlpPolicy"
+    make_env: Callable[[], gym.Env] | None = None  # instead of gym.make(env_id): wrappers, registration
 
 
 def _supervised(
@@ -290,3 +298,46 @@ EXPERIMENTS: dict[str, Experiment] = {
         dict(k_decay=0.06, k_decay_every=4),
     ),
 }
+
+
+def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
+    """PandaPush with HER: the scripted push, the package's default preset on TD3 and SAC, and both from scratch."""
+    push = "builtin:panda_push"
+    methods = [
+        Method("supervisor", "scripted push alone", None, push),
+        Method("td3_her", "TD3 + HER (no supervisor)", "TD3"),
+        Method("sac_her", "SAC + HER (no supervisor)", "SAC"),
+        _supervised("safe_td3", "safe default on TD3 + HER: scripted push", push, "safe", "SupervisedTD3", **schedule),
+        _supervised("safe_sac", "safe default on SAC + HER: scripted push", push, "safe", "SupervisedSAC", **schedule),
+        _supervised("paper_td3", "paper on TD3 + HER: scripted push", push, algo="SupervisedTD3", **schedule),
+    ]
+    return {method.name: method for method in methods}
+
+
+# A robot arm with goal-conditioned Dict observations (issue: every SB3 workflow). The zoo's Panda
+# settings (gamma 0.95, HER "future" with 4 goals) with a 128 x 128 net instead of 512 x 512 x 512.
+# A success ends the episode with return -(steps before it), a miss returns -50: "landed" is success.
+_PANDA = _panda_methods(dict(k_decay=0.06, k_decay_every=8))
+EXPERIMENTS["panda"] = Experiment(
+    "panda",
+    "PandaPush-v3",
+    600,
+    -49.5,
+    -30.0,
+    "cost",
+    dict(
+        gamma=0.95,
+        buffer_size=200_000,
+        learning_starts=1_000,
+        learning_rate=1e-3,
+        noise_std=0.1,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+    ),
+    _PANDA,
+    {"all": list(_PANDA), "her": list(_PANDA)},
+    list(_PANDA),
+    net=(128, 128),
+    policy="MultiInputPolicy",
+    make_env=make_panda_push,
+)

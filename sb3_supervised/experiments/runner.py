@@ -9,7 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from stable_baselines3 import DDPG, TD3
+from stable_baselines3 import DDPG, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
@@ -17,15 +17,18 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3, load_supervisor
 from sb3_supervised.experiments.baselines import JSRLTD3, ResidualWrapper
-from sb3_supervised.experiments.configs import EXPERIMENTS, Experiment, Method
+from sb3_supervised.common.observations import stack
 from sb3_supervised.common.safety import resolve_failure
+from sb3_supervised.experiments.configs import EXPERIMENTS, Experiment, Method
 
 # "ResidualTD3": TD3 on the env wrapped by ResidualWrapper (its deployed controller is supervisor + residual)
+ENTROPY_EXPLORES = ("SAC", "SupervisedSAC")  # no action noise: SAC explores by its own entropy
 ALGOS = {
     "DDPG": DDPG,
     "TD3": TD3,
     "SupervisedDDPG": SupervisedDDPG,
     "SupervisedTD3": SupervisedTD3,
+    "SAC": SAC,
     "SupervisedSAC": SupervisedSAC,
     "JSRLTD3": JSRLTD3,
     "ResidualTD3": TD3,
@@ -35,7 +38,11 @@ EVAL_EPISODES = 20
 
 
 class EpisodeRecorder(BaseCallback):
-    """Records every finished episode (return, k after it, crash, hand-over jump); stops after ``episodes``."""
+    """Records every finished episode (return, k after it, crash, hand-over jump); stops after ``episodes``.
+
+    An env that reports ``info["cost"]`` has it summed per episode into ``info["episode_cost"]`` for the
+    failure rule, as the supervised models do.
+    """
 
     def __init__(self, episodes: int, failure: str, progress: Any = None):
         super().__init__()
@@ -44,12 +51,21 @@ class EpisodeRecorder(BaseCallback):
         self.progress = progress
         self.rows: list[dict[str, Any]] = []
         self._handovers = 0
+        self._costs: np.ndarray | None = None
 
     def _on_step(self) -> bool:
         state = getattr(self.model, "supervision_state", None)
         share = getattr(self.model, "k", 0.0)  # JSRL: the guided share of the horizon
-        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=False):
-            if not done or "episode" not in info:
+        if self._costs is None:
+            self._costs = np.zeros(len(self.locals["infos"]))
+        for env_idx, (info, done) in enumerate(zip(self.locals["infos"], self.locals["dones"], strict=True)):
+            if "cost" in info:
+                self._costs[env_idx] += float(info["cost"])
+                info = {**info, "episode_cost": self._costs[env_idx]}
+            if not done:
+                continue
+            self._costs[env_idx] = 0.0
+            if "episode" not in info:
                 continue
             ret = float(info["episode"]["r"])
             jump = float("nan")
@@ -79,17 +95,20 @@ class EpisodeRecorder(BaseCallback):
 def _run_supervisor_alone(
     experiment: Experiment, method: Method, seed: int, episodes: int, progress: Any
 ) -> list[dict[str, Any]]:
-    env = gym.make(experiment.env_id)
+    env = _base_env(experiment)
     supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)  # type: ignore[arg-type]
     failure = resolve_failure(experiment.failure, experiment.env_id)
     rows, timesteps = [], 0
     obs, _ = env.reset(seed=seed)
     for episode in range(1, episodes + 1):
-        ret, length, done = 0.0, 0, False
+        ret, cost, length, done = 0.0, 0.0, 0, False
         while not done:
-            obs, reward, terminated, truncated, info = env.step(supervisor(obs[None])[0])
+            obs, reward, terminated, truncated, info = env.step(supervisor(stack([obs]))[0])
             ret, length, done = ret + float(reward), length + 1, terminated or truncated
+            cost += float(info.get("cost", 0.0))
         timesteps += length
+        if "cost" in info:
+            info = {**info, "episode_cost": cost}
         rows.append(
             dict(
                 episode=episode,
@@ -109,9 +128,13 @@ def _run_supervisor_alone(
     return rows
 
 
+def _base_env(experiment: Experiment) -> gym.Env:
+    return experiment.make_env() if experiment.make_env is not None else gym.make(experiment.env_id)
+
+
 def make_env(experiment: Experiment, method: Method) -> gym.Env:
     """The experiment's env, with residual RL's wrapper for ``ResidualTD3``, in a Monitor (the env's own returns)."""
-    env = gym.make(experiment.env_id)
+    env = _base_env(experiment)
     if method.algo == "ResidualTD3":
         env = ResidualWrapper(env, method.supervisor)  # type: ignore[arg-type]
     return Monitor(env)
@@ -122,7 +145,8 @@ def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_lo
     params = dict(experiment.hyperparams)
     env = make_env(experiment, method)
     act_dim = env.action_space.shape[0]  # type: ignore[index]
-    noise = NormalActionNoise(np.zeros(act_dim), params.pop("noise_std") * np.ones(act_dim))
+    noise_std = params.pop("noise_std")
+    noise = None if method.algo in ENTROPY_EXPLORES else NormalActionNoise(np.zeros(act_dim), noise_std * np.ones(act_dim))
     kwargs = dict(
         params,
         action_noise=noise,
@@ -135,7 +159,7 @@ def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_lo
     elif method.supervisor is not None and method.algo != "ResidualTD3":
         kwargs.update(supervisor=method.supervisor, failure=experiment.failure)
     return ALGOS[method.algo](  # type: ignore[index]
-        "MlpPolicy", env, **kwargs, **method.kwargs
+        experiment.policy, env, **kwargs, **method.kwargs
     )
 
 
