@@ -10,9 +10,10 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch as th
-from stable_baselines3 import DDPG, TD3
+from stable_baselines3 import DDPG, TD3, HerReplayBuffer
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_supervised import SupervisedDDPG, SupervisedTD3
@@ -21,13 +22,21 @@ ENV_ID = "LunarLanderContinuous-v3"
 BASELINE = "DDPG (SB3)"
 
 
-def _time_per_step(algo: type, steps: int, seed: int, net: list[int], **kwargs) -> float:
-    """Wall time per env step of ``steps`` steps of ``learn`` on ``ENV_ID``, construction excluded."""
+def _make_env(env_id: str) -> gym.Env:
+    if env_id.startswith("Panda"):
+        import panda_gym  # noqa: F401  (registers the Panda envs)
+    return gym.make(env_id)
+
+
+def _time_per_step(algo: type, steps: int, seed: int, net: list[int], env_id: str = ENV_ID, **kwargs) -> float:
+    """Wall time per env step of ``steps`` steps of ``learn`` on ``env_id``, construction excluded."""
+    env = _make_env(env_id)
+    act_dim = env.action_space.shape[0]  # type: ignore[index]
     model = algo(
-        "MlpPolicy",
-        ENV_ID,
+        "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy",
+        env,
         policy_kwargs={"net_arch": net},
-        action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)),
+        action_noise=NormalActionNoise(np.zeros(act_dim), 0.1 * np.ones(act_dim)),
         learning_starts=100,
         seed=seed,
         **kwargs,
@@ -38,6 +47,11 @@ def _time_per_step(algo: type, steps: int, seed: int, net: list[int], **kwargs) 
 
 
 SUPERVISOR = {"supervisor": "builtin:lunar_lander"}
+PUSH = {"supervisor": "builtin:panda_push"}
+HER = {
+    "replay_buffer_class": HerReplayBuffer,
+    "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+}
 # suite -> variant label -> (algorithm, keywords); the first row is the baseline the ratios divide by
 SUITES: dict[str, dict[str, tuple[type, dict]]] = {
     "default": {
@@ -58,7 +72,14 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
             for n in (2, 5, 10)
         },
     },
+    # HER on a robot arm: the supervisor is called again on every relabelled minibatch (issue: at most 1.10x)
+    "her": {
+        "TD3 + HER (SB3)": (TD3, HER),
+        "SupervisedTD3 + HER, default (safe preset)": (SupervisedTD3, {**HER, **PUSH}),
+        "SupervisedTD3 + HER, pioneer off": (SupervisedTD3, {**HER, **PUSH, "use_pioneer": False}),
+    },
 }
+SUITE_ENVS = {"default": ENV_ID, "arbitration": ENV_ID, "her": "PandaPush-v3"}
 
 
 def overhead_table(times: dict[str, list[float]], env_id: str, net: list[int], steps: int, repeats: int) -> str:
@@ -88,12 +109,13 @@ def overhead_table(times: dict[str, list[float]], env_id: str, net: list[int], s
 def overhead(args: argparse.Namespace) -> None:
     """Time the variants interleaved over ``args.repeats``; print the table, write it to ``args.markdown``, plot it."""
     th.set_num_threads(1)
-    variants = SUITES[getattr(args, "suite", "default")]
+    suite = getattr(args, "suite", "default")
+    variants, env_id = SUITES[suite], SUITE_ENVS[suite]
     times: dict[str, list[float]] = {name: [] for name in variants}
     for repeat in range(args.repeats):
         for name, (algo, kwargs) in variants.items():
-            times[name].append(_time_per_step(algo, args.steps, repeat, args.net, **kwargs))  # type: ignore[arg-type]
-    markdown = overhead_table(times, ENV_ID, args.net, args.steps, args.repeats)
+            times[name].append(_time_per_step(algo, args.steps, repeat, args.net, env_id, **kwargs))  # type: ignore[arg-type]
+    markdown = overhead_table(times, env_id, args.net, args.steps, args.repeats)
     print(markdown)
     if args.markdown:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
@@ -149,7 +171,10 @@ def main() -> None:
     p.add_argument("--plot", default="results/bench_overhead.png", help="'' for none")
     p.add_argument("--markdown", default="results/bench_overhead.md", help="the printed table, for the README; '' for none")
     p.add_argument(
-        "--suite", choices=sorted(SUITES), default="default", help="default: DDPG variants; arbitration: TD3 + ensemble"
+        "--suite",
+        choices=sorted(SUITES),
+        default="default",
+        help="default: DDPG variants; arbitration: TD3 + ensemble; her: TD3 + HER on PandaPush-v3",
     )
     p.set_defaults(func=overhead)
     p = sub.add_parser("threads", help="env steps per second with 1 torch thread and with the default")

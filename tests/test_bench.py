@@ -34,8 +34,9 @@ def test_overhead_prints_and_writes_the_same_table(tmp_path, monkeypatch, capsys
     seconds["SupervisedDDPG, pioneer off"] = [0.012, 0.0124]
     calls = []
 
-    def fake_time_per_step(algo: type, steps: int, seed: int, net: list[int], **kwargs) -> float:
+    def fake_time_per_step(algo: type, steps: int, seed: int, net: list[int], env_id: str, **kwargs) -> float:
         label = labels[len(calls) % len(labels)]  # the variants interleaved, in this order, in every repeat
+        assert env_id == bench.ENV_ID
         calls.append((label, seed, kwargs))
         return seconds[label][seed]
 
@@ -49,3 +50,14 @@ def test_overhead_prints_and_writes_the_same_table(tmp_path, monkeypatch, capsys
     assert "| SupervisedDDPG, pioneer off | 12.20 | 1.220 |" in expected  # ratios 1.2 and 1.24
     assert [seed for _, seed, _ in calls] == [0] * 4 + [1] * 4
     assert calls[2][2] == {"supervisor": "builtin:lunar_lander", "use_pioneer": False}
+
+
+def test_her_suite_times_the_robot_arm_with_her(monkeypatch):
+    from stable_baselines3 import HerReplayBuffer
+
+    seen = []
+    monkeypatch.setattr(bench, "_time_per_step", lambda _a, _s, _d, _n, env_id, **kw: seen.append((env_id, kw)) or 0.1)
+    bench.overhead(argparse.Namespace(steps=10, repeats=1, net=[8], plot="", markdown="", suite="her"))
+    assert [env for env, _ in seen] == ["PandaPush-v3"] * 3
+    assert all(kw["replay_buffer_class"] is HerReplayBuffer for _, kw in seen)
+    assert [kw.get("supervisor") for _, kw in seen] == [None, "builtin:panda_push", "builtin:panda_push"]
