@@ -231,35 +231,21 @@ def _experiment(
     )
 
 
+def _lunar(name: str, good: str, weak: str) -> Experiment:
+    """LunarLander: 300 episodes, a crash is a return below 0, k - 6 % every 4 episodes."""
+    hyperparams = dict(gamma=0.98, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1)
+    schedule = dict(k_decay=0.06, k_decay_every=4)
+    env_id, episodes, success, target = "LunarLanderContinuous-v3", 300, 200.0, 200.0
+    return _experiment(name, env_id, episodes, success, target, "negative_return", hyperparams, good, weak, schedule)
+
+
 # Zoo's DDPG settings for each env (gamma, buffer, noise), with 64x64 nets instead of the zoo's
 # 400x300 so that a 300-episode run fits in minutes on 2 CPU cores, and learning from step 1000.
 EXPERIMENTS: dict[str, Experiment] = {
-    "lunar": _experiment(
-        "lunar",
-        "LunarLanderContinuous-v3",
-        300,
-        200.0,
-        200.0,
-        "negative_return",
-        dict(gamma=0.98, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1),
-        "builtin:lunar_lander",
-        "builtin:lunar_lander_weak",
-        dict(k_decay=0.06, k_decay_every=4),
-    ),
+    "lunar": _lunar("lunar", "builtin:lunar_lander", "builtin:lunar_lander_weak"),
     # the paper's own kind of supervisor: SB3 DDPG networks of the learner's structure (64 x 64),
     # made by scripts/train_lunar_lander_supervisors.py; same task, budget and schedule as "lunar"
-    "lunar_net": _experiment(
-        "lunar_net",
-        "LunarLanderContinuous-v3",
-        300,
-        200.0,
-        200.0,
-        "negative_return",
-        dict(gamma=0.98, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1),
-        "builtin:lunar_lander_ddpg",
-        "builtin:lunar_lander_ddpg_weak",
-        dict(k_decay=0.06, k_decay_every=4),
-    ),
+    "lunar_net": _lunar("lunar_net", "builtin:lunar_lander_ddpg", "builtin:lunar_lander_ddpg_weak"),
     "pendulum": _experiment(
         "pendulum",
         "InvertedPendulum-v5",
