@@ -128,6 +128,7 @@ TABLE_COLUMNS = [
     ("handover_jump", 3),
     ("fallback_pct_last50", 1),
     ("share_done_episode", 0),
+    ("mean_return", 0),
 ]
 
 
@@ -142,7 +143,7 @@ def table(experiment: Experiment, methods: list[str], out: Path) -> str:
     header = (
         "| method | seeds | crashes | landed % | episodes to 20-ep mean ≥ {t:g} | worst 10-ep mean in k-decay | "
         "final k | last-20 mean | learner alone (k=0) | handover jump | fallback % (last 50 ep) | "
-        "episode supervisor share ≤ 5 % |\n|" + " --- |" * 12
+        "episode supervisor share ≤ 5 % | mean return (all episodes) |\n|" + " --- |" * 13
     ).format(t=experiment.target)
     lines, partial = [header], False
     for method in methods:
