@@ -1,6 +1,6 @@
 """Measure what the pioneer does at each hand-over (issue: "find out why the pioneer fails").
 
-Trains SupervisedDDPG (the paper preset, LunarLander, the experiments' settings) and at every
+Trains SupervisedDDPG (the paper preset, LunarLander, the experiments' ``lunar_net`` settings) and at every
 hand-over records, before the learner is replaced:
 
 - ``rp_mean_k``: the k at which R_p's transitions were played (weighted by episode length), and
@@ -18,17 +18,16 @@ hand-over records, before the learner is replaced:
 
 import argparse
 import csv
+import dataclasses
 
-import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_supervised import SupervisedDDPG
 from sb3_supervised.common.blend import blend
 from sb3_supervised.common.pioneer import mean_action
+from sb3_supervised.experiments.configs import EXPERIMENTS
+from sb3_supervised.experiments.runner import make_model
 
 
 class HandoverProbe(BaseCallback):
@@ -56,24 +55,10 @@ def main() -> None:
     parser.add_argument("--out", default="pioneer_handovers.csv")
     args = parser.parse_args()
     th.set_num_threads(1)
-    env = Monitor(gym.make("LunarLanderContinuous-v3"))
-    model = SupervisedDDPG(
-        "MlpPolicy",
-        env,
-        learning_rate=1e-3,
-        buffer_size=200_000,
-        learning_starts=1_000,
-        gamma=0.98,
-        action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)),
-        policy_kwargs={"net_arch": [64, 64]},
-        seed=args.seed,
-        supervisor=args.supervisor,
-        preset="paper",
-        k_decay=0.06,
-        k_decay_every=4,
-        pioneer_target=args.target,
-        pioneer_gradient_steps=args.gradient_steps,
-    )
+    experiment = EXPERIMENTS["lunar_net"]  # the experiments' settings: 64 x 64, the zoo's DDPG values, 6 % every 4
+    paper = experiment.methods["paper"]
+    kwargs = {**paper.kwargs, "pioneer_target": args.target, "pioneer_gradient_steps": args.gradient_steps}
+    model = make_model(experiment, dataclasses.replace(paper, supervisor=args.supervisor, kwargs=kwargs), args.seed)
     probe = HandoverProbe(args.episodes)
     rows: list[dict[str, float]] = []
     refresh, hand_over = model.refresh_pioneer, model.hand_over
