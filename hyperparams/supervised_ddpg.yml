@@ -91,3 +91,27 @@ Reacher-v5:
   failure: terminated          # Reacher only truncates (50 steps): no crash
   k_decay: 0.03
   k_decay_every: 20            # 50-step episodes: thousands of them
+
+# A robot arm (panda-gym, `pip install -e ".[panda]"`; the zoo needs `--gym-packages panda_gym`):
+# goal-conditioned Dict observations with HER, as the zoo's TD3 PandaPush entry, on smaller nets.
+# A failure is the cube leaving the table (CubeOffTable reports it as info["cost"]).
+PandaPush-v3:
+  n_timesteps: !!float 1e5
+  policy: 'MultiInputPolicy'
+  env_wrapper: sb3_supervised.experiments.envs.CubeOffTable
+  gamma: 0.95
+  buffer_size: 200000
+  learning_starts: 1000
+  batch_size: 256
+  noise_type: 'normal'
+  noise_std: 0.1
+  learning_rate: !!float 1e-3
+  replay_buffer_class: HerReplayBuffer
+  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  policy_kwargs: "dict(net_arch=[128, 128])"
+  supervisor: "builtin:panda_push"
+  failure: cost
+  preset: safe
+  k: 1.0
+  k_decay: 0.06
+  k_decay_every: 8

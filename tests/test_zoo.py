@@ -59,6 +59,7 @@ ENTRIES = {
     "InvertedPendulum-v5": "builtin:inverted_pendulum",
     "HalfCheetah-v5": "builtin:half_cheetah_weak",
     "Reacher-v5": "builtin:reacher",
+    "PandaPush-v3": "builtin:panda_push",
 }
 # Keys the zoo consumes itself before building the model
 ZOO_KEYS = {"n_timesteps", "noise_type", "noise_std", "normalize", "n_envs", "env_wrapper", "frame_stack", "callback"}
@@ -78,7 +79,7 @@ def test_hyperparams_file_is_the_default_conf():
 def test_hyperparams_entry(env_id):
     entry = load_hyperparams()[env_id]
     assert entry["supervisor"] == ENTRIES[env_id]  # a spec string, not an object
-    assert entry["policy"] == "MlpPolicy"
+    assert entry["policy"] == ("MultiInputPolicy" if env_id.startswith("Panda") else "MlpPolicy")  # Dict observations
     assert isinstance(entry["k_decay"], float) and isinstance(entry["k_decay_every"], int)  # flat schedule keys
     constructor = set(inspect.signature(SupervisedDDPG.__init__).parameters)
     unknown = set(entry) - constructor - ZOO_KEYS
@@ -100,6 +101,8 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path
     from rl_zoo3.exp_manager import ExperimentManager
     from rl_zoo3.utils import ALGOS
 
+    if env_id.startswith("Panda"):
+        pytest.importorskip("panda_gym")  # registers PandaPush-v3 (the zoo's --gym-packages panda_gym)
     name = ENTRIES[env_id].split(":", 1)[1]
     assert name in BUILTIN_SUPERVISORS or name in BUILTIN_MODELS, f"builtin:{name} is not a built-in supervisor"
     register()
@@ -121,6 +124,13 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path
         assert model.supervisor_spec == ENTRIES[env_id] and model.supervisor is not None
         assert model.action_noise is not None and model.k == 1.0
         assert saved["supervisor"] == ENTRIES[env_id]
+        if env_id.startswith("Panda"):  # HER and the cube-off-the-table cost reach the model
+            from stable_baselines3 import HerReplayBuffer
+
+            from sb3_supervised.experiments.envs import CubeOffTable
+
+            assert isinstance(model.replay_buffer, HerReplayBuffer) and model.failure == "cost"
+            assert model.env.env_is_wrapped(CubeOffTable)[0]
     finally:
         model.env.close()
 
