@@ -296,6 +296,16 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         _supervised("safe_td3", "safe default on TD3 + HER: scripted push", push, "safe", "SupervisedTD3", **schedule),
         _supervised("safe_sac", "safe default on SAC + HER: scripted push", push, "safe", "SupervisedSAC", **schedule),
         _supervised("paper_td3", "paper on TD3 + HER: scripted push", push, algo="SupervisedTD3", **schedule),
+        # a failed push is no crash, so the failure gates never hold k here: hold it on the return instead
+        _supervised(
+            "safe_td3_target",
+            "safe default on TD3 + HER, k held while the 10-ep mean < -25: scripted push",
+            push,
+            "safe",
+            "SupervisedTD3",
+            k_target_return=-25.0,
+            **schedule,
+        ),
     ]
     return {method.name: method for method in methods}
 
