@@ -123,6 +123,8 @@ def test_supervisor_share_column_by_hand():
                        "supervisor_share": [1.0, 0.95, 0.6, 0.04, 0.1, 0.03]})  # fmt: skip
     assert metrics(df, {}, EXPERIMENTS["lunar"])["share_done_episode"] == 4  # the first episode at or below 5 %
     assert np.isnan(metrics(df.drop(columns="supervisor_share"), {}, EXPERIMENTS["lunar"])["share_done_episode"])
+    no_supervisor = df.assign(k=0.0, supervisor_share=0.0)  # plain DDPG / TD3: nothing was handed over
+    assert np.isnan(metrics(no_supervisor, {}, EXPERIMENTS["lunar"])["share_done_episode"])
 
 
 def test_figures_hold_at_most_six_lines_per_panel():

@@ -60,8 +60,9 @@ def run_metrics(df: pd.DataFrame, summary: dict, experiment: Experiment) -> dict
 
 
 def _share_done_episode(df: pd.DataFrame) -> float:
-    """The first episode whose mean supervisor weight in the executed actions is at most ``K_DONE`` (nan: never)."""
-    if "supervisor_share" not in df or df["supervisor_share"].isna().all():
+    """The first episode whose mean supervisor weight in the executed actions is at most ``K_DONE`` (nan: never,
+    or a run without a supervisor, whose k is 0 throughout)."""
+    if "supervisor_share" not in df or df["supervisor_share"].isna().all() or (df["k"] == 0).all():
         return float("nan")
     done = np.flatnonzero(df["supervisor_share"].to_numpy() <= K_DONE)
     return float(done[0] + 1) if len(done) else float("nan")
