@@ -17,20 +17,15 @@ from stable_baselines3 import DDPG, TD3, HerReplayBuffer
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_supervised import SupervisedDDPG, SupervisedTD3
+from sb3_supervised.experiments.envs import make
 
 ENV_ID = "LunarLanderContinuous-v3"
 BASELINE = "DDPG (SB3)"
 
 
-def _make_env(env_id: str) -> gym.Env:
-    if env_id.startswith("Panda"):
-        import panda_gym  # noqa: F401  (registers the Panda envs)
-    return gym.make(env_id)
-
-
 def _time_per_step(algo: type, steps: int, seed: int, net: list[int], env_id: str = ENV_ID, **kwargs) -> float:
     """Wall time per env step of ``steps`` steps of ``learn`` on ``env_id``, construction excluded."""
-    env = _make_env(env_id)
+    env = make(env_id)
     act_dim = env.action_space.shape[0]  # type: ignore[index]
     model = algo(
         "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy",

@@ -14,13 +14,13 @@ import os
 import time
 from collections.abc import Callable
 
-import gymnasium as gym
 import numpy as np
 import torch
 
 from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
 from sb3_supervised.common.observations import stack
 from sb3_supervised.common.supervisor import load_supervisor
+from sb3_supervised.experiments.envs import make
 
 # name -> (env id, failure kind)
 SUPERVISOR_ENVS: dict[str, tuple[str, str]] = {
@@ -48,9 +48,7 @@ def run_episodes(
     controller: Callable[[np.ndarray], np.ndarray], env_id: str, n_episodes: int, failure: str, first_seed: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Returns and failure flags of ``n_episodes`` episodes, episode ``i`` reset with ``seed=first_seed + i``."""
-    if env_id.startswith("Panda"):
-        import panda_gym  # noqa: F401  (registers the Panda envs)
-    env = gym.make(env_id)
+    env = make(env_id)
     returns, failures = [], []
     for i in range(first_seed, first_seed + n_episodes):
         obs, _ = env.reset(seed=i)

@@ -23,8 +23,14 @@ class CubeOffTable(gym.Wrapper):
         return obs, float(reward), terminated, truncated, info
 
 
-def make_panda_push() -> gym.Env:
-    """PandaPush-v3 (panda-gym, PyBullet) with :class:`CubeOffTable`; imports panda_gym to register it."""
-    import panda_gym  # noqa: F401  (registers the Panda envs)
+def make(env_id: str) -> gym.Env:
+    """``gym.make(env_id)``, importing panda_gym first for its ``Panda*`` ids (it registers them on import)."""
+    if env_id.startswith("Panda"):
+        import panda_gym  # noqa: F401
 
-    return CubeOffTable(gym.make("PandaPush-v3"))
+    return gym.make(env_id)
+
+
+def make_panda_push() -> gym.Env:
+    """PandaPush-v3 (panda-gym, PyBullet) with :class:`CubeOffTable`."""
+    return CubeOffTable(make("PandaPush-v3"))
