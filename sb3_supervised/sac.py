@@ -274,7 +274,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
                         weights = (q_supervisor >= min_qf_pi.squeeze(-1)).float()
                 mean_actions = self.actor(data.observations, deterministic=True)
                 if self.release_confident and 0 < k < 1:
-                    trusted, _ = self.learner_confident(data.observations, supervisor_action, mean_actions.detach())
+                    trusted = self.learner_surely_better(data.observations, supervisor_action, mean_actions.detach())
                     weights = (~trusted).float() if weights is None else weights * (~trusted).float()
                 imitation = imitation_loss(mean_actions, supervisor_action, weights)
                 actor_loss = imitation if burn_in else actor_loss + imitation_coef * imitation

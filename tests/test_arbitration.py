@@ -5,7 +5,7 @@ import pytest
 import torch as th
 from stable_baselines3.common.logger import configure
 
-from sb3_supervised import SupervisedDDPG, SupervisedTD3
+from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
 from sb3_supervised.common.arbitration import advantage_lower_bound, subset_min, supervisor_weight
 from sb3_supervised.common.blend import supervised_actor_loss
 
@@ -75,6 +75,32 @@ def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
     model.arbitration_default = "learner"
     trusted, _ = model.learner_confident(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
     assert trusted.tolist() == [True, True, False]
+    # imitation is released only where the learner is surely better, whoever acts where the ensemble is unsure
+    released = model.learner_surely_better(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
+    assert released.tolist() == [True, False, False]
+
+
+@pytest.mark.parametrize("algo", [SupervisedTD3, SupervisedSAC])
+def test_imitation_is_released_where_surely_better_not_where_the_learner_acts(algo, monkeypatch):
+    model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5, k_decay=0.0, ensemble_size=3,
+                 arbitration=True, arbitration_default="learner", release_confident=True, failure="terminated", seed=0,
+                 **TINY)  # fmt: skip
+    model.learn(40)
+    everywhere = lambda obs, sup, learner: (th.ones(len(sup), dtype=th.bool), th.zeros(len(sup)))  # noqa: E731
+    monkeypatch.setattr(model, "learner_confident", everywhere)  # the learner acts on every state
+    monkeypatch.setattr(model, "learner_surely_better", lambda obs, sup, learner: th.arange(len(sup)) % 2 == 0)
+    seen = []
+    module = "sb3_supervised.common.supervised" if algo is SupervisedTD3 else "sb3_supervised.sac"
+    if algo is SupervisedTD3:
+        original = supervised_actor_loss
+        monkeypatch.setattr(f"{module}.supervised_actor_loss", lambda *a, **kw: seen.append(kw["imitation_weights"]) or original(*a, **kw))
+    else:
+        from sb3_supervised.common import blend as blend_module
+        original = blend_module.imitation_loss
+        monkeypatch.setattr(f"{module}.imitation_loss", lambda m, s, w=None: seen.append(w) or original(m, s, w))
+    model.train(gradient_steps=2, batch_size=8)  # TD3 updates the actor every second step
+    # kept (weight 1) on the odd samples, where the learner acts but is not surely better
+    assert seen and seen[-1].tolist() == [0.0, 1.0] * 4
 
 
 def test_arbitrated_preset_trains_and_logs(tmp_path):

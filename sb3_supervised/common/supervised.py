@@ -409,6 +409,18 @@ class SupervisedMixin(_MixedInto):
         self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined, scaled_action)
         return self.policy.unscale_action(scaled_action), scaled_action
 
+    def advantage_bounds(
+        self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """``(LB, disagreement)`` of the learner's advantage over the supervisor (``advantage_lower_bound``), no grad."""
+        with th.no_grad():
+            lower_bound, disagreement = advantage_lower_bound(
+                ensemble_q(self.critic, obs, learner_action.to(self.device)),
+                ensemble_q(self.critic, obs, supervisor_action.to(self.device)),
+                self.arbitration_margin,
+            )
+        return lower_bound, disagreement
+
     def learner_confident(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor]:
@@ -417,15 +429,19 @@ class SupervisedMixin(_MixedInto):
         is above 0 (``arbitration_default="supervisor"``: the supervisor acts wherever the ensemble is unsure),
         or where its upper bound is not below 0 (``"learner"``: the supervisor acts only where it is surely better).
         """
-        with th.no_grad():
-            lower_bound, disagreement = advantage_lower_bound(
-                ensemble_q(self.critic, obs, learner_action.to(self.device)),
-                ensemble_q(self.critic, obs, supervisor_action.to(self.device)),
-                self.arbitration_margin,
-            )
+        lower_bound, disagreement = self.advantage_bounds(obs, supervisor_action, learner_action)
         if self.arbitration_default == "learner":
             return lower_bound + 2 * self.arbitration_margin * disagreement >= 0, disagreement  # mean + margin * std >= 0
         return lower_bound > 0, disagreement
+
+    def learner_surely_better(
+        self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
+    ) -> th.Tensor:
+        """
+        Where imitation is released (``release_confident``): the lower bound of the learner's advantage is above 0,
+        whoever acts where the ensemble is unsure (imitation is kept wherever it is unsure).
+        """
+        return self.advantage_bounds(obs, supervisor_action, learner_action)[0] > 0
 
     def _store_transition(
         self,
@@ -542,7 +558,7 @@ class SupervisedMixin(_MixedInto):
                 release = None
                 if self.release_confident and 0 < k < 1:  # imitation kept where the ensemble is unsure
                     with th.no_grad():
-                        trusted, _ = self.learner_confident(
+                        trusted = self.learner_surely_better(
                             data.observations,
                             data.supervisor_actions,  # type: ignore[union-attr]
                             self.actor(data.observations),

@@ -44,6 +44,11 @@ def _supervised(
     return Method(name, label, algo, supervisor, {"preset": preset, **kwargs})
 
 
+def _faster(schedule: dict[str, Any]) -> dict[str, Any]:
+    """The schedule with k lowered twice as often: the supervisor's share cannot fall below k."""
+    return {**schedule, "k_decay_every": max(1, schedule["k_decay_every"] // 2)}
+
+
 def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str = "good") -> dict[str, Method]:
     """``quality`` names the main supervisor in the labels (HalfCheetah's only one is a weak TD3)."""
     methods = [
@@ -66,6 +71,15 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             algo="SupervisedTD3",
             arbitration_default="learner",
             **schedule,
+        ),
+        _supervised(
+            "arbitrated_learner_fast",
+            f"arbitrated, learner acts unless surely worse, k - 6 % every 2 episodes: {quality} supervisor",
+            good,
+            preset="arbitrated",
+            algo="SupervisedTD3",
+            arbitration_default="learner",
+            **_faster(schedule),
         ),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
@@ -155,6 +169,15 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
                 arbitration_default="learner",
                 **schedule,
             ),
+            _supervised(
+                "arbitrated_learner_fast_weak",
+                "arbitrated, learner acts unless surely worse, k - 6 % every 2 episodes: weak supervisor",
+                weak,
+                preset="arbitrated",
+                algo="SupervisedTD3",
+                arbitration_default="learner",
+                **_faster(schedule),
+            ),
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
             Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
             _supervised("paper_weak", "paper: weak supervisor + pioneer", weak, **schedule),
@@ -183,10 +206,12 @@ def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
         for m in (
             "arbitrated",
             "arbitrated_learner",
+            "arbitrated_learner_fast",
             "jsrl",
             "residual",
             "arbitrated_weak",
             "arbitrated_learner_weak",
+            "arbitrated_learner_fast_weak",
             "jsrl_weak",
             "residual_weak",
         )
