@@ -10,15 +10,29 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.common.utils import polyak_update
-from stable_baselines3.sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
+from stable_baselines3.sac import policies as sb3_policies
+from stable_baselines3.sac.policies import SACPolicy
 from torch.nn import functional as F
 
 from sb3_supervised.common.arbitration import subset_min, supervisor_weight
 from sb3_supervised.common.blend import blend, imitation_loss
+from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.keywords import document_supervision
 from sb3_supervised.common.safety import FailureFn
 from sb3_supervised.common.supervised import SupervisedMixin, check_action_space
 from sb3_supervised.common.supervisor import SupervisorSpec
+
+
+class MlpPolicy(EnsembleCriticPolicy, sb3_policies.MlpPolicy):
+    """SB3's SAC ``MlpPolicy``; ``ensemble_critic=True`` (set by ``ensemble_size``) batches its critics."""
+
+
+class CnnPolicy(EnsembleCriticPolicy, sb3_policies.CnnPolicy):
+    """SB3's SAC ``CnnPolicy``; ``ensemble_critic=True`` (set by ``ensemble_size``) batches its critics."""
+
+
+class MultiInputPolicy(EnsembleCriticPolicy, sb3_policies.MultiInputPolicy):
+    """SB3's SAC ``MultiInputPolicy``; ``ensemble_critic=True`` (set by ``ensemble_size``) batches its critics."""
 
 
 @document_supervision

@@ -8,12 +8,26 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
-from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, TD3Policy
+from stable_baselines3.td3 import policies as sb3_policies
+from stable_baselines3.td3.policies import TD3Policy
 
+from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.keywords import document_supervision
 from sb3_supervised.common.safety import FailureFn
 from sb3_supervised.common.supervised import SupervisedMixin, check_action_space
 from sb3_supervised.common.supervisor import SupervisorSpec
+
+
+class MlpPolicy(EnsembleCriticPolicy, sb3_policies.MlpPolicy):
+    """SB3's TD3 ``MlpPolicy``; ``ensemble_critic=True`` (set by ``ensemble_size``) batches its critics."""
+
+
+class CnnPolicy(EnsembleCriticPolicy, sb3_policies.CnnPolicy):
+    """SB3's TD3 ``CnnPolicy``; ``ensemble_critic=True`` (set by ``ensemble_size``) batches its critics."""
+
+
+class MultiInputPolicy(EnsembleCriticPolicy, sb3_policies.MultiInputPolicy):
+    """SB3's TD3 ``MultiInputPolicy``; ``ensemble_critic=True`` (set by ``ensemble_size``) batches its critics."""
 
 
 @document_supervision

@@ -93,9 +93,12 @@ def test_imitation_is_released_where_surely_better_not_where_the_learner_acts(al
     module = "sb3_supervised.common.supervised" if algo is SupervisedTD3 else "sb3_supervised.sac"
     if algo is SupervisedTD3:
         original = supervised_actor_loss
-        monkeypatch.setattr(f"{module}.supervised_actor_loss", lambda *a, **kw: seen.append(kw["imitation_weights"]) or original(*a, **kw))
+        monkeypatch.setattr(
+            f"{module}.supervised_actor_loss", lambda *a, **kw: seen.append(kw["imitation_weights"]) or original(*a, **kw)
+        )
     else:
         from sb3_supervised.common import blend as blend_module
+
         original = blend_module.imitation_loss
         monkeypatch.setattr(f"{module}.imitation_loss", lambda m, s, w=None: seen.append(w) or original(m, s, w))
     model.train(gradient_steps=2, batch_size=8)  # TD3 updates the actor every second step

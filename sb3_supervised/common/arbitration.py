@@ -42,6 +42,8 @@ def supervisor_weight(k: float, confident: th.Tensor) -> th.Tensor:
 
 def ensemble_q(critic: th.nn.Module, observations: th.Tensor | dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
     """Every member's ``Q_i(s, a)``, stacked: ``(n_critics, batch)``."""
+    if hasattr(critic, "all_q"):  # common/ensemble.py's batched ensemble: one pass for all members
+        return critic.all_q(observations, actions)  # type: ignore[operator]
     return th.cat(critic(observations, actions), dim=1).T
 
 

@@ -21,6 +21,7 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
+from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.arbitration import advantage_lower_bound, ensemble_q, subset_min, supervisor_weight
 from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
 from sb3_supervised.common.buffers import (
@@ -116,6 +117,8 @@ class SupervisedMixin(_MixedInto):
         self._configure_supervision(keywords)
         if self.ensemble_size is not None and "n_critics" not in self.policy_kwargs:  # a copy: never the caller's dict
             self.policy_kwargs = {**self.policy_kwargs, "n_critics": int(self.ensemble_size)}
+            if issubclass(self.policy_class, EnsembleCriticPolicy):  # one batched network (common/ensemble.py)
+                self.policy_kwargs["ensemble_critic"] = True
         self.pioneer_buffer = PioneerBuffer(self.pioneer_buffer_size, self.pioneer_threshold)
         self.running_episodes: RunningEpisodes | None = None
         self._supervisor_cache: tuple[Any, np.ndarray] | None = None
@@ -201,9 +204,9 @@ class SupervisedMixin(_MixedInto):
             warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()  # type: ignore[misc]
         self.replay_buffer.supervise = self.supervise  # type: ignore[union-attr]  # for add / extend from outside
-        if self.arbitration and len(self.critic.q_networks) < 2:
+        if self.arbitration and self.critic.n_critics < 2:
             raise ValueError(
-                f"arbitration needs an ensemble of critics, this model has {len(self.critic.q_networks)}: "
+                f"arbitration needs an ensemble of critics, this model has {self.critic.n_critics}: "
                 "pass ensemble_size >= 2 (or policy_kwargs=dict(n_critics=...))"
             )
         self.pioneer = None
@@ -413,12 +416,13 @@ class SupervisedMixin(_MixedInto):
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor]:
         """``(LB, disagreement)`` of the learner's advantage over the supervisor (``advantage_lower_bound``), no grad."""
-        with th.no_grad():
-            lower_bound, disagreement = advantage_lower_bound(
-                ensemble_q(self.critic, obs, learner_action.to(self.device)),
-                ensemble_q(self.critic, obs, supervisor_action.to(self.device)),
-                self.arbitration_margin,
+        n = len(learner_action)
+        with th.no_grad():  # both actions in one pass of the ensemble: [learner; supervisor]
+            both_obs = (
+                {key: th.cat([value, value]) for key, value in obs.items()} if isinstance(obs, dict) else th.cat([obs, obs])
             )
+            q_values = ensemble_q(self.critic, both_obs, th.cat([learner_action, supervisor_action]).to(self.device))
+            lower_bound, disagreement = advantage_lower_bound(q_values[:, :n], q_values[:, n:], self.arbitration_margin)
         return lower_bound, disagreement
 
     def learner_confident(

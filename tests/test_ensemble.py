@@ -1,0 +1,86 @@
+"""The batched critic ensemble: each member is an MLP of its own, and the models build, save and reload it."""
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.policies import ContinuousCritic
+from torch import nn
+
+from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
+from sb3_supervised.common.ensemble import BatchedLinear, EnsembleCritic
+
+from .helpers import TINY, FixedLengthEnv, half_supervisor
+
+
+def member_as_mlp(critic: EnsembleCritic, index: int) -> nn.Sequential:
+    """Member ``index`` copied into ``nn.Linear`` layers: the reference the batched evaluation must match."""
+    layers: list[nn.Module] = []
+    for layer in critic.layers:
+        linear = nn.Linear(layer.weight.shape[1], layer.weight.shape[2])
+        with th.no_grad():
+            linear.weight.copy_(layer.weight[index].T)
+            linear.bias.copy_(layer.bias[index, 0])
+        layers += [linear, nn.ReLU()]
+    return nn.Sequential(*layers[:-1])
+
+
+def make_critic(n: int = 4) -> EnsembleCritic:
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=n, **TINY)
+    assert isinstance(model.critic, EnsembleCritic)
+    return model.critic
+
+
+def test_each_member_is_an_mlp_of_its_own():
+    th.manual_seed(0)
+    critic = make_critic(4)
+    obs, actions = th.randn(7, 3), th.rand(7, 2) * 2 - 1
+    x = th.cat([obs, actions], dim=1)
+    expected = th.cat([member_as_mlp(critic, i)(x) for i in range(4)], dim=1)  # (batch, members)
+    np.testing.assert_allclose(th.cat(critic(obs, actions), dim=1).detach(), expected.detach(), atol=1e-6)
+    np.testing.assert_allclose(critic.all_q(obs, actions).detach(), expected.T.detach(), atol=1e-6)
+    np.testing.assert_allclose(critic.q1_forward(obs, actions).detach(), expected[:, :1].detach(), atol=1e-6)
+    np.testing.assert_allclose(critic.q_networks[2](x).detach(), expected[:, 2:3].detach(), atol=1e-6)
+    assert not th.allclose(expected[:, 0], expected[:, 1])  # members start apart
+
+
+def test_a_members_loss_moves_only_that_member():
+    critic = make_critic(3)
+    critic(th.randn(5, 3), th.zeros(5, 2))[1].sum().backward()
+    for layer in critic.layers:
+        assert layer.weight.grad[0].abs().sum() == 0 and layer.weight.grad[2].abs().sum() == 0
+        assert layer.weight.grad[1].abs().sum() > 0
+
+
+def test_members_are_initialised_as_linear_layers():
+    th.manual_seed(0)
+    layer = BatchedLinear(64, 16, 8)
+    bound = 1 / np.sqrt(16)
+    assert layer.weight.abs().max() <= bound and layer.bias.abs().max() <= bound
+    linear = nn.Linear(16, 8)  # U(-bound, bound): std bound / sqrt(3)
+    assert layer.weight.std().item() == pytest.approx(linear.weight.std().item(), rel=0.15)
+    assert layer.weight.std().item() == pytest.approx(bound / np.sqrt(3), rel=0.05)
+
+
+@pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3, SupervisedSAC])
+def test_ensemble_size_builds_it_and_it_reloads(algo, tmp_path):
+    model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, k=0.5,
+                 failure="terminated", seed=0, **TINY)  # fmt: skip
+    assert isinstance(model.critic, EnsembleCritic) and isinstance(model.critic_target, EnsembleCritic)
+    assert model.critic.n_critics == 3 and len(model.critic.q_networks) == 3
+    model.learn(40)
+    obs, actions = th.randn(4, 3), th.zeros(4, 2)
+    before = model.critic.all_q(obs, actions)
+    model.save(tmp_path / "model")
+    loaded = algo.load(tmp_path / "model", env=FixedLengthEnv(), supervisor=half_supervisor)
+    assert isinstance(loaded.critic, EnsembleCritic)
+    th.testing.assert_close(loaded.critic.all_q(obs, actions), before)
+    loaded.learn(20)
+
+
+@pytest.mark.parametrize("algo", [SupervisedTD3, SupervisedSAC])
+def test_without_ensemble_size_the_critic_is_sb3s(algo):
+    model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **TINY)
+    assert type(model.critic) is ContinuousCritic
+    four = {**TINY, "policy_kwargs": dict(net_arch=[8, 8], n_critics=4)}
+    model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **four)
+    assert type(model.critic) is ContinuousCritic and model.critic.n_critics == 4
