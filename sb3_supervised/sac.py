@@ -14,7 +14,7 @@ from stable_baselines3.sac import policies as sb3_policies
 from stable_baselines3.sac.policies import SACPolicy
 from torch.nn import functional as F
 
-from sb3_supervised.common.arbitration import subset_min, supervisor_weight
+from sb3_supervised.common.arbitration import supervisor_weight, target_min
 from sb3_supervised.common.blend import blend, imitation_loss
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.keywords import document_supervision
@@ -256,9 +256,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
                     next_weight = supervisor_weight(k, trusted)
                 next_combined = blend(next_weight, data.next_supervisor_actions, next_actions)  # type: ignore[union-attr]
                 # y = r + γ (1 - d) (min_i Q'_i(s', k μ_s(s') + (1 - k) a') - α log π(a'|s'))
-                next_q_values = subset_min(
-                    th.cat(self.critic_target(data.next_observations, next_combined), dim=1), self.target_subset
-                )
+                next_q_values = target_min(self.critic_target, data.next_observations, next_combined, self.target_subset)
                 next_q_values = next_q_values - ent_coef * next_log_prob.reshape(-1, 1)
                 target_q_values = data.rewards + (1 - data.dones) * discounts * next_q_values
 

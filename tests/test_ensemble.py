@@ -7,6 +7,7 @@ from stable_baselines3.common.policies import ContinuousCritic
 from torch import nn
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
+from sb3_supervised.common.arbitration import subset_min, target_min
 from sb3_supervised.common.ensemble import BatchedLinear, EnsembleCritic
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
@@ -84,3 +85,22 @@ def test_without_ensemble_size_the_critic_is_sb3s(algo):
     four = {**TINY, "policy_kwargs": dict(net_arch=[8, 8], n_critics=4)}
     model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **four)
     assert type(model.critic) is ContinuousCritic and model.critic.n_critics == 4
+
+
+def test_target_min_evaluates_the_members_subset_min_would_pick():
+    critic = make_critic(5)
+    obs, actions = th.randn(6, 3), th.rand(6, 2)
+    with th.no_grad():
+        th.manual_seed(3)
+        full = subset_min(th.cat(critic(obs, actions), dim=1), 2)  # all five evaluated, two drawn
+        th.manual_seed(3)
+        batched = target_min(critic, obs, actions, 2)  # only the two drawn evaluated
+        th.manual_seed(3)
+        picked = th.randperm(5)[:2]
+    th.testing.assert_close(batched, full)
+    expected = th.cat([member_as_mlp(critic, int(i))(th.cat([obs, actions], dim=1)) for i in picked], dim=1).min(dim=1)[0]
+    th.testing.assert_close(batched[:, 0], expected.detach())
+    assert batched.shape == (6, 1)
+    th.testing.assert_close(
+        target_min(critic, obs, actions, None), th.cat(critic(obs, actions), dim=1).min(dim=1, keepdim=True)[0]
+    )

@@ -57,3 +57,17 @@ def subset_min(q_values: th.Tensor, subset: int | None) -> th.Tensor:
     if subset is not None and subset < q_values.shape[1]:
         q_values = q_values[:, th.randperm(q_values.shape[1], device=q_values.device)[:subset]]
     return th.min(q_values, dim=1, keepdim=True)[0]
+
+
+def target_min(
+    critic: th.nn.Module, observations: th.Tensor | dict[str, th.Tensor], actions: th.Tensor, subset: int | None
+) -> th.Tensor:
+    """
+    ``min_i Q'_i(s', a')`` over every member or a random ``subset`` (``subset_min``), ``(batch, 1)``. A batched
+    ensemble (``common/ensemble.py``) evaluates only the members drawn: the same draw, a fraction of the work.
+    """
+    n_critics = getattr(critic, "n_critics", 0)
+    if hasattr(critic, "all_q") and subset is not None and subset < n_critics:
+        members = th.randperm(n_critics, device=actions.device)[:subset]  # as subset_min draws them
+        return critic.all_q(observations, actions, members).min(dim=0, keepdim=True)[0].T  # type: ignore[operator]
+    return subset_min(th.cat(critic(observations, actions), dim=1), subset)

@@ -38,11 +38,15 @@ class BatchedLinear(nn.Module):
         nn.init.uniform_(self.weight, -bound, bound)
         nn.init.uniform_(self.bias, -bound, bound)
 
-    def forward(self, x: th.Tensor) -> th.Tensor:
-        """``x``: ``(batch, in)`` (the same input for every member) or ``(n, batch, in)``; returns ``(n, batch, out)``."""
+    def forward(self, x: th.Tensor, members: th.Tensor | None = None) -> th.Tensor:
+        """
+        ``x``: ``(batch, in)`` (the same input for every member) or ``(n, batch, in)``; returns ``(n, batch, out)``.
+        ``members``: indices of the members to evaluate (all by default); ``n`` is then their number.
+        """
+        weight, bias = (self.weight, self.bias) if members is None else (self.weight[members], self.bias[members])
         if x.dim() == 2:
-            return th.matmul(x, self.weight) + self.bias
-        return th.baddbmm(self.bias, x, self.weight)
+            return th.matmul(x, weight) + bias
+        return th.baddbmm(bias, x, weight)
 
     def member(self, index: int, x: th.Tensor) -> th.Tensor:
         """Member ``index`` alone, ``(batch, in) -> (batch, out)``."""
@@ -97,11 +101,11 @@ class EnsembleCritic(ContinuousCritic):
             features = self.extract_features(obs, self.features_extractor)
         return th.cat([features, actions], dim=1)
 
-    def _stacked(self, x: th.Tensor) -> th.Tensor:
+    def _stacked(self, x: th.Tensor, members: th.Tensor | None = None) -> th.Tensor:
         *hidden, last = self.layers  # unpacked, not sliced: slicing a ModuleList builds a new one per call
         for layer in hidden:
-            x = self.activation(layer(x))
-        return last(x)  # (n, batch, 1)
+            x = self.activation(layer(x, members))
+        return last(x, members)  # (n, batch, 1)
 
     def _member(self, index: int, x: th.Tensor) -> th.Tensor:
         *hidden, last = self.layers
@@ -109,10 +113,10 @@ class EnsembleCritic(ContinuousCritic):
             x = self.activation(layer.member(index, x))  # type: ignore[operator]
         return last.member(index, x)  # type: ignore[operator]
 
-    def all_q(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        """Every member's ``Q_i(s, a)``: ``(n_critics, batch)``."""
+    def all_q(self, obs: th.Tensor, actions: th.Tensor, members: th.Tensor | None = None) -> th.Tensor:
+        """Every member's ``Q_i(s, a)``: ``(n_critics, batch)``; only those indexed by ``members`` if given."""
         grad = th.is_grad_enabled() and not self.share_features_extractor
-        return self._stacked(self._q_input(obs, actions, grad)).squeeze(-1)
+        return self._stacked(self._q_input(obs, actions, grad), members).squeeze(-1)
 
     def forward(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, ...]:
         # the features extractor learns from the policy loss only when it is shared with the actor (as SB3's)

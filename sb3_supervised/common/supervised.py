@@ -22,7 +22,7 @@ from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
-from sb3_supervised.common.arbitration import advantage_lower_bound, ensemble_q, subset_min, supervisor_weight
+from sb3_supervised.common.arbitration import advantage_lower_bound, ensemble_q, supervisor_weight, target_min
 from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
 from sb3_supervised.common.buffers import (
     SupervisedDictReplayBuffer,
@@ -544,9 +544,7 @@ class SupervisedMixin(_MixedInto):
                     next_weight = supervisor_weight(k, trusted)
                 next_combined = blend(next_weight, data.next_supervisor_actions, next_learner)  # type: ignore[union-attr]
                 next_actions = (next_combined + noise).clamp(-1, 1)
-                next_q_values = subset_min(
-                    th.cat(self.critic_target(data.next_observations, next_actions), dim=1), self.target_subset
-                )
+                next_q_values = target_min(self.critic_target, data.next_observations, next_actions, self.target_subset)
                 # y = r + γ (1 - d) min_i Q'_i(s', clip(k μ_s(s') + (1 - k) μ_a'(s') + ε))
                 target_q_values = data.rewards + (1 - data.dones) * discounts * next_q_values
 
