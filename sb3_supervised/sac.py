@@ -138,6 +138,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         arbitration_margin: float | None = None,
         arbitration_default: str | None = None,
         release_confident: bool | None = None,
+        release_margin: float | None = None,
         ensemble_size: int | None = None,
         target_subset: int | None = None,
         stats_window_size: int = 100,
@@ -210,6 +211,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             arbitration_margin=arbitration_margin,
             arbitration_default=arbitration_default,
             release_confident=release_confident,
+            release_margin=release_margin,
             ensemble_size=ensemble_size,
             target_subset=target_subset,
         )

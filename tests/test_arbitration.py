@@ -78,6 +78,9 @@ def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
     # imitation is released only where the learner is surely better, whoever acts where the ensemble is unsure
     released = model.learner_surely_better(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
     assert released.tolist() == [True, False, False]
+    model.release_margin = 0.0  # the ensemble's mean: state 1's mean advantage is positive
+    released = model.learner_surely_better(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
+    assert released.tolist() == [True, True, False]
 
 
 @pytest.mark.parametrize("algo", [SupervisedTD3, SupervisedSAC])

@@ -97,6 +97,11 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "(the supervisor only where surely better)",
     ),
     "release_confident": Keyword(None, "no imitation on the states where the ensemble is confident the learner is better"),
+    "release_margin": Keyword(
+        None,
+        "confident, for the release: mean advantage minus this many ensemble standard deviations above 0 "
+        "(None: ``arbitration_margin``; 0: the ensemble's mean, a Q-filter over the ensemble)",
+    ),
     "ensemble_size": Keyword(None, "critics in the ensemble (sets ``policy_kwargs['n_critics']`` at construction)"),
     "target_subset": Keyword(None, "the critic target's min over this many members drawn at random (REDQ); None: all"),
 }

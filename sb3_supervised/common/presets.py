@@ -52,6 +52,7 @@ MECHANISMS = (
     "arbitration_margin",
     "arbitration_default",
     "release_confident",
+    "release_margin",
     "ensemble_size",
     "target_subset",
 )
@@ -72,6 +73,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "arbitration_margin": 1.0,
         "arbitration_default": "supervisor",
         "release_confident": False,
+        "release_margin": None,
         "ensemble_size": None,
         "target_subset": None,
     },
@@ -94,6 +96,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "arbitration_margin": 1.0,
         "arbitration_default": "supervisor",
         "release_confident": False,
+        "release_margin": None,
         "ensemble_size": None,
         "target_subset": None,
     },
@@ -108,6 +111,7 @@ PRESETS["arbitrated"] = {
     "arbitration_margin": 1.0,
     "arbitration_default": "supervisor",
     "release_confident": True,
+    "release_margin": None,
     "ensemble_size": 5,
     "target_subset": 2,
 }

@@ -104,6 +104,7 @@ class SupervisedMixin(_MixedInto):
     arbitration_margin: float
     arbitration_default: str
     release_confident: bool
+    release_margin: float | None
     ensemble_size: int | None
     target_subset: int | None
 
@@ -442,10 +443,13 @@ class SupervisedMixin(_MixedInto):
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
     ) -> th.Tensor:
         """
-        Where imitation is released (``release_confident``): the lower bound of the learner's advantage is above 0,
-        whoever acts where the ensemble is unsure (imitation is kept wherever it is unsure).
+        Where imitation is released (``release_confident``): ``mean_i D_i - release_margin * std_i D_i > 0``
+        (``release_margin`` None: ``arbitration_margin``), whoever acts where the ensemble is unsure.
         """
-        return self.advantage_bounds(obs, supervisor_action, learner_action)[0] > 0
+        lower_bound, disagreement = self.advantage_bounds(obs, supervisor_action, learner_action)
+        if self.release_margin is None:
+            return lower_bound > 0
+        return lower_bound + (self.arbitration_margin - self.release_margin) * disagreement > 0  # mean - release_margin * std
 
     def _store_transition(
         self,
