@@ -119,6 +119,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         use_pioneer: bool = True,
         pioneer_gradient_steps: int = 50,
         pioneer_batch_size: int = 256,
+        pioneer_learning_rate: float | None = None,
         pioneer_buffer_size: int = 50_000,
         pioneer_threshold: float | None = None,
         pioneer_target: str = "buffer",
@@ -192,6 +193,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             use_pioneer=use_pioneer,
             pioneer_gradient_steps=pioneer_gradient_steps,
             pioneer_batch_size=pioneer_batch_size,
+            pioneer_learning_rate=pioneer_learning_rate,
             pioneer_buffer_size=pioneer_buffer_size,
             pioneer_threshold=pioneer_threshold,
             pioneer_target=pioneer_target,
@@ -224,8 +226,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         optimizers = [self.actor.optimizer, self.critic.optimizer]
         if self.ent_coef_optimizer is not None:
             optimizers += [self.ent_coef_optimizer]
-        if self.pioneer is not None:
-            optimizers.append(self.pioneer.optimizer)
+        optimizers += self._pioneer_optimizers()
         self._update_learning_rate(optimizers)
         k, imitation_coef = self.k, self.imitation_lambda
         ent_coef_losses, ent_coefs, actor_losses, critic_losses, imitation_losses = [], [], [], [], []

@@ -50,6 +50,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=120)
     parser.add_argument("--target", default="buffer", choices=["buffer", "executed", "current_blend"])
     parser.add_argument("--gradient-steps", type=int, default=50, help="pioneer_gradient_steps")
+    parser.add_argument("--pioneer-lr", type=float, default=None, help="pioneer_learning_rate (default: the actor's)")
     parser.add_argument("--supervisor", default="builtin:lunar_lander_ddpg")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="pioneer_handovers.csv")
@@ -57,7 +58,12 @@ def main() -> None:
     th.set_num_threads(1)
     experiment = EXPERIMENTS["lunar_net"]  # the experiments' settings: 64 x 64, the zoo's DDPG values, 6 % every 4
     paper = experiment.methods["paper"]
-    kwargs = {**paper.kwargs, "pioneer_target": args.target, "pioneer_gradient_steps": args.gradient_steps}
+    kwargs = {
+        **paper.kwargs,
+        "pioneer_target": args.target,
+        "pioneer_gradient_steps": args.gradient_steps,
+        "pioneer_learning_rate": args.pioneer_lr,
+    }
     model = make_model(experiment, dataclasses.replace(paper, supervisor=args.supervisor, kwargs=kwargs), args.seed)
     probe = HandoverProbe(args.episodes)
     rows: list[dict[str, float]] = []
@@ -104,7 +110,10 @@ def main() -> None:
         writer = csv.DictWriter(file, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    print(f"target={args.target} gradient_steps={args.gradient_steps} supervisor={args.supervisor} seed={args.seed}")
+    print(
+        f"target={args.target} gradient_steps={args.gradient_steps} pioneer_lr={args.pioneer_lr} "
+        f"supervisor={args.supervisor} seed={args.seed}"
+    )
     print(
         "| episode | k after | R_p transitions | R_p mean k | R_p age (episodes) | fit loss first | last | jump "
         "| jump without pioneer |"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from sb3_supervised import SupervisedDDPG
+from sb3_supervised import SupervisedDDPG, SupervisedSAC
 from sb3_supervised.common.blend import blend
 from sb3_supervised.common.pioneer import PioneerBuffer
 
@@ -119,3 +119,22 @@ def test_current_blend_target_makes_the_next_blend_the_current_one():
 def test_pioneer_target_is_checked():
     with pytest.raises(ValueError, match="pioneer_target must be one of"):
         noisy_model(pioneer_target="best")
+
+
+@pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedSAC])
+def test_pioneer_learning_rate_is_its_own_or_the_actors(algo, tmp_path):
+    def schedule(progress: float) -> float:
+        return 1e-3 * progress  # the actor's rate falls as training goes
+
+    kwargs = {**TINY, "learning_rate": schedule, "failure": "terminated", "k_decay": 0.0, "seed": 0}
+    model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, pioneer_learning_rate=3e-5, **kwargs)
+    model.learn(60)
+    actor_lr = model.actor.optimizer.param_groups[0]["lr"]
+    assert actor_lr < 1e-3 and model.pioneer.optimizer.param_groups[0]["lr"] == 3e-5
+    model.save(tmp_path / "model")
+    loaded = algo.load(tmp_path / "model", env=FixedLengthEnv(), supervisor=half_supervisor, pioneer_learning_rate=1e-5)
+    loaded.learn(20, reset_num_timesteps=False)
+    assert loaded.pioneer.optimizer.param_groups[0]["lr"] == 1e-5
+    follows = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **kwargs)
+    follows.learn(60)
+    assert follows.pioneer.optimizer.param_groups[0]["lr"] == follows.actor.optimizer.param_groups[0]["lr"] < 1e-3

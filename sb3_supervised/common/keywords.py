@@ -44,6 +44,7 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "use_pioneer": Keyword(True, "train a pioneer and hand over to it when ``k`` drops"),
     "pioneer_gradient_steps": Keyword(50, "pioneer gradient steps in its fit before each decay of ``k``"),
     "pioneer_batch_size": Keyword(256, "minibatch size of the pioneer's fit"),
+    "pioneer_learning_rate": Keyword(None, "the pioneer's own (constant) learning rate; None: the actor's, schedule included"),
     "pioneer_buffer_size": Keyword(50_000, "transitions kept in the pioneer buffer ``R_p``"),
     "pioneer_threshold": Keyword(
         None, "initial return threshold ``r_p`` of ``R_p`` (None: accept every episode until it is full)"

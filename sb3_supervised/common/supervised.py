@@ -17,7 +17,7 @@ from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
-from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.common.utils import polyak_update, update_learning_rate
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
@@ -85,6 +85,7 @@ class SupervisedMixin(_MixedInto):
     use_pioneer: bool
     pioneer_gradient_steps: int
     pioneer_batch_size: int
+    pioneer_learning_rate: float | None
     pioneer_buffer_size: int
     pioneer_threshold: float | None
     pioneer_target: str
@@ -215,7 +216,7 @@ class SupervisedMixin(_MixedInto):
             self.pioneer = self.policy.make_actor(features_extractor=None)
             self.pioneer.load_state_dict(self.actor.state_dict())
             self.pioneer.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]
-                self.pioneer.parameters(), lr=self.lr_schedule(1), **self.policy.optimizer_kwargs
+                self.pioneer.parameters(), lr=self.pioneer_learning_rate or self.lr_schedule(1), **self.policy.optimizer_kwargs
             )
             self.pioneer.set_training_mode(False)
         spec = self.supervisor if self.supervisor is not None else self.supervisor_spec
@@ -524,13 +525,19 @@ class SupervisedMixin(_MixedInto):
             self.running_episodes = RunningEpisodes(self.n_envs)  # episodes in progress were cut off by the reset
         return result
 
+    def _pioneer_optimizers(self) -> list[th.optim.Optimizer]:
+        """The pioneer's optimizer where it follows the actor's learning rate; with its own it is set here instead."""
+        if self.pioneer is None:
+            return []
+        if self.pioneer_learning_rate is None:
+            return [self.pioneer.optimizer]
+        update_learning_rate(self.pioneer.optimizer, self.pioneer_learning_rate)
+        return []
+
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """TD3's update with the combined policy in the critic target and in the actor loss."""
         self.policy.set_training_mode(True)
-        optimizers = [self.actor.optimizer, self.critic.optimizer]
-        if self.pioneer is not None:
-            optimizers.append(self.pioneer.optimizer)
-        self._update_learning_rate(optimizers)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer, *self._pioneer_optimizers()])
         k, imitation_coef = self.k, self.imitation_lambda
         actor_losses, critic_losses, imitation_losses = [], [], []
         for _ in range(gradient_steps):
