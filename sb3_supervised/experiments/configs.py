@@ -49,49 +49,56 @@ def _faster(schedule: dict[str, Any]) -> dict[str, Any]:
     return {**schedule, "k_decay_every": max(1, schedule["k_decay_every"] // 2)}
 
 
+# the per-state arbitration (issue "safe and better"): name -> (what the label adds, keywords over the preset)
+_LEARNER = {"arbitration_default": "learner"}
+ARBITRATION_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "arbitrated": ("", {}),
+    "arbitrated_learner": (", learner acts unless surely worse", _LEARNER),
+    "arbitrated_learner_fast": (", learner acts unless surely worse, k - 6 % every 2 episodes", {**_LEARNER, "faster": True}),
+    "arbitrated_learner_fast_mean": (
+        ", learner acts unless surely worse, imitation released where the ensemble's mean prefers it, "
+        "k - 6 % every 2 episodes",
+        {**_LEARNER, "release_margin": 0.0, "faster": True},
+    ),
+    "arbitrated_learner_fast_liberal": (
+        ", learner acts unless surely worse, imitation released unless the supervisor is surely better, "
+        "k - 6 % every 2 episodes",
+        {**_LEARNER, "release_margin": -1.0, "faster": True},
+    ),
+    "arbitrated_learner_fast_fade": (
+        ", learner acts unless surely worse, imitation floor fading below k = 0.5, k - 6 % every 2 episodes",
+        {**_LEARNER, "imitation_release_k": 0.5, "faster": True},
+    ),
+}
+
+
+def _arbitrated(supervisor: str, quality: str, schedule: dict[str, Any], suffix: str = "") -> list[Method]:
+    """``preset="arbitrated"`` on TD3 with 5 critics, one row per entry of ``ARBITRATION_VARIANTS``."""
+    methods = []
+    for name, (label, kwargs) in ARBITRATION_VARIANTS.items():
+        kwargs = dict(kwargs)
+        rows_schedule = _faster(schedule) if kwargs.pop("faster", False) else schedule
+        methods.append(
+            _supervised(
+                name + suffix,
+                f"arbitrated (TD3, 5 critics){label}: {quality} supervisor",
+                supervisor,
+                preset="arbitrated",
+                algo="SupervisedTD3",
+                **kwargs,
+                **rows_schedule,
+            )
+        )
+    return methods
+
+
 def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str = "good") -> dict[str, Method]:
     """``quality`` names the main supervisor in the labels (HalfCheetah's only one is a weak TD3)."""
     methods = [
         Method("ddpg", "DDPG (no supervisor)", "DDPG"),
         Method("td3", "TD3 (no supervisor)", "TD3"),
         Method("supervisor", f"{quality} supervisor alone", None, good),
-        _supervised(
-            "arbitrated",
-            f"arbitrated (TD3, 5 critics): {quality} supervisor",
-            good,
-            preset="arbitrated",
-            algo="SupervisedTD3",
-            **schedule,
-        ),
-        _supervised(
-            "arbitrated_learner",
-            f"arbitrated, learner acts unless surely worse: {quality} supervisor",
-            good,
-            preset="arbitrated",
-            algo="SupervisedTD3",
-            arbitration_default="learner",
-            **schedule,
-        ),
-        _supervised(
-            "arbitrated_learner_fast",
-            f"arbitrated, learner acts unless surely worse, k - 6 % every 2 episodes: {quality} supervisor",
-            good,
-            preset="arbitrated",
-            algo="SupervisedTD3",
-            arbitration_default="learner",
-            **_faster(schedule),
-        ),
-        _supervised(
-            "arbitrated_learner_fast_mean",
-            f"arbitrated, learner acts unless surely worse, imitation released where the ensemble's mean prefers it, "
-            f"k - 6 % every 2 episodes: {quality} supervisor",
-            good,
-            preset="arbitrated",
-            algo="SupervisedTD3",
-            arbitration_default="learner",
-            release_margin=0.0,
-            **_faster(schedule),
-        ),
+        *_arbitrated(good, quality, schedule),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
         Method("residual", f"residual RL (TD3) on the {quality} supervisor", "ResidualTD3", good),
@@ -163,43 +170,7 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
     if weak is not None:
         methods += [
             Method("weak_supervisor", "weak supervisor alone", None, weak),
-            _supervised(
-                "arbitrated_weak",
-                "arbitrated (TD3, 5 critics): weak supervisor",
-                weak,
-                preset="arbitrated",
-                algo="SupervisedTD3",
-                **schedule,
-            ),
-            _supervised(
-                "arbitrated_learner_weak",
-                "arbitrated, learner acts unless surely worse: weak supervisor",
-                weak,
-                preset="arbitrated",
-                algo="SupervisedTD3",
-                arbitration_default="learner",
-                **schedule,
-            ),
-            _supervised(
-                "arbitrated_learner_fast_weak",
-                "arbitrated, learner acts unless surely worse, k - 6 % every 2 episodes: weak supervisor",
-                weak,
-                preset="arbitrated",
-                algo="SupervisedTD3",
-                arbitration_default="learner",
-                **_faster(schedule),
-            ),
-            _supervised(
-                "arbitrated_learner_fast_mean_weak",
-                "arbitrated, learner acts unless surely worse, imitation released where the ensemble's mean prefers it, "
-                "k - 6 % every 2 episodes: weak supervisor",
-                weak,
-                preset="arbitrated",
-                algo="SupervisedTD3",
-                arbitration_default="learner",
-                release_margin=0.0,
-                **_faster(schedule),
-            ),
+            *_arbitrated(weak, "weak", schedule, suffix="_weak"),
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
             Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
             _supervised("paper_weak", "paper: weak supervisor + pioneer", weak, **schedule),
@@ -223,24 +194,8 @@ def _groups(methods: dict[str, Method]) -> dict[str, list[str]]:
     safe: list[str] = [m for m in ("safe", "safe_no_pioneer", "safe_weak") if m in methods]
     ablation = ["paper"] + [m for m in methods if m.startswith("paper+")] + ["safe", "safe+fallback", "safe_td3"]
     pioneer = ["paper", "paper_no_pioneer", "paper+executed", "paper+distill", "safe", "safe_no_pioneer", "safe+distill"]
-    peers: list[str] = [
-        m
-        for m in (
-            "arbitrated",
-            "arbitrated_learner",
-            "arbitrated_learner_fast",
-            "arbitrated_learner_fast_mean",
-            "jsrl",
-            "residual",
-            "arbitrated_weak",
-            "arbitrated_learner_weak",
-            "arbitrated_learner_fast_weak",
-            "arbitrated_learner_fast_mean_weak",
-            "jsrl_weak",
-            "residual_weak",
-        )
-        if m in methods
-    ]
+    arbitrated = [name + suffix for suffix in ("", "_weak") for name in ARBITRATION_VARIANTS]
+    peers: list[str] = [m for m in (*arbitrated, "jsrl", "residual", "jsrl_weak", "residual_weak") if m in methods]
     groups: dict[str, list[str]] = {
         "reproduce": paper,
         "handover": safe,
