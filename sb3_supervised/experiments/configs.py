@@ -54,6 +54,10 @@ _LEARNER = {"arbitration_default": "learner"}
 ARBITRATION_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "arbitrated": ("", {}),
     "arbitrated_learner": (", learner acts unless surely worse", _LEARNER),
+    "arbitrated_learner_liberal": (
+        ", learner acts unless surely worse, imitation released unless the supervisor is surely better",
+        {**_LEARNER, "release_margin": -1.0},
+    ),
     "arbitrated_learner_fast": (", learner acts unless surely worse, k - 6 % every 2 episodes", {**_LEARNER, "faster": True}),
     "arbitrated_learner_fast_mean": (
         ", learner acts unless surely worse, imitation released where the ensemble's mean prefers it, "
