@@ -113,6 +113,7 @@ def test_arbitrated_preset_trains_and_logs(tmp_path):
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5, k_decay=0.1, k_decay_every=2,
                           failure="negative_return", seed=0, **{**TINY, "preset": "arbitrated"})  # fmt: skip
     assert (model.arbitration, model.release_confident, model.q_filter, model.target_subset) == (True, True, False, 2)
+    assert model.arbitration_default == "learner" and model.release_margin is None
     assert len(model.critic.q_networks) == 5
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(60, log_interval=1)

@@ -103,13 +103,15 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-# the safe preset with the per-state arbitration of common/arbitration.py (issue: "safe and better"); not yet measured
+# the safe preset with the per-state arbitration of common/arbitration.py (issue: "safe and better"). The learner acts
+# where the ensemble is unsure: with the supervisor acting there, a good supervisor kept half of every action at k = 0.01
+# and a weak one crashed more than alone (README, "Per-state arbitration")
 PRESETS["arbitrated"] = {
     **PRESETS["safe"],
     "q_filter": False,
     "arbitration": True,
     "arbitration_margin": 1.0,
-    "arbitration_default": "supervisor",
+    "arbitration_default": "learner",
     "release_confident": True,
     "release_margin": None,
     "ensemble_size": 5,

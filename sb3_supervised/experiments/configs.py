@@ -52,7 +52,7 @@ def _faster(schedule: dict[str, Any]) -> dict[str, Any]:
 # the per-state arbitration (issue "safe and better"): name -> (what the label adds, keywords over the preset)
 _LEARNER = {"arbitration_default": "learner"}
 ARBITRATION_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "arbitrated": ("", {}),
+    "arbitrated": (", supervisor acts unless the learner is surely better", {"arbitration_default": "supervisor"}),
     "arbitrated_learner": (", learner acts unless surely worse", _LEARNER),
     "arbitrated_learner_liberal": (
         ", learner acts unless surely worse, imitation released unless the supervisor is surely better",
