@@ -49,28 +49,25 @@ def _faster(schedule: dict[str, Any]) -> dict[str, Any]:
     return {**schedule, "k_decay_every": max(1, schedule["k_decay_every"] // 2)}
 
 
-# the per-state arbitration (issue "safe and better"): name -> (what the label adds, keywords over the preset)
+# the per-state arbitration (issue "safe and better", TD3 with 5 critics): name -> (label, keywords over the preset);
+# "unsure": who acts where the ensemble is unsure (arbitration_default)
 _LEARNER = {"arbitration_default": "learner"}
 ARBITRATION_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "arbitrated": (", supervisor acts unless the learner is surely better", {"arbitration_default": "supervisor"}),
-    "arbitrated_learner": (", learner acts unless surely worse", _LEARNER),
-    "arbitrated_learner_liberal": (
-        ", learner acts unless surely worse, imitation released unless the supervisor is surely better",
-        {**_LEARNER, "release_margin": -1.0},
-    ),
-    "arbitrated_learner_fast": (", learner acts unless surely worse, k - 6 % every 2 episodes", {**_LEARNER, "faster": True}),
+    "arbitrated": ("unsure: supervisor", {"arbitration_default": "supervisor"}),
+    "arbitrated_learner": ("unsure: learner", _LEARNER),
+    # release of imitation: strict (default, LB > 0), "mean" (mean D > 0), "liberal" (unless the supervisor is surely better)
+    "arbitrated_learner_liberal": ("unsure: learner, liberal release", {**_LEARNER, "release_margin": -1.0}),
+    "arbitrated_learner_fast": ("unsure: learner, k every 2 ep", {**_LEARNER, "faster": True}),
     "arbitrated_learner_fast_mean": (
-        ", learner acts unless surely worse, imitation released where the ensemble's mean prefers it, "
-        "k - 6 % every 2 episodes",
+        "unsure: learner, mean release, k every 2 ep",
         {**_LEARNER, "release_margin": 0.0, "faster": True},
     ),
     "arbitrated_learner_fast_liberal": (
-        ", learner acts unless surely worse, imitation released unless the supervisor is surely better, "
-        "k - 6 % every 2 episodes",
+        "unsure: learner, liberal release, k every 2 ep",
         {**_LEARNER, "release_margin": -1.0, "faster": True},
     ),
     "arbitrated_learner_fast_fade": (
-        ", learner acts unless surely worse, imitation floor fading below k = 0.5, k - 6 % every 2 episodes",
+        "unsure: learner, floor fades below k = 0.5, k every 2 ep",
         {**_LEARNER, "imitation_release_k": 0.5, "faster": True},
     ),
 }
@@ -85,7 +82,7 @@ def _arbitrated(supervisor: str, quality: str, schedule: dict[str, Any], suffix:
         methods.append(
             _supervised(
                 name + suffix,
-                f"arbitrated (TD3, 5 critics){label}: {quality} supervisor",
+                f"arbitrated ({label}): {quality} supervisor",
                 supervisor,
                 preset="arbitrated",
                 algo="SupervisedTD3",
