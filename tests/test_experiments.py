@@ -205,3 +205,20 @@ def test_cube_off_the_table_is_a_cost():
     assert env.step(np.zeros(3, np.float32))[4]["cost"] == 0.0
     env.unwrapped.sim.set_base_pose("object", np.array([0.0, 0.0, -0.3]), np.array([0.0, 0.0, 0.0, 1.0]))
     assert env.step(np.zeros(3, np.float32))[4]["cost"] == 1.0
+
+
+def test_arbitrated_runs_get_a_share_figure(tmp_path):
+    from sb3_supervised.experiments.report import arbitrated
+
+    experiment = EXPERIMENTS["lunar"]
+    assert arbitrated(experiment, ["safe", "arbitrated_learner_fast", "arbitrated_weak", "jsrl"]) == [
+        "arbitrated_learner_fast",
+        "arbitrated_weak",
+    ]
+    for method in ("safe", "arbitrated_learner_fast"):
+        folder = tmp_path / "lunar" / method
+        folder.mkdir(parents=True)
+        _run([100.0] * 20, list(np.linspace(1, 0, 20))).assign(supervisor_share=0.5).to_csv(folder / "seed0.csv", index=False)
+    assert "share.png" not in write_report(experiment, ["safe"], tmp_path, name="plain")
+    markdown = write_report(experiment, ["safe", "arbitrated_learner_fast"], tmp_path, name="arb")
+    assert "![supervisor's share](arb_share.png)" in markdown and (tmp_path / "lunar" / "arb_share.png").exists()
