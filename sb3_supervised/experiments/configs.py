@@ -158,6 +158,15 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         ),
         _supervised("paper+td3", "paper on TD3 (twin critics)", good, algo="SupervisedTD3", **schedule),
         _supervised("safe_td3", "safe default on TD3", good, preset="safe", algo="SupervisedTD3", **schedule),
+        # the control for the arbitration rows: the same TD3 and schedule, one global k, no ensemble
+        _supervised(
+            "safe_td3_fast",
+            f"safe default on TD3, k every 2 ep: {quality} supervisor",
+            good,
+            preset="safe",
+            algo="SupervisedTD3",
+            **_faster(schedule),
+        ),
         _supervised(
             "safe+fallback",
             "safe + critic burn-in + fallback 0.3",

@@ -253,7 +253,7 @@ def _share_curves(experiment: Experiment, methods: list[str], out: Path, path: P
         bottom.plot(episodes, share, color=color)
         bottom.plot(episodes, np.mean([df["k"].to_numpy()[:n] for df, _ in runs], axis=0), color=color, linestyle=":")
     top.axhline(experiment.success, color="grey", linewidth=0.8, linestyle="--")
-    top.set_ylabel("return (10-ep average; mean, band: seeds' range)")
+    top.set_ylabel("return (10-ep average)")
     top.legend(fontsize=7, loc="lower right")
     top.set_title(title)
     bottom.axhline(K_DONE, color="grey", linewidth=0.8, linestyle="--")
