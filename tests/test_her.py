@@ -78,3 +78,36 @@ def test_her_at_k_zero_is_sb3(ours, theirs):
     model.learn(80)
     for name, value in reference.policy.state_dict().items():
         assert th.equal(value, model.policy.state_dict()[name]), name
+
+
+@pytest.mark.parametrize("algo", [SupervisedTD3, SupervisedSAC])
+def test_prefill_and_pretrain_from_logged_dict_episodes(algo):
+    """A robot-arm user's path: log the scripted controller's episodes, prefill the HER buffer, clone, then learn."""
+    env, log = PointGoalEnv(), {key: [] for key in ("obs", "actions", "rewards", "next_obs", "terminated", "truncated")}
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            action = to_goal({key: value[None] for key, value in obs.items()})[0]
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            for key, value in zip(log, (obs, action, reward, next_obs, terminated, truncated), strict=True):
+                log[key].append(value)
+            obs, done = next_obs, terminated or truncated
+    stacked = {key: np.stack([o[key] for o in log["obs"]]) for key in log["obs"][0]}
+    next_stacked = {key: np.stack([o[key] for o in log["next_obs"]]) for key in log["next_obs"][0]}
+    kwargs = {**SMALL, "policy_kwargs": dict(net_arch=[64, 64])}  # room enough to clone the controller
+    model = algo("MultiInputPolicy", PointGoalEnv(), supervisor=to_goal, seed=0, **kwargs, **HER)
+    n = len(log["rewards"])
+    model.prefill_replay_buffer(stacked, np.array(log["actions"]), np.array(log["rewards"]), next_stacked,
+                                np.array(log["terminated"]), np.array(log["truncated"]))  # fmt: skip
+    assert model.replay_buffer.pos == n
+    np.testing.assert_allclose(model.replay_buffer.supervisor_actions[:n, 0], to_goal(stacked), atol=1e-6)
+
+    def error() -> float:
+        return float(np.abs(model.predict(stacked, deterministic=True)[0] - to_goal(stacked)).mean())
+
+    before = error()
+    model.pretrain_actor(300)
+    after = error()
+    assert after < 0.5 * before
+    model.learn(40)

@@ -46,6 +46,14 @@ def flatten_rows(obs: Observations, space: spaces.Space) -> Observations:
     return np.asarray(obs).reshape(-1, *space.shape)  # type: ignore[misc]
 
 
+def in_rows(obs: Observations, rows: tuple[int, ...], space: spaces.Space) -> Observations:
+    """A flat batch ``(N, *shape)`` as ``(*rows, *shape)``, per key for a Dict space (``N`` = the product of ``rows``)."""
+    if isinstance(space, spaces.Dict):
+        assert isinstance(obs, dict), f"a Dict observation space needs a dict of arrays, got {type(obs).__name__}"
+        return {key: np.asarray(obs[key]).reshape(*rows, *space[key].shape) for key in space.spaces}  # type: ignore[misc]
+    return np.asarray(obs).reshape(*rows, *space.shape)  # type: ignore[misc]
+
+
 def to_tensor(obs: Observations, device: th.device | str) -> th.Tensor | dict[str, th.Tensor]:
     """Float tensors on ``device`` (SB3's ``obs_as_tensor``)."""
     tensor = obs_as_tensor(obs, th.device(device))  # type: ignore[arg-type]

@@ -32,7 +32,7 @@ from sb3_supervised.common.buffers import (
 )
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
-from sb3_supervised.common.observations import batch_size, stack, to_tensor
+from sb3_supervised.common.observations import Observations, batch_size, in_rows, stack, to_tensor
 from sb3_supervised.common.pioneer import PIONEER_TARGETS, PioneerBuffer, PioneerFit, mean_action, train_pioneer
 from sb3_supervised.common.presets import MECHANISMS, resolve_preset
 from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
@@ -295,10 +295,10 @@ class SupervisedMixin(_MixedInto):
 
     def prefill_replay_buffer(
         self,
-        observations: np.ndarray,
+        observations: Observations,
         actions: np.ndarray,
         rewards: np.ndarray,
-        next_observations: np.ndarray,
+        next_observations: Observations,
         terminated: np.ndarray,
         truncated: np.ndarray | None = None,
     ) -> None:
@@ -308,14 +308,14 @@ class SupervisedMixin(_MixedInto):
         ``mu_s`` at ``s`` and ``s'`` is computed in one batched supervisor call; with several envs the
         transitions fill the buffer ``n_envs`` at a time.
 
-        :param observations: raw observations ``(N, *obs_shape)``
+        :param observations: raw observations ``(N, *obs_shape)``, or a dict of them for a Dict observation space
         :param actions: the actions executed, in the env's units ``(N, *action_shape)``
         :param rewards: ``(N,)``
         :param next_observations: raw next observations (the terminal one where an episode ended)
         :param terminated: ``(N,)``: the episode ended by the task (no bootstrap)
         :param truncated: ``(N,)``: the episode was cut by a time limit (bootstrapped), default none
         """
-        n = len(observations)
+        n = len(rewards)
         if n % self.n_envs != 0:
             raise ValueError(f"prefill_replay_buffer needs a multiple of n_envs = {self.n_envs} transitions, got {n}")
         truncated = np.zeros(n, dtype=bool) if truncated is None else np.asarray(truncated, dtype=bool)
@@ -325,8 +325,8 @@ class SupervisedMixin(_MixedInto):
             [{"TimeLimit.truncated": bool(truncated[i * self.n_envs + j])} for j in range(self.n_envs)] for i in range(rows[0])
         ]
         self.replay_buffer.extend(  # type: ignore[union-attr]
-            np.asarray(observations).reshape(*rows, *self.observation_space.shape),  # type: ignore[misc]
-            np.asarray(next_observations).reshape(*rows, *self.observation_space.shape),  # type: ignore[misc]
+            in_rows(observations, rows, self.observation_space),
+            in_rows(next_observations, rows, self.observation_space),
             self.policy.scale_action(np.asarray(actions).reshape(*rows, -1)),
             np.asarray(rewards, dtype=np.float32).reshape(rows),
             done.reshape(rows),
