@@ -222,3 +222,33 @@ def test_arbitrated_runs_get_a_share_figure(tmp_path):
     assert "share.png" not in write_report(experiment, ["safe"], tmp_path, name="plain")
     markdown = write_report(experiment, ["safe", "arbitrated_learner_fast"], tmp_path, name="arb")
     assert "![supervisor's share](arb_share.png)" in markdown and (tmp_path / "lunar" / "arb_share.png").exists()
+
+
+def test_demonstrations_are_logged_supervisor_episodes_in_the_buffer_before_training(tmp_path, monkeypatch):
+    import dataclasses
+
+    from sb3_supervised.experiments import runner
+    from sb3_supervised.experiments.configs import Method
+
+    lunar = EXPERIMENTS["lunar"]
+    method = Method(
+        "demo", "demo", "SupervisedTD3", "builtin:lunar_lander", {"preset": "safe"}, demonstrations=2, pretrain_steps=5
+    )
+    model = runner.make_model(lunar, method, seed=0)
+    env = runner._base_env(lunar)
+    transitions, episodes = runner.supervisor_episodes(env, model.supervisor, 2, seed=20_000)
+    n = sum(episode["length"] for episode in episodes)
+    assert len(transitions["rewards"]) == n and transitions["terminated"][-1] | transitions["truncated"][-1]
+    assert transitions["rewards"].sum() == pytest.approx(sum(episode["ret"] for episode in episodes), rel=1e-5)
+    cloned = []
+    monkeypatch.setattr(type(model), "pretrain_actor", lambda self, steps, batch_size=None: cloned.append(steps) or 0.0)
+    runner.demonstrate(model, lunar, method, seed=0)  # the same seed: the same two episodes
+    assert model.replay_buffer.pos == n and cloned == [5] and model.num_timesteps == 0
+    np.testing.assert_allclose(model.replay_buffer.observations[:n, 0], transitions["observations"])
+    # the runner calls it before learn(); the training episodes it records are the env's own
+    experiment = dataclasses.replace(lunar, methods={**lunar.methods, "demo": method})
+    monkeypatch.setitem(EXPERIMENTS, "lunar", experiment)
+    calls = []
+    monkeypatch.setattr(runner, "demonstrate", lambda *args: calls.append(args[2].name))
+    runner.run_one("lunar", "demo", seed=0, episodes=1, out=str(tmp_path), progress_bar=False)
+    assert calls == ["demo"] and len(pd.read_csv(tmp_path / "lunar" / "demo" / "seed0.csv")) == 1

@@ -19,6 +19,8 @@ class Method:
     algo: str | None = "SupervisedDDPG"
     supervisor: str | None = None
     kwargs: dict[str, Any] = field(default_factory=dict)
+    demonstrations: int = 0  # logged supervisor episodes put in the replay buffer before training (not counted)
+    pretrain_steps: int = 0  # then this many steps of behaviour cloning on them (``pretrain_actor``)
 
 
 @dataclass(frozen=True)
@@ -310,6 +312,16 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         _supervised("safe_td3", "safe default on TD3 + HER: scripted push", push, "safe", "SupervisedTD3", **schedule),
         _supervised("safe_sac", "safe default on SAC + HER: scripted push", push, "safe", "SupervisedSAC", **schedule),
         _supervised("paper_td3", "paper on TD3 + HER: scripted push", push, algo="SupervisedTD3", **schedule),
+        # demonstrations first: 50 logged pushes in the HER buffer, the actor cloned on them, then the schedule
+        Method(
+            "safe_td3_demo",
+            "safe default on TD3 + HER, 50 logged pushes cloned first: scripted push",
+            "SupervisedTD3",
+            push,
+            {"preset": "safe", **schedule},
+            demonstrations=50,
+            pretrain_steps=5_000,
+        ),
         # a failed push is no crash, so the failure gates never hold k here: hold it on the return instead
         _supervised(
             "safe_td3_target",

@@ -92,6 +92,38 @@ class EpisodeRecorder(BaseCallback):
         return len(self.rows) < self.episodes
 
 
+def supervisor_episodes(env: gym.Env, supervisor: Any, episodes: int, seed: int) -> tuple[dict[str, Any], list[dict]]:
+    """
+    The supervisor alone for ``episodes`` episodes (the env reset with ``seed`` once, then unseeded).
+
+    :return: the transitions as ``prefill_replay_buffer`` takes them (raw observations, env-unit actions),
+        and per episode its return, length, summed cost, and whether it terminated, with its last info
+    """
+    steps: list[tuple] = []
+    summaries = []
+    obs, _ = env.reset(seed=seed)
+    for _ in range(episodes):
+        ret, cost, length, done = 0.0, 0.0, 0, False
+        while not done:
+            action = supervisor(stack([obs]))[0]
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            steps.append((obs, action, float(reward), next_obs, terminated, truncated))
+            ret, length, done, obs = ret + float(reward), length + 1, terminated or truncated, next_obs
+            cost += float(info.get("cost", 0.0))
+        summaries.append(dict(ret=ret, length=length, cost=cost, terminated=terminated, info=info))
+        obs, _ = env.reset()
+    columns = list(zip(*steps, strict=True))  # obs, action, reward, next obs, terminated, truncated
+    transitions = dict(
+        observations=stack(list(columns[0])),
+        actions=np.array(columns[1]),
+        rewards=np.array(columns[2], dtype=np.float32),
+        next_observations=stack(list(columns[3])),
+        terminated=np.array(columns[4]),
+        truncated=np.array(columns[5]),
+    )
+    return transitions, summaries
+
+
 def _run_supervisor_alone(
     experiment: Experiment, method: Method, seed: int, episodes: int, progress: Any
 ) -> list[dict[str, Any]]:
@@ -99,33 +131,35 @@ def _run_supervisor_alone(
     supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)  # type: ignore[arg-type]
     failure = resolve_failure(experiment.failure, experiment.env_id)
     rows, timesteps = [], 0
-    obs, _ = env.reset(seed=seed)
-    for episode in range(1, episodes + 1):
-        ret, cost, length, done = 0.0, 0.0, 0, False
-        while not done:
-            obs, reward, terminated, truncated, info = env.step(supervisor(stack([obs]))[0])
-            ret, length, done = ret + float(reward), length + 1, terminated or truncated
-            cost += float(info.get("cost", 0.0))
-        timesteps += length
-        if "cost" in info:
-            info = {**info, "episode_cost": cost}
+    for episode, summary in enumerate(supervisor_episodes(env, supervisor, episodes, seed)[1], start=1):
+        timesteps += summary["length"]
+        info = {**summary["info"], "episode_cost": summary["cost"]} if "cost" in summary["info"] else summary["info"]
         rows.append(
             dict(
                 episode=episode,
                 timesteps=timesteps,
-                length=length,
-                failure=int(failure(ret, terminated, info)),
+                length=summary["length"],
+                failure=int(failure(summary["ret"], summary["terminated"], info)),
                 k=1.0,
                 handover_jump=float("nan"),
                 fallbacks=0,
                 supervisor_share=1.0,
-                **{"return": ret},
+                **{"return": summary["ret"]},
             )
         )
-        obs, _ = env.reset()
         if progress is not None:
             progress.update(1)
     return rows
+
+
+def demonstrate(model: Any, experiment: Experiment, method: Method, seed: int) -> None:
+    """``method.demonstrations`` logged supervisor episodes in the replay buffer, then ``method.pretrain_steps`` of cloning."""
+    env = _base_env(experiment)
+    supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)  # type: ignore[arg-type]
+    transitions, _ = supervisor_episodes(env, supervisor, method.demonstrations, 20_000 + seed)
+    model.prefill_replay_buffer(**transitions)
+    if method.pretrain_steps:
+        model.pretrain_actor(method.pretrain_steps)
 
 
 def _base_env(experiment: Experiment) -> gym.Env:
@@ -190,6 +224,8 @@ def run_one(
         rows, learner = _run_supervisor_alone(experiment, method, seed, episodes, progress), []
     else:
         model = make_model(experiment, method, seed)
+        if method.demonstrations:
+            demonstrate(model, experiment, method, seed)
         recorder = EpisodeRecorder(episodes, experiment.failure, progress)
         model.learn(total_timesteps=10**9, callback=recorder)
         model.save(folder / f"seed{seed}.zip")  # the trained learner, to replay or to use as a supervisor
