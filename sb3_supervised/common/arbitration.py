@@ -5,7 +5,10 @@ good and the learner is unsure, and worth overriding where the critic has learne
 With ``arbitration=True`` the executed blend weight of the supervisor is, per state,
 
     w(s) = k   where the ensemble is confident that the learner's action beats the supervisor's,
-    w(s) = 1   elsewhere,
+    w(s) = 1   elsewhere                                  (``arbitration_default="supervisor"``), or
+
+    w(s) = 1   where the ensemble is confident that the supervisor's action is better,
+    w(s) = k   elsewhere                                  (``"learner"``, ``preset="arbitrated"``),
 
 so ``k`` stays the cap on how much the learner may take over (the paper's schedule still applies)
 and the ensemble decides where it may. "Confident" is a lower confidence bound on the advantage,
@@ -14,7 +17,8 @@ weight from the ensemble's disagreement):
 
     LB(s) = mean_i D_i(s) - margin * std_i D_i(s) > 0,   D_i(s) = Q_i(s, mu_a(s)) - Q_i(s, mu_s(s)).
 
-The imitation term is released on the same states (``release_confident``), and the critic target
+The imitation term is released where the learner is confidently better (``release_confident``, with
+``release_margin`` for its own margin), whoever acts where the ensemble is unsure; the critic target
 can take the min over a random subset of the ensemble (REDQ's ``target_subset``).
 """
 

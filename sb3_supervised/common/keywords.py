@@ -88,8 +88,8 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "normalize_q": Keyword(None, "divide the actor's Q term by its batch mean ``|Q|`` (TD3+BC) while ``k > 0``"),
     "arbitration": Keyword(
         None,
-        "per state, the supervisor's weight is ``k`` where an ensemble of critics is confident the learner's action "
-        "beats the supervisor's, 1 elsewhere (:mod:`sb3_supervised.common.arbitration`); needs ``ensemble_size >= 2``",
+        "per state, the supervisor's weight is ``k`` or 1 as an ensemble of critics judges the learner's action against "
+        "the supervisor's (``arbitration_default``; :mod:`sb3_supervised.common.arbitration`); needs ``ensemble_size >= 2``",
     ),
     "arbitration_margin": Keyword(None, "confident: mean advantage minus this many ensemble standard deviations above 0"),
     "arbitration_default": Keyword(
