@@ -414,18 +414,17 @@ class SupervisedMixin(_MixedInto):
         self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined, scaled_action)
         return self.policy.unscale_action(scaled_action), scaled_action
 
-    def advantage_bounds(
+    def advantage_stats(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor]:
-        """``(LB, disagreement)`` of the learner's advantage over the supervisor (``advantage_lower_bound``), no grad."""
+        """``(mean_i D_i, std_i D_i)`` of the learner's advantage over the supervisor, no grad; each rule sets its margin."""
         n = len(learner_action)
         with th.no_grad():  # both actions in one pass of the ensemble: [learner; supervisor]
             both_obs = (
                 {key: th.cat([value, value]) for key, value in obs.items()} if isinstance(obs, dict) else th.cat([obs, obs])
             )
             q_values = ensemble_q(self.critic, both_obs, th.cat([learner_action, supervisor_action]).to(self.device))
-            lower_bound, disagreement = advantage_lower_bound(q_values[:, :n], q_values[:, n:], self.arbitration_margin)
-        return lower_bound, disagreement
+            return advantage_lower_bound(q_values[:, :n], q_values[:, n:], margin=0.0)  # margin 0: the mean
 
     def learner_confident(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
@@ -435,10 +434,10 @@ class SupervisedMixin(_MixedInto):
         is above 0 (``arbitration_default="supervisor"``: the supervisor acts wherever the ensemble is unsure),
         or where its upper bound is not below 0 (``"learner"``: the supervisor acts only where it is surely better).
         """
-        lower_bound, disagreement = self.advantage_bounds(obs, supervisor_action, learner_action)
+        mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
         if self.arbitration_default == "learner":
-            return lower_bound + 2 * self.arbitration_margin * disagreement >= 0, disagreement  # mean + margin * std >= 0
-        return lower_bound > 0, disagreement
+            return mean + self.arbitration_margin * disagreement >= 0, disagreement
+        return mean - self.arbitration_margin * disagreement > 0, disagreement
 
     def learner_surely_better(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
@@ -447,10 +446,9 @@ class SupervisedMixin(_MixedInto):
         Where imitation is released (``release_confident``): ``mean_i D_i - release_margin * std_i D_i > 0``
         (``release_margin`` None: ``arbitration_margin``), whoever acts where the ensemble is unsure.
         """
-        lower_bound, disagreement = self.advantage_bounds(obs, supervisor_action, learner_action)
-        if self.release_margin is None:
-            return lower_bound > 0
-        return lower_bound + (self.arbitration_margin - self.release_margin) * disagreement > 0  # mean - release_margin * std
+        mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
+        margin = self.arbitration_margin if self.release_margin is None else self.release_margin
+        return mean - margin * disagreement > 0
 
     def _store_transition(
         self,

@@ -54,23 +54,22 @@ def _faster(schedule: dict[str, Any]) -> dict[str, Any]:
 # the per-state arbitration (issue "safe and better", TD3 with 5 critics): name -> (label, keywords over the preset);
 # "unsure": who acts where the ensemble is unsure (arbitration_default)
 _LEARNER = {"arbitration_default": "learner"}
-ARBITRATION_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "arbitrated": ("unsure: supervisor", {"arbitration_default": "supervisor"}),
-    "arbitrated_learner": ("unsure: learner", _LEARNER),
+ARBITRATION_VARIANTS: dict[str, tuple[str, dict[str, Any], bool]] = {  # the bool: k lowered twice as often
+    "arbitrated": ("unsure: supervisor", {"arbitration_default": "supervisor"}, False),
+    "arbitrated_learner": ("unsure: learner", _LEARNER, False),
     # release of imitation: strict (default, LB > 0), "mean" (mean D > 0), "liberal" (unless the supervisor is surely better)
-    "arbitrated_learner_liberal": ("unsure: learner, liberal release", {**_LEARNER, "release_margin": -1.0}),
-    "arbitrated_learner_fast": ("unsure: learner, k every 2 ep", {**_LEARNER, "faster": True}),
-    "arbitrated_learner_fast_mean": (
-        "unsure: learner, mean release, k every 2 ep",
-        {**_LEARNER, "release_margin": 0.0, "faster": True},
-    ),
+    "arbitrated_learner_liberal": ("unsure: learner, liberal release", {**_LEARNER, "release_margin": -1.0}, False),
+    "arbitrated_learner_fast": ("unsure: learner, k every 2 ep", _LEARNER, True),
+    "arbitrated_learner_fast_mean": ("unsure: learner, mean release, k every 2 ep", {**_LEARNER, "release_margin": 0.0}, True),
     "arbitrated_learner_fast_liberal": (
         "unsure: learner, liberal release, k every 2 ep",
-        {**_LEARNER, "release_margin": -1.0, "faster": True},
+        {**_LEARNER, "release_margin": -1.0},
+        True,
     ),
     "arbitrated_learner_fast_fade": (
         "unsure: learner, floor fades below k = 0.5, k every 2 ep",
-        {**_LEARNER, "imitation_release_k": 0.5, "faster": True},
+        {**_LEARNER, "imitation_release_k": 0.5},
+        True,
     ),
 }
 
@@ -78,9 +77,8 @@ ARBITRATION_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
 def _arbitrated(supervisor: str, quality: str, schedule: dict[str, Any], suffix: str = "") -> list[Method]:
     """``preset="arbitrated"`` on TD3 with 5 critics, one row per entry of ``ARBITRATION_VARIANTS``."""
     methods = []
-    for name, (label, kwargs) in ARBITRATION_VARIANTS.items():
-        kwargs = dict(kwargs)
-        rows_schedule = _faster(schedule) if kwargs.pop("faster", False) else schedule
+    for name, (label, kwargs, faster) in ARBITRATION_VARIANTS.items():
+        rows_schedule = _faster(schedule) if faster else schedule
         methods.append(
             _supervised(
                 name + suffix,

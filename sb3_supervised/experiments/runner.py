@@ -154,9 +154,7 @@ def _run_supervisor_alone(
 
 def demonstrate(model: Any, experiment: Experiment, method: Method, seed: int) -> None:
     """``method.demonstrations`` logged supervisor episodes in the replay buffer, then ``method.pretrain_steps`` of cloning."""
-    env = _base_env(experiment)
-    supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)  # type: ignore[arg-type]
-    transitions, _ = supervisor_episodes(env, supervisor, method.demonstrations, 20_000 + seed)
+    transitions, _ = supervisor_episodes(_base_env(experiment), model.supervisor, method.demonstrations, 20_000 + seed)
     model.prefill_replay_buffer(**transitions)
     if method.pretrain_steps:
         model.pretrain_actor(method.pretrain_steps)
