@@ -40,10 +40,10 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
     :param train_freq: Update the model every ``train_freq`` steps, or a tuple like ``(5, "step")``
     :param gradient_steps: How many gradient steps to do after each rollout (-1: as many as env steps)
     :param action_noise: the action noise added to the combined action
-    :param replay_buffer_class: must be None (the SupervisedReplayBuffer is used)
+    :param replay_buffer_class: None, or ``HerReplayBuffer`` (the supervised buffers are chosen by the model)
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
     :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
-    :param n_steps: must be 1 (n-step returns are not supported with a supervisor yet)
+    :param n_steps: n-step returns (the bootstrap blends at the n-th next state)
     {supervision_params}
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
     :param policy_kwargs: additional arguments to be passed to the policy on creation

@@ -54,10 +54,10 @@ class SupervisedTD3(SupervisedMixin, TD3):
     :param train_freq: Update the model every ``train_freq`` steps, or a tuple like ``(5, "step")``
     :param gradient_steps: How many gradient steps to do after each rollout (-1: as many as env steps)
     :param action_noise: the action noise added to the combined action
-    :param replay_buffer_class: must be None (the SupervisedReplayBuffer is used)
+    :param replay_buffer_class: None, or ``HerReplayBuffer`` (the supervised buffers are chosen by the model)
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
     :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
-    :param n_steps: must be 1 (n-step returns are not supported with a supervisor yet)
+    :param n_steps: n-step returns (the bootstrap blends at the n-th next state)
     :param policy_delay: Policy and target networks will only be updated once every policy_delay steps
         per training steps. The Q values will be updated policy_delay more often (update every training step).
     :param target_policy_noise: Standard deviation of Gaussian noise added to target policy
