@@ -7,7 +7,7 @@ import torch as th
 from sb3_supervised import SupervisedDDPG
 from sb3_supervised.common.blend import imitation_loss, supervised_actor_loss
 from sb3_supervised.common.presets import PRESETS, resolve_preset
-from sb3_supervised.common.schedule import SupervisionState, binomial_tail, decay_due, hand_back_due, record_decay
+from sb3_supervised.common.schedule import SupervisionState, decay_due, record_decay
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
@@ -119,55 +119,6 @@ def test_no_worse_gate_compares_with_the_rate_before_the_last_decay():
     assert decay_due(state, 4, 0.0, None, 4, k_require_no_worse=False)
     state.record_episode(1.0, False, window=4)  # last 4: 1 failure = 0.25, no worse
     assert decay_due(state, 4, 0.0, None, 4, k_require_no_worse=True)
-
-
-def test_binomial_tail_by_hand():
-    # P(X >= 5), X ~ B(10, 0.2) = 1 - P(X <= 4) = 1 - 0.9672065 (tables); P(X >= 4) = 0.1208739
-    assert binomial_tail(5, 10, 0.2) == pytest.approx(0.0327935, abs=1e-7)
-    assert binomial_tail(4, 10, 0.2) == pytest.approx(0.1208739, abs=1e-7)
-    assert binomial_tail(0, 10, 0.2) == pytest.approx(1.0)
-    assert binomial_tail(1, 10, 0.0) == 0.0  # a supervisor that never failed: any failure is significant
-
-
-def test_hand_back_needs_a_full_window_at_this_k_and_significant_failures():
-    state = SupervisionState(k=1.0)
-    for failed in (True, False, False, False, False):  # 1 in 5 at k = 1
-        state.record_episode(1.0, failed, window=10)
-    record_decay(state, 0.0)
-    assert state.baseline_failure_rate == 0.2
-    state.k = 0.5
-    for failed in (False, True, True, True, True, False, False, False, False):
-        state.record_episode(1.0, failed, window=10)
-    assert not hand_back_due(state, 10, 0.05)  # 9 episodes since the decay: the window is not all at this k
-    state.record_episode(1.0, False, window=10)
-    assert not hand_back_due(state, 10, 0.05)  # 4 of 10 at 0.2: P = 0.12
-    state.record_episode(1.0, True, window=10)
-    assert hand_back_due(state, 10, 0.05)  # 5 of the last 10: P = 0.033
-    assert not hand_back_due(state, 10, 0.0)  # 0: never
-    assert not hand_back_due(state, 10, 0.03)
-
-
-def test_hand_back_in_training_raises_k_one_step():
-    def failure_after_the_first_decay():  # episodes 1-2 succeed, every later one fails
-        episodes = [0]
-
-        def failure(episode_return, terminated, info):
-            episodes[0] += 1
-            return episodes[0] > 2
-
-        return failure
-
-    # k drops after episode 2 (baseline rate 0); episodes 3 and 4 fail at k = 0.94: k goes back to 1 after episode 4,
-    # and the no-worse gate then holds it there
-    common = dict(k_require_no_worse=True, k_decay_every=2, k_target_window=2, use_pioneer=False)
-    model = make(k_hand_back=0.05, failure=failure_after_the_first_decay(), **common)
-    model.learn(30)  # 6 episodes of 5 steps
-    assert (model.k, model.supervision_state.hand_backs, model.supervision_state.handovers) == (1.0, 1, 1)
-    held = make(failure=failure_after_the_first_decay(), **common)  # the safe preset's default: off
-    held.learn(30)
-    assert (held.k, held.supervision_state.hand_backs) == (pytest.approx(0.94), 0)
-    with pytest.raises(ValueError, match="k_hand_back"):
-        make(k_hand_back=1.5)
 
 
 @pytest.mark.parametrize("failure, expected_k", [("terminated", 1.0), ("negative_return", 0.94**3)])

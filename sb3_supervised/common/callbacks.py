@@ -21,14 +21,7 @@ from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.observations import stack
 from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit
 from sb3_supervised.common.safety import FailureFn, resolve_failure
-from sb3_supervised.common.schedule import (
-    SupervisionState,
-    decay_due,
-    hand_back_due,
-    next_k,
-    record_decay,
-    record_hand_back,
-)
+from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k, record_decay
 
 
 class SupervisedModel(Protocol):
@@ -48,7 +41,6 @@ class SupervisedModel(Protocol):
     k_target_window: int
     k_require_no_failure: bool
     k_require_no_worse: bool
-    k_hand_back: float
     k_critic_check: bool
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
@@ -126,8 +118,6 @@ class SupervisionCallback(BaseCallback):
         if due:
             record_decay(state, model.hand_over(k_next))
             self.logger.record("supervision/handover_jump", state.last_handover_jump)
-        elif state.k < 1 and hand_back_due(state, model.k_target_window, model.k_hand_back):
-            record_hand_back(state, model.k_decay)  # the learner keeps its weights; only what it executes shrinks
         for name, value in state.close_steps().items():  # supervisor_share, override_rate, disagreement
             self.logger.record(f"supervision/{name}", value)
         self.logger.record("supervision/k", state.k)
@@ -139,4 +129,3 @@ class SupervisionCallback(BaseCallback):
         self.logger.record("safety/failure_rate", state.failures / state.episodes)
         self.logger.record("safety/fallbacks", state.fallbacks)
         self.logger.record("supervision/holds", state.holds)
-        self.logger.record("supervision/hand_backs", state.hand_backs)

@@ -79,11 +79,6 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "lower ``k`` only while the failure rate of the last ``k_target_window`` episodes is at most the rate of all "
         "episodes before the previous decay",
     ),
-    "k_hand_back": Keyword(
-        None,
-        "raise ``k`` one step when the failures of the last ``k_target_window`` episodes at the current ``k`` have a "
-        "probability below this at the failure rate before the previous decay (binomial tail; 0: never)",
-    ),
     "k_critic_check": Keyword(None, "hold ``k`` when the critic predicts the next blend scores lower on recent states"),
     "fallback_threshold": Keyword(
         None,

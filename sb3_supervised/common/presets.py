@@ -27,10 +27,6 @@ to it (``imitation_coef=0.5`` under ``"safe"`` gives ``lambda = 0.5``); give ``i
   episodes is at most the rate of all episodes before the previous decay. With a good supervisor
   (no failures) it is the no-failure gate; with a weak one it does not let the supervisor's own
   crashes hold the supervisor in control (the no-failure gate did: k stuck at 0.33, 54 crashes).
-- ``k_hand_back``: raise ``k`` one step when the last ``k_target_window`` episodes, all at the current
-  ``k``, failed more often than the rate before the last decay explains (binomial tail below this
-  level). The no-worse gate only holds ``k``; a learner that got worse after a decay kept failing at
-  the held ``k`` (weak LunarLander supervisor: 18 failures in 40 episodes at k = 0.65, seed 0).
 - ``k_critic_check``: before lowering ``k``, hold it if the critic predicts the next blend
   (``k'`` with the pioneer) does worse than the current one on recent states.
 - ``fallback_threshold``: per step, the executed action is kept within this distance of the
@@ -48,7 +44,6 @@ MECHANISMS = (
     "critic_burn_in",
     "k_require_no_failure",
     "k_require_no_worse",
-    "k_hand_back",
     "k_critic_check",
     "fallback_threshold",
     "normalize_q",
@@ -70,7 +65,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         "critic_burn_in": 0,
         "k_require_no_failure": False,
         "k_require_no_worse": False,
-        "k_hand_back": 0.0,
         "k_critic_check": False,
         "fallback_threshold": None,
         "normalize_q": False,
@@ -94,7 +88,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         "critic_burn_in": 0,
         "k_require_no_failure": False,
         "k_require_no_worse": True,
-        "k_hand_back": 0.0,
         "k_critic_check": False,
         "fallback_threshold": None,
         "normalize_q": True,

@@ -3,11 +3,8 @@
 ``k <- max(k_min, k * (1 - k_decay))`` every ``k_decay_every`` finished episodes (counted over
 all envs of a VecEnv), optionally only while the mean return of the last ``k_target_window``
 episodes reaches ``k_target_return`` (the paper's "decrease k if a target score is achieved").
-With ``k_hand_back`` set, ``k`` goes back up one step when the failures at the current ``k`` are too
-many for the rate before the last decay to explain: the supervisor takes back what it gave too early.
 """
 
-import math
 from dataclasses import dataclass, field
 
 
@@ -34,7 +31,6 @@ class SupervisionState:
     recent_failures: list[bool] = field(default_factory=list)
     handovers: int = 0
     holds: int = 0
-    hand_backs: int = 0
     failures: int = 0
     baseline_failure_rate: float | None = None  # failures / episodes before the last decay
     fallbacks: int = 0
@@ -105,31 +101,3 @@ def decay_due(
         return True
     recent = state.recent_returns[-k_target_window:]
     return len(recent) >= k_target_window and sum(recent) / len(recent) >= k_target_return
-
-
-def binomial_tail(failures: int, episodes: int, rate: float) -> float:
-    """``P(X >= failures)`` for ``X ~ Binomial(episodes, rate)``: how likely that many failures are at ``rate``."""
-    return sum(math.comb(episodes, i) * rate**i * (1.0 - rate) ** (episodes - i) for i in range(failures, episodes + 1))
-
-
-def hand_back_due(state: SupervisionState, window: int, significance: float) -> bool:
-    """
-    Whether ``k`` goes back up after the episode just recorded: the last ``window`` episodes all ran at the current
-    ``k`` and their failures would happen with probability below ``significance`` at the rate before the last decay.
-    """
-    if significance <= 0 or state.baseline_failure_rate is None or state.episodes_since_decay < window:
-        return False
-    recent = state.recent_failures[-window:]
-    return len(recent) == window and binomial_tail(sum(recent), window, state.baseline_failure_rate) < significance
-
-
-def previous_k(k: float, k_decay: float) -> float:
-    """The ``k`` one decay step above ``k`` (the inverse of :func:`next_k` above ``k_min``), at most 1."""
-    return min(1.0, k / (1.0 - k_decay)) if k_decay < 1 else 1.0
-
-
-def record_hand_back(state: SupervisionState, k_decay: float) -> None:
-    """Raise ``k`` one step; the next decay (or hand-back) waits a full ``k_decay_every`` (or window) again."""
-    state.k = previous_k(state.k, k_decay)
-    state.episodes_since_decay = 0
-    state.hand_backs += 1

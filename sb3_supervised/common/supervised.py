@@ -98,7 +98,6 @@ class SupervisedMixin(_MixedInto):
     critic_burn_in: int
     k_require_no_failure: bool
     k_require_no_worse: bool
-    k_hand_back: float
     k_critic_check: bool
     fallback_threshold: float | None
     normalize_q: bool
@@ -151,7 +150,6 @@ class SupervisedMixin(_MixedInto):
         if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
             raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")
         check_unit_interval("imitation_release_k", values["imitation_release_k"])
-        check_unit_interval("k_hand_back", values["k_hand_back"])
         if values["arbitration_default"] not in ("supervisor", "learner"):
             raise ValueError(f"arbitration_default must be 'supervisor' or 'learner', got {values['arbitration_default']!r}")
         if values["pioneer_target"] not in PIONEER_TARGETS:

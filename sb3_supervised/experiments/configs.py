@@ -66,13 +66,6 @@ ARBITRATION_VARIANTS: dict[str, tuple[str, dict[str, Any], bool]] = {  # the boo
         {**_LEARNER, "release_margin": -1.0},
         True,
     ),
-    # k back up one step when the failures at the current k are significant at the rate before the last decay
-    "arbitrated_learner_fast_back": ("unsure: learner, k handed back, k every 2 ep", {**_LEARNER, "k_hand_back": 0.05}, True),
-    "arbitrated_learner_liberal_back": (
-        "unsure: learner, liberal release, k handed back",
-        {**_LEARNER, "release_margin": -1.0, "k_hand_back": 0.05},
-        False,
-    ),
     "arbitrated_learner_fast_fade": (
         "unsure: learner, floor fades below k = 0.5, k every 2 ep",
         {**_LEARNER, "imitation_release_k": 0.5},
