@@ -566,20 +566,20 @@ class SupervisedMixin(_MixedInto):
             self.critic.optimizer.step()
 
             if self._n_updates % self.policy_delay == 0:
+                learner_actions = self.actor(data.observations)
                 release = None
                 if self.release_confident and 0 < k < 1:  # imitation kept where the ensemble is unsure
-                    with th.no_grad():
-                        trusted = self.learner_surely_better(
-                            data.observations,
-                            data.supervisor_actions,  # type: ignore[union-attr]
-                            self.actor(data.observations),
-                        )
+                    trusted = self.learner_surely_better(
+                        data.observations,
+                        data.supervisor_actions,  # type: ignore[union-attr]
+                        learner_actions.detach(),
+                    )
                     release = (~trusted).float()
                 # L = -Q_1(s, k μ_s(s) + (1 - k) μ_a(s)) / c + λ · ½ w(s) ||μ_a(s) - μ_s(s)||²  (c, w: normalize_q, q_filter)
                 actor_loss, imitation = supervised_actor_loss(
                     self.critic.q1_forward,
                     data.observations,
-                    self.actor(data.observations),
+                    learner_actions,
                     data.supervisor_actions,  # type: ignore[union-attr]
                     k,
                     imitation_coef,
