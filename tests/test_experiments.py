@@ -86,6 +86,22 @@ def test_table_marks_partial_means_with_a_footnote(tmp_path):
     assert "*" not in table(experiment, ["paper"], tmp_path)
 
 
+def test_flips_column_counts_episodes_below_the_bar_after_episode_50(tmp_path):
+    cheetah = EXPERIMENTS["cheetah"]
+    # 60 episodes: two below 2000 in the first 50 (not counted), then 1999 (counted), 2000 (not: below, not at) and 500
+    returns = [4000.0] * 60
+    returns[3], returns[40], returns[50], returns[51], returns[59] = 100.0, 1500.0, 1999.0, 2000.0, 500.0
+    assert run_metrics(_run(returns, [1.0] * 60), {}, cheetah)["flips"] == 2
+    assert np.isnan(run_metrics(_run(returns, [1.0] * 60), {}, EXPERIMENTS["lunar"])["flips"])
+    folder = tmp_path / "cheetah" / "supervisor"
+    folder.mkdir(parents=True)
+    _run(returns, [1.0] * 60).to_csv(folder / "seed0.csv", index=False)
+    header, rule, row = table(cheetah, ["supervisor"], tmp_path).split("\n")
+    assert header.endswith("| episodes < 2000 after episode 50 |") and rule.count("---") == 14
+    assert row.endswith("| 2 |")
+    assert "episodes <" not in table(EXPERIMENTS["lunar"], [], tmp_path)
+
+
 def test_tiny_run_writes_csv_summary_table_and_figures(tmp_path):
     for method in ("supervisor", "paper", "safe"):
         summary = run_one("lunar", method, seed=0, episodes=2, out=str(tmp_path), progress_bar=False)

@@ -38,6 +38,8 @@ class Experiment:
     net: tuple[int, ...] = (64, 64)
     policy: str = "MlpPolicy"
     make_env: Callable[[], gym.Env] | None = None  # instead of gym.make(env_id): wrappers, registration
+    # HalfCheetah never terminates; an episode below this after the first FLIP_AFTER is a flip (issue "safe and better")
+    flip_below: float | None = None
 
 
 def _supervised(
@@ -228,6 +230,7 @@ def _experiment(
     weak: str | None,
     schedule: dict[str, Any],
     quality: str = "good",
+    flip_below: float | None = None,
 ) -> Experiment:
     methods = _methods(good, weak, schedule, quality)
     groups = _groups(methods)
@@ -242,6 +245,7 @@ def _experiment(
         methods,
         groups,
         groups["reproduce"] + groups["handover"],
+        flip_below=flip_below,
     )
 
 
@@ -284,6 +288,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         None,
         dict(k_decay=0.10, k_decay_every=5),
         quality="weak",
+        flip_below=2000.0,
     ),
     "reacher": _experiment(
         "reacher",

@@ -54,9 +54,18 @@ def run_metrics(df: pd.DataFrame, summary: dict, experiment: Experiment) -> dict
         "handover_jump": float(np.nanmean(df["handover_jump"])) if df["handover_jump"].notna().any() else float("nan"),
         "last20_mean": float(np.mean(returns[-20:])),
         "fallback_pct_last50": _fallback_pct(df.tail(51)),
+        "flips": _flips(returns, experiment.flip_below),
         "learner_return": float(summary.get("learner_return", float("nan"))),
         "wall_time_s": float(summary.get("wall_time_s", float("nan"))),
     }
+
+
+FLIP_AFTER = 50  # episodes: the flips counted are those after the learner has had time to learn to run
+
+
+def _flips(returns: np.ndarray, below: float | None) -> float:
+    """Episodes after the first ``FLIP_AFTER`` that return less than ``below`` (nan: the experiment counts none)."""
+    return float(np.sum(returns[FLIP_AFTER:] < below)) if below is not None else float("nan")
 
 
 def _share_done_episode(df: pd.DataFrame) -> float:
@@ -146,13 +155,18 @@ def table(experiment: Experiment, methods: list[str], out: Path) -> str:
         "final k | last-20 mean | learner alone (k=0) | handover jump | fallback % (last 50 ep) | "
         "episode supervisor share ≤ 5 % | mean return (all episodes) |\n|" + " --- |" * 13
     ).format(t=experiment.target)
+    columns = list(TABLE_COLUMNS)
+    if experiment.flip_below is not None:  # one more column: the issue's count of flips (HalfCheetah)
+        columns.append(("flips", 0))
+        head, rule = header.split("\n")
+        header = f"{head} episodes < {experiment.flip_below:g} after episode {FLIP_AFTER} |\n{rule} --- |"
     lines, partial = [header], False
     for method in methods:
         runs = _runs(out, experiment, method)
         if not runs:
             continue
         metrics = [run_metrics(df, summary, experiment) for df, summary in runs]
-        cells = [_fmt([m[key] for m in metrics], digits) for key, digits in TABLE_COLUMNS]
+        cells = [_fmt([m[key] for m in metrics], digits) for key, digits in columns]
         partial = partial or any(PARTIAL in cell for cell in cells)
         lines.append(f"| {experiment.methods[method].label} | {len(metrics)} | " + " | ".join(cells) + " |")
     if partial:
