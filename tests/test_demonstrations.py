@@ -5,6 +5,7 @@ import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_supervised import SupervisedDDPG
+from sb3_supervised.common.demonstrations import episode_columns
 
 from .helpers import TINY, FixedLengthEnv
 
@@ -77,10 +78,39 @@ def test_pretrain_actor_clones_the_supervisor():
         assert (value == model.actor_target.state_dict()[name]).all()
 
 
-def test_prefill_checks_the_batch_against_n_envs():
+def test_prefill_refuses_episodes_that_cannot_fill_the_env_columns_evenly():
     model = SupervisedDDPG("MlpPolicy", DummyVecEnv([FixedLengthEnv, FixedLengthEnv]), supervisor=CountingSupervisor(), **TINY)
-    with pytest.raises(ValueError, match="multiple of n_envs = 2"):
-        model.prefill_replay_buffer(**logged_episodes(episodes=1))
+    with pytest.raises(ValueError, match=r"lengths \[5, 5, 5\] fill them to \[10, 5\].*prefill a model built on one env"):
+        model.prefill_replay_buffer(**logged_episodes(episodes=3))
+
+
+def test_episode_columns_keep_each_episode_whole_and_in_order():
+    done = np.zeros(14, dtype=bool)
+    done[[2, 9, 12]] = True  # episodes [0, 3), [3, 10), [10, 13), and [13, 14) unfinished
+    columns = episode_columns(done, 2)
+    np.testing.assert_array_equal(columns[:, 0], [0, 1, 2, 10, 11, 12, 13])
+    np.testing.assert_array_equal(columns[:, 1], [3, 4, 5, 6, 7, 8, 9])
+
+
+@pytest.mark.parametrize("n_envs", [1, 2, 3])
+def test_prefill_with_several_envs_gives_the_n_step_returns_of_one_env(n_envs):
+    """Logged episodes of 5 steps, reward s_0 + 1 at state s: each sampled n-step return is the hand-computed one."""
+    env = DummyVecEnv([FixedLengthEnv] * n_envs)
+    gamma, n = 0.9, 3
+    model = SupervisedDDPG("MlpPolicy", env, supervisor=CountingSupervisor(), n_steps=n, gamma=gamma, seed=0, **TINY)
+    data = logged_episodes(episodes=6)
+    data["rewards"] = data["observations"][:, 0] + 1.0
+    model.prefill_replay_buffer(**data)
+    assert model.replay_buffer.pos == 30 // n_envs
+    sample = model.replay_buffer.sample(400)
+    s = sample.observations[:, 0].numpy()
+    steps = np.minimum(n, 5 - s)  # the episode ends at s = 5
+    expected = np.array([sum(gamma**i * (t + i + 1) for i in range(int(m))) for t, m in zip(s, steps)])
+    np.testing.assert_allclose(sample.rewards[:, 0].numpy(), expected, rtol=1e-5)
+    np.testing.assert_allclose(sample.next_observations[:, 0].numpy(), s + steps)
+    np.testing.assert_allclose(sample.dones[:, 0].numpy(), (s + n >= 5).astype(np.float32))
+    np.testing.assert_allclose(sample.discounts[:, 0].numpy(), gamma**steps, rtol=1e-5)
+    np.testing.assert_allclose(sample.next_supervisor_actions[:, 0].numpy(), (0.3 * (s + steps) - 1) / 2, atol=1e-6)
 
 
 def test_buffer_saved_without_the_supervisor_and_reattached(tmp_path):

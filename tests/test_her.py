@@ -6,6 +6,7 @@ import pytest
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import DDPG, SAC, TD3, HerReplayBuffer
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
 from sb3_supervised.common.buffers import SupervisedHerReplayBuffer
@@ -111,3 +112,28 @@ def test_prefill_and_pretrain_from_logged_dict_episodes(algo):
     after = error()
     assert after < 0.5 * before
     model.learn(40)
+
+
+def test_prefill_with_several_envs_gives_each_column_whole_episodes():
+    """4 logged episodes of 8 steps (a controller that never reaches the goal) over 2 env columns: HER can sample all."""
+    env, log = PointGoalEnv(), {key: [] for key in ("obs", "actions", "rewards", "next_obs", "terminated", "truncated")}
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            next_obs, reward, terminated, truncated, _ = env.step(np.zeros(2, np.float32))
+            for key, value in zip(log, (obs, np.zeros(2), reward, next_obs, terminated, truncated), strict=True):
+                log[key].append(value)
+            obs, done = next_obs, terminated or truncated
+    stacked = {key: np.stack([o[key] for o in log["obs"]]) for key in log["obs"][0]}
+    next_stacked = {key: np.stack([o[key] for o in log["next_obs"]]) for key in log["next_obs"][0]}
+    model = SupervisedTD3("MultiInputPolicy", DummyVecEnv([PointGoalEnv] * 2), supervisor=to_goal, seed=0, **SMALL, **HER)
+    model.prefill_replay_buffer(stacked, np.array(log["actions"]), np.array(log["rewards"]), next_stacked,
+                                np.array(log["terminated"]), np.array(log["truncated"]))  # fmt: skip
+    rb = model.replay_buffer
+    assert rb.pos == 16
+    np.testing.assert_array_equal(rb.ep_length[:16], 8)  # every stored step belongs to a finished, samplable episode
+    goals = rb.observations["desired_goal"][:16]
+    for column in range(2):  # an episode's 8 steps share the episode's goal, and sit in one column
+        for start in (0, 8):
+            assert (goals[start : start + 8, column] == goals[start, column]).all()

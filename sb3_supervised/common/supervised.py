@@ -30,9 +30,10 @@ from sb3_supervised.common.buffers import (
     SupervisedNStepReplayBuffer,
     SupervisedReplayBuffer,
 )
+from sb3_supervised.common.demonstrations import episode_columns
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
-from sb3_supervised.common.observations import Observations, batch_size, in_rows, stack, to_tensor
+from sb3_supervised.common.observations import Observations, batch_size, in_rows, stack, take, to_tensor
 from sb3_supervised.common.pioneer import PIONEER_TARGETS, PioneerBuffer, PioneerFit, mean_action, train_pioneer
 from sb3_supervised.common.presets import MECHANISMS, resolve_preset
 from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
@@ -305,8 +306,9 @@ class SupervisedMixin(_MixedInto):
         """
         Put logged transitions (e.g. the supervisor's own episodes) in the replay buffer before ``learn()``.
 
-        ``mu_s`` at ``s`` and ``s'`` is computed in one batched supervisor call; with several envs the
-        transitions fill the buffer ``n_envs`` at a time.
+        ``mu_s`` at ``s`` and ``s'`` is computed in one batched supervisor call. With several envs each
+        episode goes whole, in order, to one env column of the buffer (``common/demonstrations.py``), so
+        n-step returns and HER see the same episodes as with one env.
 
         :param observations: raw observations ``(N, *obs_shape)``, or a dict of them for a Dict observation space
         :param actions: the actions executed, in the env's units ``(N, *action_shape)``
@@ -316,20 +318,18 @@ class SupervisedMixin(_MixedInto):
         :param truncated: ``(N,)``: the episode was cut by a time limit (bootstrapped), default none
         """
         n = len(rewards)
-        if n % self.n_envs != 0:
-            raise ValueError(f"prefill_replay_buffer needs a multiple of n_envs = {self.n_envs} transitions, got {n}")
         truncated = np.zeros(n, dtype=bool) if truncated is None else np.asarray(truncated, dtype=bool)
         done = np.logical_or(terminated, truncated)
-        rows = (n // self.n_envs, self.n_envs)
-        infos = [
-            [{"TimeLimit.truncated": bool(truncated[i * self.n_envs + j])} for j in range(self.n_envs)] for i in range(rows[0])
-        ]
+        index = episode_columns(done, self.n_envs)  # (rows, n_envs): each episode whole in one env column
+        flat = index.reshape(-1)
+        rows = index.shape
+        infos = [[{"TimeLimit.truncated": bool(truncated[i])} for i in row] for row in index]
         self.replay_buffer.extend(  # type: ignore[union-attr]
-            in_rows(observations, rows, self.observation_space),
-            in_rows(next_observations, rows, self.observation_space),
-            self.policy.scale_action(np.asarray(actions).reshape(*rows, -1)),
-            np.asarray(rewards, dtype=np.float32).reshape(rows),
-            done.reshape(rows),
+            in_rows(take(observations, flat), rows, self.observation_space),
+            in_rows(take(next_observations, flat), rows, self.observation_space),
+            self.policy.scale_action(np.asarray(actions)[flat].reshape(*rows, -1)),
+            np.asarray(rewards, dtype=np.float32)[flat].reshape(rows),
+            done[flat].reshape(rows),
             infos,
         )
 
