@@ -137,3 +137,10 @@ def test_prefill_with_several_envs_gives_each_column_whole_episodes():
     for column in range(2):  # an episode's 8 steps share the episode's goal, and sit in one column
         for start in (0, 8):
             assert (goals[start : start + 8, column] == goals[start, column]).all()
+
+
+@pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3, SupervisedSAC])
+def test_her_with_n_steps_warns_as_sb3_does(algo):
+    """SB3's HER trains 1-step returns whatever n_steps says, and warns that n_steps is ignored: so do we."""
+    with pytest.warns(UserWarning, match="`n_steps=3` is ignored"):
+        algo("MultiInputPolicy", PointGoalEnv(), supervisor=to_goal, n_steps=3, **SMALL, **HER)

@@ -203,8 +203,9 @@ class SupervisedMixin(_MixedInto):
             self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_steps": self.n_steps, "gamma": self.gamma}
         else:
             self.replay_buffer_class = SupervisedReplayBuffer
-        with warnings.catch_warnings():  # SB3 warns that n_steps is "ignored" with a buffer class given: it is not
-            warnings.filterwarnings("ignore", message="`n_steps=")
+        with warnings.catch_warnings():
+            if not her:  # SB3 warns that n_steps is "ignored" with a buffer class given: ours use it. HER's does not
+                warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()  # type: ignore[misc]
         self.replay_buffer.supervise = self.supervise  # type: ignore[union-attr]  # for add / extend from outside
         if self.arbitration and self.critic.n_critics < 2:
