@@ -1,6 +1,7 @@
 """The executed action is the blend from the first step; predict() is the learner; the combined controller evaluates."""
 
 import numpy as np
+import torch as th
 import pytest
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
@@ -93,3 +94,27 @@ def test_user_callbacks_and_progress_bar_run_beside_the_schedule():
     model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay_every=1, seed=0, **TINY)
     model.learn(10, callback=callback, progress_bar=True)
     assert len(seen) == 10 and seen[-1] < 1.0
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [dict(preset="arbitrated"), dict(fallback_threshold=0.1)],
+    ids=["arbitrated", "fallback_threshold"],
+)
+def test_combined_policy_is_the_executed_action_without_noise(settings):
+    """Per-state weights (arbitration) and the fallback shield act in training: CombinedPolicy predicts the same action."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from sb3_supervised import SupervisedTD3
+
+    env = DummyVecEnv([lambda offset=offset: FixedLengthEnv(offset=offset) for offset in (-3.0, -1.0, 1.0, 3.0)])
+    model = SupervisedTD3("MlpPolicy", env, supervisor=half_supervisor, k=0.5, k_decay=0.0, seed=0, **{**TINY, **settings})
+    if model.arbitration:  # the ensemble's verdict, by hand: the learner is trusted where s_0 > 0 only
+        model.learner_confident = lambda obs, sup, learner: (obs[:, 0] > 0, th.zeros(len(obs)))
+    model._last_obs = env.reset()
+    unscaled, _ = model._sample_action(learning_starts=0, action_noise=None, n_envs=4)
+    predicted, _ = CombinedPolicy(model).predict(model._last_obs)
+    np.testing.assert_allclose(predicted, unscaled, atol=1e-6)
+    learner = model.policy.scale_action(model.predict(model._last_obs, deterministic=True)[0])
+    plain = model.policy.unscale_action(0.5 * 0.5 + 0.5 * learner)
+    assert not np.allclose(predicted, plain, atol=1e-3)  # what the global-k blend would have predicted

@@ -4,14 +4,14 @@ from typing import Any
 
 import numpy as np
 
-from sb3_supervised.common.blend import blend
 from sb3_supervised.common.observations import is_single, take
 
 
 class CombinedPolicy:
     """
     What actually acts during training, without exploration noise: ``model.predict`` is the
-    learner alone, this is the blend.
+    learner alone, this is the blend (per state under the arbitration, through the fallback shield
+    when one is set), computed by the same ``model.combine`` and ``model.shield`` as the executed action.
 
     :param model: a SupervisedDDPG / SupervisedTD3
     :param k: combination factor to evaluate at (default: the model's current ``k``)
@@ -46,5 +46,10 @@ class CombinedPolicy:
         vec_normalize = model._vec_normalize_env
         raw = vec_normalize.unnormalize_obs(batch) if vec_normalize is not None else batch
         learner, _ = model.predict(batch, deterministic=True)
-        action = model.policy.unscale_action(blend(k, model.supervise(raw), model.policy.scale_action(learner)))
+        supervisor_action = model.supervise(raw)
+        combined = model.combine(batch, supervisor_action, model.policy.scale_action(learner), k=k)[0]
+        shielded, _ = model.shield(combined, supervisor_action, k=k)
+        if model.fallback_threshold is not None and k > 0:
+            shielded = np.clip(shielded, -1, 1)
+        action = model.policy.unscale_action(shielded)
         return (action[0] if single else action), state

@@ -392,28 +392,52 @@ class SupervisedMixin(_MixedInto):
         else:
             learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)  # type: ignore[arg-type]
         learner_action = self.policy.scale_action(learner_unscaled)
-        weight: float | np.ndarray = self.k
-        if self.arbitration and 0 < self.k < 1:  # per state: k where the ensemble trusts the learner, else 1
-            obs = to_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
-            confident, disagreement = self.learner_confident(
-                obs, th.as_tensor(supervisor_action), th.as_tensor(learner_action)
-            )  # type: ignore[arg-type]
-            weight = np.where(confident.cpu().numpy(), self.k, 1.0)[:, None].astype(np.float32)
-            self.supervision_state.record_steps(weight[:, 0].tolist(), int(confident.sum()), float(disagreement.sum()))
+        combined, weight, confident, disagreement = self.combine(self._last_obs, supervisor_action, learner_action)  # type: ignore[arg-type]
+        if confident is not None:
+            self.supervision_state.record_steps(weight.tolist(), int(confident.sum()), float(disagreement.sum()))
         else:
-            self.supervision_state.record_steps([self.k] * n_envs)
-        combined = blend(weight, supervisor_action, learner_action)  # mu_c(s) = w mu_s(s) + (1 - w) mu_a(s), w = k
+            self.supervision_state.record_steps(weight.tolist())
         scaled_action = combined if action_noise is None else combined + action_noise()
-        if self.fallback_threshold is not None and self.k > 0:
-            # shield: project the executed action onto the box of half-width `fallback_threshold` around mu_s(s)
-            bound = self.fallback_threshold
-            departs = np.abs(scaled_action - supervisor_action).max(axis=1) > bound
-            scaled_action = supervisor_action + np.clip(scaled_action - supervisor_action, -bound, bound)
-            self.supervision_state.fallbacks += int(departs.sum())
+        scaled_action, departs = self.shield(scaled_action, supervisor_action)
+        self.supervision_state.fallbacks += int(departs.sum())
         if action_noise is not None or self.fallback_threshold is not None:
             scaled_action = np.clip(scaled_action, -1, 1)
         self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined, scaled_action)
         return self.policy.unscale_action(scaled_action), scaled_action
+
+    def combine(
+        self, obs: Observations, supervisor_action: np.ndarray, learner_action: np.ndarray, k: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """
+        The noise-free combined action ``mu_c(s) = w(s) mu_s(s) + (1 - w(s)) mu_a(s)`` on a batch of (normalised)
+        observations, scaled actions: ``w = k``, or per state under the arbitration. What acts in training and
+        what :class:`~sb3_supervised.CombinedPolicy` predicts.
+
+        :return: ``(mu_c, w per state (n,), where the arbitration let the learner act or None, its disagreement or None)``
+        """
+        k = self.k if k is None else k
+        n = len(learner_action)
+        if not (self.arbitration and 0 < k < 1):
+            return blend(k, supervisor_action, learner_action), np.full(n, k, dtype=np.float32), None, None
+        confident, disagreement = self.learner_confident(
+            to_tensor(obs, self.device),  # type: ignore[arg-type]
+            th.as_tensor(supervisor_action),
+            th.as_tensor(learner_action),
+        )
+        confident_np = confident.cpu().numpy()
+        weight = np.where(confident_np, k, 1.0).astype(np.float32)  # per state: k where the ensemble trusts the learner, else 1
+        return blend(weight[:, None], supervisor_action, learner_action), weight, confident_np, disagreement.cpu().numpy()
+
+    def shield(self, action: np.ndarray, supervisor_action: np.ndarray, k: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """
+        The fallback shield (``fallback_threshold``, while ``k > 0``): project ``action`` onto the box of that
+        half-width around ``mu_s(s)``, per dimension in the scaled space. Returns the action and where it departed.
+        """
+        if self.fallback_threshold is None or (self.k if k is None else k) <= 0:
+            return action, np.zeros(len(action), dtype=bool)
+        bound = self.fallback_threshold
+        departs = np.abs(action - supervisor_action).max(axis=1) > bound
+        return supervisor_action + np.clip(action - supervisor_action, -bound, bound), departs
 
     def advantage_stats(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
