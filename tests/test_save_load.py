@@ -156,3 +156,22 @@ def test_supervisor_object_built_from_a_spec_is_saved_as_its_spec(tmp_path):
     model.save(tmp_path / "model")
     loaded = SupervisedDDPG.load(tmp_path / "model")
     assert loaded.supervisor is not None and loaded.supervisor.spec == "builtin:pendulum"
+
+
+def test_load_of_a_subclass_with_kwargs_takes_every_keyword_of_the_algorithm(tmp_path):
+    """A user's subclass whose ``__init__`` passes ``**kwargs`` on (SB3's test_save_load_env_cnn does this)."""
+
+    class Tuned(SupervisedDDPG):
+        def __init__(self, policy, env, **kwargs):
+            kwargs.setdefault("k_decay", 0.5)
+            super().__init__(policy, env, **kwargs)
+
+    model = Tuned("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **TINY)
+    assert model.k_decay == 0.5
+    model.save(tmp_path / "model")
+    loaded = Tuned.load(
+        tmp_path / "model", supervisor=half_supervisor, policy_kwargs=dict(net_arch=[8, 8], n_critics=1), buffer_size=100, k_min=0.2
+    )
+    assert (loaded.buffer_size, loaded.k_min, type(loaded)) == (100, 0.2, Tuned)
+    with pytest.raises(TypeError, match=r"'k_decy' \(did you mean 'k_decay'\?\)"):
+        Tuned.load(tmp_path / "model", k_decy=0.1)

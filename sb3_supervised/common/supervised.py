@@ -66,6 +66,22 @@ def check_action_space(env: GymEnv | str | None, verbose: int = 0) -> GymEnv | N
     return env
 
 
+def constructor_keywords(cls: type) -> set[str]:
+    """
+    The keywords ``cls(...)`` takes by name: its ``__init__``'s, and, where that ``__init__`` passes
+    ``**kwargs`` on (a user's subclass), those of the classes it passes them to, down the MRO.
+    """
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        if "__init__" not in klass.__dict__:
+            continue
+        parameters = inspect.signature(klass.__dict__["__init__"]).parameters.values()
+        names |= {p.name for p in parameters if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        if not any(p.kind == p.VAR_KEYWORD for p in parameters):
+            break
+    return names - {"self", "policy", "env", "_init_setup_model"}
+
+
 class SupervisedMixin(_MixedInto):
     """
     Turns SB3's TD3 (and DDPG, TD3's special case) into the supervised method of ``docs/design.md``.
@@ -260,7 +276,7 @@ class SupervisedMixin(_MixedInto):
         pioneer, ``pioneer_buffer_size`` resizes ``R_p``, ``k`` sets k); any other keyword must be a
         constructor keyword, else it is refused (SB3 would set it as an attribute and ignore it).
         """
-        known = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env", "_init_setup_model"}
+        known = constructor_keywords(cls)
         unknown = [name for name in kwargs if name not in known]
         if unknown:
             hints = {name: difflib.get_close_matches(name, sorted(known), n=1) for name in unknown}
