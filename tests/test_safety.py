@@ -51,3 +51,28 @@ def test_auto_falls_back_to_terminated_with_one_warning():
 def test_unknown_failure_name():
     with pytest.raises(ValueError, match=r"Unknown failure predicate 'crash'.*cost, not_success"):
         resolve_failure("crash", None)
+
+
+@pytest.mark.parametrize("settings", [dict(k=0.0), dict(preset="paper"), dict(k_min=1.0)], ids=["k0", "paper", "k_min=k"])
+def test_auto_is_silent_where_no_gate_reads_failures(settings):
+    """SB3's test_warn_buffer expects a silent learn(): at k = 0, or without a failure gate, nothing reads the rule."""
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **{**TINY, **settings})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model.learn(30)  # 6 terminated episodes
+    assert model.supervision_state.failures == 6  # still counted: every termination, as the warning would say
+
+
+def test_auto_is_silent_on_episodes_that_only_time_out():
+    auto = resolve_failure("auto", "MyRobot-v0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert auto(1.0, False, {}) is False  # a time-out is never a failure: nothing to warn about yet
+    with pytest.warns(UserWarning, match="every termination counts as a failure"):
+        auto(1.0, True, {})
+
+
+def test_auto_warns_where_the_default_gate_reads_failures():
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **{**TINY, "preset": "safe"})
+    with pytest.warns(UserWarning, match="failure='auto' has no rule"):
+        model.learn(30)

@@ -20,7 +20,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.observations import stack
 from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit
-from sb3_supervised.common.safety import FailureFn, resolve_failure
+from sb3_supervised.common.safety import AutoFailure, FailureFn, resolve_failure
 from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k, record_decay
 
 
@@ -44,6 +44,8 @@ class SupervisedModel(Protocol):
     k_critic_check: bool
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
+
+    def failures_in_use(self) -> bool: ...
 
     def refresh_pioneer(self, k_next: float) -> PioneerFit | None: ...
 
@@ -85,6 +87,8 @@ class SupervisionCallback(BaseCallback):
         if episode_cost is not None:
             info = {**info, "episode_cost": episode_cost}
         terminated = not info.get("TimeLimit.truncated", False)
+        if isinstance(self._failure, AutoFailure):
+            self._failure.in_use = model.failures_in_use()
         state.record_episode(episode_return, self._failure(episode_return, terminated, info), model.k_target_window)
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (

@@ -59,7 +59,9 @@ FAILURE_PREDICATES: dict[str, FailureFn] = {
 class AutoFailure:
     """
     ``failure="auto"`` on an env without a known rule: the env's ``cost`` if it reports one, else
-    its ``is_success``, else every termination (with one warning that says how to choose).
+    its ``is_success``, else every termination (with one warning that says how to choose, at the first
+    termination judged while ``in_use``: where no gate reads failures they are only counted, so a plain
+    run stays silent).
 
     :param env_id: the environment's id, named in the warning
     """
@@ -67,13 +69,14 @@ class AutoFailure:
     def __init__(self, env_id: str | None):
         self.env_id = env_id
         self.warned = False
+        self.in_use = True  # set by the schedule: whether a gate reads the failures now
 
     def __call__(self, episode_return: float, terminated: bool, info: dict[str, Any]) -> bool:
         if "episode_cost" in info:
             return cost(episode_return, terminated, info)
         if "is_success" in info:
             return not_success(episode_return, terminated, info)
-        if not self.warned:
+        if terminated and self.in_use and not self.warned:
             self.warned = True
             warnings.warn(
                 f"failure='auto' has no rule for {self.env_id or 'this env'} and its info has neither 'cost' "

@@ -197,6 +197,10 @@ class SupervisedMixin(_MixedInto):
             floor *= self.k / self.imitation_release_k
         return max(lam, floor)
 
+    def failures_in_use(self) -> bool:
+        """Whether a gate reads the training failures now (else they are only counted and logged)."""
+        return self.k > self.k_min and (self.k_require_no_failure or self.k_require_no_worse)
+
     def _setup_model(self) -> None:
         overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
         if overrides:
