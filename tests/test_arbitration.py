@@ -129,5 +129,23 @@ def test_arbitration_needs_an_ensemble(tmp_path):
         SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, arbitration=True, **TINY)
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, **TINY)
     model.save(tmp_path / "model")
-    with pytest.raises(ValueError, match="ensemble_size=5 at load: the saved model has 3 critics"):
+    with pytest.raises(ValueError, match="ensemble_size=5, but the saved model has 3 critics.*ensemble_size=3"):
         SupervisedTD3.load(tmp_path / "model", supervisor=half_supervisor, ensemble_size=5)
+
+
+def test_the_ensemble_size_is_the_number_of_critics_or_refused(tmp_path):
+    """ensemble_size never says 5 where the critic has 2: at load (given, or by a preset) and at construction."""
+    plain = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **TINY)  # SB3's 2 critics
+    plain.save(tmp_path / "plain")
+    with pytest.raises(ValueError, match="ensemble_size=5, but the saved model has 2 critics"):
+        SupervisedTD3.load(tmp_path / "plain", supervisor=half_supervisor, ensemble_size=5)
+    with pytest.raises(ValueError, match=r"ensemble_size=5 \(preset 'arbitrated'\), but the saved model has 2 critics"):
+        SupervisedTD3.load(tmp_path / "plain", supervisor=half_supervisor, preset="arbitrated")
+    on_two = SupervisedTD3.load(tmp_path / "plain", supervisor=half_supervisor, preset="arbitrated", ensemble_size=2)
+    assert on_two.ensemble_size == on_two.critic.n_critics == 2 and on_two.arbitration
+    with pytest.raises(ValueError, match=r"ensemble_size=5 and policy_kwargs\['n_critics'\]=2 ask for two ensembles"):
+        SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=5,
+                      **{**TINY, "policy_kwargs": dict(net_arch=[8], n_critics=2)})  # fmt: skip
+    asked = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor,
+                          **{**TINY, "preset": "arbitrated", "policy_kwargs": dict(net_arch=[8], n_critics=3)})  # fmt: skip
+    assert asked.ensemble_size == asked.critic.n_critics == 3  # the preset's 5 yields to the critics asked for

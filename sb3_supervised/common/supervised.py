@@ -134,8 +134,16 @@ class SupervisedMixin(_MixedInto):
         self.supervision_state = SupervisionState(k=check_unit_interval("k", keywords.get("k", 1.0)))
         self.supervision_given: list[str] = []
         self._configure_supervision(keywords)
-        if self.ensemble_size is not None and "n_critics" not in self.policy_kwargs:  # a copy: never the caller's dict
-            self.policy_kwargs = {**self.policy_kwargs, "n_critics": int(self.ensemble_size)}
+        if self.ensemble_size is not None:
+            n_critics = self.policy_kwargs.get("n_critics")
+            if n_critics is not None and n_critics != self.ensemble_size:
+                if "ensemble_size" in self.supervision_given:
+                    raise ValueError(
+                        f"ensemble_size={self.ensemble_size} and policy_kwargs['n_critics']={n_critics} ask for two "
+                        "ensembles: give one of them (ensemble_size sets n_critics)"
+                    )
+                self.ensemble_size = int(n_critics)  # the preset's size yields to the critics the user asked for
+            self.policy_kwargs = {**self.policy_kwargs, "n_critics": int(self.ensemble_size)}  # a copy: never the caller's
             if issubclass(self.policy_class, EnsembleCriticPolicy):  # one batched network (common/ensemble.py)
                 self.policy_kwargs["ensemble_critic"] = True
         self.pioneer_buffer = PioneerBuffer(self.pioneer_buffer_size, self.pioneer_threshold)
@@ -228,6 +236,13 @@ class SupervisedMixin(_MixedInto):
                 warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()  # type: ignore[misc]
         self.replay_buffer.supervise = self.supervise  # type: ignore[union-attr]  # for add / extend from outside
+        if self.ensemble_size is not None and self.critic.n_critics != self.ensemble_size:  # load() onto saved critics
+            source = "" if "ensemble_size" in self.supervision_given else f" (preset {self.preset!r})"
+            raise ValueError(
+                f"ensemble_size={self.ensemble_size}{source}, but the saved model has {self.critic.n_critics} critics, "
+                f"whose weights are loaded: the ensemble's size is chosen at construction. Load with "
+                f"ensemble_size={self.critic.n_critics} to arbitrate on the saved critics, or train a new model"
+            )
         if self.arbitration and self.critic.n_critics < 2:
             raise ValueError(
                 f"arbitration needs an ensemble of critics, this model has {self.critic.n_critics}: "
@@ -251,13 +266,7 @@ class SupervisedMixin(_MixedInto):
         if "supervisor" in overrides:
             self.supervisor = overrides["supervisor"]
             self.supervisor_spec = supervisor_spec_of(self.supervisor)
-        n_critics = self.policy_kwargs.get("n_critics")
         self._configure_supervision(overrides)
-        if self.ensemble_size is not None and n_critics is not None and self.ensemble_size != n_critics:
-            raise ValueError(
-                f"ensemble_size={self.ensemble_size} at load: the saved model has {n_critics} critics, whose weights "
-                "are loaded; the ensemble's size is chosen at construction"
-            )
         if "k" in overrides:
             self.k = overrides["k"]
         if "pioneer_buffer_size" in overrides or "pioneer_threshold" in overrides:
