@@ -175,3 +175,26 @@ def test_load_of_a_subclass_with_kwargs_takes_every_keyword_of_the_algorithm(tmp
     assert (loaded.buffer_size, loaded.k_min, type(loaded)) == (100, 0.2, Tuned)
     with pytest.raises(TypeError, match=r"'k_decy' \(did you mean 'k_decay'\?\)"):
         Tuned.load(tmp_path / "model", k_decy=0.1)
+
+
+def test_set_parameters_warm_starts_from_zips_with_and_without_a_pioneer(tmp_path):
+    """SB3's warm start ``set_parameters(path)``: a model without a pioneer from a zip with one, and the reverse."""
+    from stable_baselines3 import TD3
+
+    from sb3_supervised import SupervisedTD3
+
+    kwargs = dict(policy_kwargs=dict(net_arch=[8, 8]), seed=1)
+    with_pioneer = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **kwargs)
+    with_pioneer.save(tmp_path / "with_pioneer")
+    without = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, use_pioneer=False, **{**kwargs, "seed": 2})
+    without.set_parameters(str(tmp_path / "with_pioneer.zip"))
+    assert state_dicts_equal(without.actor.state_dict(), with_pioneer.actor.state_dict())
+
+    plain = TD3("MlpPolicy", FixedLengthEnv(), **kwargs)
+    plain.save(tmp_path / "plain_td3")
+    warm = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, policy_kwargs=dict(net_arch=[8, 8]), seed=3)
+    warm.set_parameters(str(tmp_path / "plain_td3.zip"))
+    assert state_dicts_equal(warm.actor.state_dict(), plain.actor.state_dict())
+    assert state_dicts_equal(warm.critic.state_dict(), plain.critic.state_dict())
+    assert state_dicts_equal(warm.pioneer.state_dict(), plain.actor.state_dict())  # the pioneer starts as the loaded actor
+    warm.learn(30)  # and trains on

@@ -16,6 +16,7 @@ from gymnasium import spaces
 from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from stable_baselines3.common.utils import polyak_update, update_learning_rate
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
@@ -303,19 +304,20 @@ class SupervisedMixin(_MixedInto):
         )
 
     def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: th.device | str = "auto") -> None:
-        """SB3's, tolerating a pioneer added or dropped by ``load(use_pioneer=...)``: a new one starts as the loaded actor."""
+        """
+        SB3's (a zip or a dict of state dicts), with the pioneer matched to this model: dropped when it has none,
+        and started as the loaded actor when the source has none (a plain SB3 zip, or a model without a pioneer).
+        """
         if isinstance(load_path_or_dict, dict):
             params = dict(load_path_or_dict)
-            has_pioneer = "pioneer" in params
-            if self.pioneer is None:
-                params = {name: value for name, value in params.items() if not name.startswith("pioneer")}
-            elif not has_pioneer:
-                exact_match = False
-            super().set_parameters(params, exact_match=exact_match, device=device)  # type: ignore[misc]
-            if self.pioneer is not None and not has_pioneer:
-                self.pioneer.load_state_dict(self.actor.state_dict())
-            return
-        super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)  # type: ignore[misc]
+        else:
+            _, params, _ = load_from_zip_file(load_path_or_dict, device=device, load_data=False)
+        if self.pioneer is None:
+            params = {name: value for name, value in params.items() if not name.startswith("pioneer")}
+        elif "pioneer" not in params and "policy" in params:
+            params["pioneer"] = {name[6:]: value for name, value in params["policy"].items() if name.startswith("actor.")}
+            params["pioneer.optimizer"] = self.pioneer.optimizer.state_dict()  # a fresh one
+        super().set_parameters(params, exact_match=exact_match, device=device)  # type: ignore[misc]
 
     def load_replay_buffer(self, path: Any, truncate_last_traj: bool = True) -> None:
         """SB3's, with the model's supervisor attached again to the loaded buffer."""
