@@ -15,9 +15,12 @@ def pendulum_supervisor(obs: np.ndarray) -> np.ndarray:
     return np.clip(-2.0 * obs[:, 2:3], -2, 2).astype(np.float32)
 
 
-@pytest.mark.parametrize("n_steps", [1, 3])
-def test_same_parameters_as_sb3_sac_at_k_zero(n_steps):
-    common = dict(policy_kwargs=dict(net_arch=[16, 16]), learning_starts=50, batch_size=32, seed=5, n_steps=n_steps)
+@pytest.mark.parametrize(
+    "settings", [dict(n_steps=1), dict(n_steps=3), dict(use_sde=True, use_sde_at_warmup=True)], ids=["1-step", "3-step", "gSDE"]
+)
+def test_same_parameters_as_sb3_sac_at_k_zero(settings):
+    """gSDE at warm-up: SB3 samples from the policy, not uniformly, during learning_starts."""
+    common = dict(policy_kwargs=dict(net_arch=[16, 16]), learning_starts=50, batch_size=32, seed=5, **settings)
     reference = SAC("MlpPolicy", "Pendulum-v1", **common).learn(300)
     model = SupervisedSAC(
         "MlpPolicy", "Pendulum-v1", supervisor=pendulum_supervisor, k=0.0, imitation_coef=0.0, use_pioneer=False, **common

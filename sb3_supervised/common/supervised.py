@@ -410,7 +410,7 @@ class SupervisedMixin(_MixedInto):
         """
         Executed action ``clip(shield(k mu_s(s) + (1 - k) mu_a(s) + noise))``, from the very first step.
 
-        SB3's uniform warm-up is kept only at ``k = 0`` (plain DDPG): random actions are the
+        SB3's uniform warm-up (or gSDE's, ``use_sde_at_warmup``) is kept only at ``k = 0`` (plain DDPG): random actions are the
         unsafe trials the supervisor is there to prevent. The fallback shield (``fallback_threshold``)
         bounds what is executed, exploration noise included.
         """
@@ -418,7 +418,7 @@ class SupervisedMixin(_MixedInto):
             supervisor_action = self._supervisor_cache[1]
         else:
             supervisor_action = self.supervise(self._raw_last_obs())
-        if self.k == 0.0 and self.num_timesteps < learning_starts:
+        if self.k == 0.0 and self.num_timesteps < learning_starts and not (self.use_sde and self.use_sde_at_warmup):
             learner_unscaled = np.array([self.action_space.sample() for _ in range(n_envs)])
         else:
             learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)  # type: ignore[arg-type]
