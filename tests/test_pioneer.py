@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from sb3_supervised import SupervisedDDPG, SupervisedSAC
+from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
 from sb3_supervised.common.blend import blend
-from sb3_supervised.common.pioneer import PioneerBuffer
+from sb3_supervised.common.pioneer import PioneerBuffer, mean_action
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
@@ -138,3 +139,33 @@ def test_pioneer_learning_rate_is_its_own_or_the_actors(algo, tmp_path):
     follows = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **kwargs)
     follows.learn(60)
     assert follows.pioneer.optimizer.param_groups[0]["lr"] == follows.actor.optimizer.param_groups[0]["lr"] < 1e-3
+
+
+class LinearExtractor(BaseFeaturesExtractor):
+    """A features extractor with weights, so that sharing it between actor and critic matters."""
+
+    def __init__(self, observation_space, features_dim: int = 4):
+        super().__init__(observation_space, features_dim)
+        self.linear = th.nn.Linear(observation_space.shape[0], features_dim)
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        return th.relu(self.linear(observations))
+
+
+@pytest.mark.parametrize("algo", [SupervisedTD3, SupervisedSAC])
+def test_a_hand_over_leaves_a_shared_features_extractor_and_the_critic_alone(algo):
+    """share_features_extractor=True: the actor's extractor is the critic's; the pioneer fits its head only."""
+    policy_kwargs = dict(net_arch=[8], features_extractor_class=LinearExtractor, share_features_extractor=True)
+    model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay=0.0, seed=0,
+                 pioneer_batch_size=16, **{**TINY, "policy_kwargs": policy_kwargs, "learning_starts": 10})  # fmt: skip
+    assert model.critic.features_extractor is model.actor.features_extractor
+    model.learn(60)
+    obs = th.as_tensor(np.random.default_rng(0).normal(size=(32, 3)), dtype=th.float32)
+    actions = th.zeros(32, 2)
+    with th.no_grad():
+        q_before = th.cat(model.critic(obs, actions), dim=1)
+    assert model.refresh_pioneer(0.5) is not None  # fitted
+    model.hand_over(0.5)
+    with th.no_grad():
+        th.testing.assert_close(th.cat(model.critic(obs, actions), dim=1), q_before, rtol=0, atol=0)
+        th.testing.assert_close(mean_action(model.actor, obs), mean_action(model.pioneer, obs))  # the pioneer acts

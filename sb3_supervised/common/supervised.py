@@ -257,6 +257,8 @@ class SupervisedMixin(_MixedInto):
                 self.pioneer.parameters(), lr=self.pioneer_learning_rate or self.lr_schedule(1), **self.policy.optimizer_kwargs
             )
             self.pioneer.set_training_mode(False)
+            if self.shares_features_extractor():  # the critic's too: the pioneer fits its head only (see hand_over)
+                self.pioneer.features_extractor.requires_grad_(False)
         spec = self.supervisor if self.supervisor is not None else self.supervisor_spec
         self.supervisor = None if spec is None else load_supervisor(spec, self.observation_space, self.action_space)
         self.supervisor_spec = supervisor_spec_of(spec)
@@ -730,11 +732,19 @@ class SupervisedMixin(_MixedInto):
             q_next = self.critic.q1_forward(obs, blend(k_next, supervisor_action, mean_action(successor, obs))).mean().item()
         return q_next < q_now - tolerance * abs(q_now)
 
+    def shares_features_extractor(self) -> bool:
+        """Whether the actor's features extractor has weights and is the critic's too (``share_features_extractor``)."""
+        shared = bool(getattr(self.policy, "share_features_extractor", False))
+        return shared and any(True for _ in self.actor.features_extractor.parameters())
+
     def hand_over(self, k_next: float) -> float:
         """Lower ``k`` to ``k_next``; the learner and its target become the pioneer. Returns the jump."""
         jump = self.handover_jump(k_next)
         if self.pioneer is not None:
-            self.actor.load_state_dict(self.pioneer.state_dict())
+            state, shared = self.pioneer.state_dict(), self.shares_features_extractor()
+            if shared:  # the actor's extractor is the critic's: a hand-over must not move Q (the pioneer's is a copy)
+                state = {name: value for name, value in state.items() if not name.startswith("features_extractor.")}
+            self.actor.load_state_dict(state, strict=not shared)
             for target in self._actor_targets():
                 target.load_state_dict(self.pioneer.state_dict())
         self.k = k_next
