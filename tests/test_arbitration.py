@@ -129,7 +129,7 @@ def test_arbitration_needs_an_ensemble(tmp_path):
         SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, arbitration=True, **TINY)
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, **TINY)
     model.save(tmp_path / "model")
-    with pytest.raises(ValueError, match="ensemble_size=5, but the saved model has 3 critics.*ensemble_size=3"):
+    with pytest.raises(ValueError, match=r"ensemble_size=5, but the saved model has 3 critics.*ensemble_size=3"):
         SupervisedTD3.load(tmp_path / "model", supervisor=half_supervisor, ensemble_size=5)
 
 

@@ -105,7 +105,7 @@ def test_prefill_with_several_envs_gives_the_n_step_returns_of_one_env(n_envs):
     sample = model.replay_buffer.sample(400)
     s = sample.observations[:, 0].numpy()
     steps = np.minimum(n, 5 - s)  # the episode ends at s = 5
-    expected = np.array([sum(gamma**i * (t + i + 1) for i in range(int(m))) for t, m in zip(s, steps)])
+    expected = np.array([sum(gamma**i * (t + i + 1) for i in range(int(m))) for t, m in zip(s, steps, strict=True)])
     np.testing.assert_allclose(sample.rewards[:, 0].numpy(), expected, rtol=1e-5)
     np.testing.assert_allclose(sample.next_observations[:, 0].numpy(), s + steps)
     np.testing.assert_allclose(sample.dones[:, 0].numpy(), (s + n >= 5).astype(np.float32))

@@ -16,7 +16,9 @@ def pendulum_supervisor(obs: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    "settings", [dict(n_steps=1), dict(n_steps=3), dict(use_sde=True, use_sde_at_warmup=True)], ids=["1-step", "3-step", "gSDE"]
+    "settings",
+    [dict(n_steps=1), dict(n_steps=3), dict(use_sde=True, use_sde_at_warmup=True)],
+    ids=["1-step", "3-step", "gSDE"],
 )
 def test_same_parameters_as_sb3_sac_at_k_zero(settings):
     """gSDE at warm-up: SB3 samples from the policy, not uniformly, during learning_starts."""

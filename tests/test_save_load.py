@@ -170,7 +170,11 @@ def test_load_of_a_subclass_with_kwargs_takes_every_keyword_of_the_algorithm(tmp
     assert model.k_decay == 0.5
     model.save(tmp_path / "model")
     loaded = Tuned.load(
-        tmp_path / "model", supervisor=half_supervisor, policy_kwargs=dict(net_arch=[8, 8], n_critics=1), buffer_size=100, k_min=0.2
+        tmp_path / "model",
+        supervisor=half_supervisor,
+        policy_kwargs=dict(net_arch=[8, 8], n_critics=1),
+        buffer_size=100,
+        k_min=0.2,
     )
     assert (loaded.buffer_size, loaded.k_min, type(loaded)) == (100, 0.2, Tuned)
     with pytest.raises(TypeError, match=r"'k_decy' \(did you mean 'k_decay'\?\)"):
@@ -186,13 +190,17 @@ def test_set_parameters_warm_starts_from_zips_with_and_without_a_pioneer(tmp_pat
     kwargs = dict(policy_kwargs=dict(net_arch=[8, 8]), seed=1)
     with_pioneer = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **kwargs)
     with_pioneer.save(tmp_path / "with_pioneer")
-    without = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, use_pioneer=False, **{**kwargs, "seed": 2})
+    without = SupervisedTD3(
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, use_pioneer=False, **{**kwargs, "seed": 2}
+    )
     without.set_parameters(str(tmp_path / "with_pioneer.zip"))
     assert state_dicts_equal(without.actor.state_dict(), with_pioneer.actor.state_dict())
 
     plain = TD3("MlpPolicy", FixedLengthEnv(), **kwargs)
     plain.save(tmp_path / "plain_td3")
-    warm = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, policy_kwargs=dict(net_arch=[8, 8]), seed=3)
+    warm = SupervisedTD3(
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, policy_kwargs=dict(net_arch=[8, 8]), seed=3
+    )
     warm.set_parameters(str(tmp_path / "plain_td3.zip"))
     assert state_dicts_equal(warm.actor.state_dict(), plain.actor.state_dict())
     assert state_dicts_equal(warm.critic.state_dict(), plain.critic.state_dict())

@@ -426,7 +426,7 @@ class SupervisedMixin(_MixedInto):
             learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)  # type: ignore[arg-type]
         learner_action = self.policy.scale_action(learner_unscaled)
         combined, weight, confident, disagreement = self.combine(self._last_obs, supervisor_action, learner_action)  # type: ignore[arg-type]
-        if confident is not None:
+        if confident is not None and disagreement is not None:
             self.supervision_state.record_steps(weight.tolist(), int(confident.sum()), float(disagreement.sum()))
         else:
             self.supervision_state.record_steps(weight.tolist())
@@ -458,10 +458,14 @@ class SupervisedMixin(_MixedInto):
             th.as_tensor(learner_action),
         )
         confident_np = confident.cpu().numpy()
-        weight = np.where(confident_np, k, 1.0).astype(np.float32)  # per state: k where the ensemble trusts the learner, else 1
+        weight = np.where(confident_np, k, 1.0).astype(
+            np.float32
+        )  # per state: k where the ensemble trusts the learner, else 1
         return blend(weight[:, None], supervisor_action, learner_action), weight, confident_np, disagreement.cpu().numpy()
 
-    def shield(self, action: np.ndarray, supervisor_action: np.ndarray, k: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def shield(
+        self, action: np.ndarray, supervisor_action: np.ndarray, k: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """
         The fallback shield (``fallback_threshold``, while ``k > 0``): project ``action`` onto the box of that
         half-width around ``mu_s(s)``, per dimension in the scaled space. Returns the action and where it departed.
