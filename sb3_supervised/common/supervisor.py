@@ -6,6 +6,7 @@ the environment before any training starts. Loading one never touches a random n
 (a saved model is rebuilt from its policy alone), so the learner's seed is the only one in force.
 """
 
+import copy
 import inspect
 import os
 import pickle
@@ -225,10 +226,17 @@ def _shapes(space: spaces.Space) -> Any:
 
 
 def _sample_observations(observation_space: spaces.Space, n: int) -> np.ndarray | dict[str, np.ndarray]:
-    """Observations to probe the supervisor with: samples, kept finite where the space is unbounded."""
+    """
+    Observations to probe the supervisor with, as a batch of raw observations: a Box's kept finite where it is
+    unbounded; Discrete, MultiDiscrete and MultiBinary ones drawn by a seeded copy of the space (the env's own
+    space and every global RNG are left untouched).
+    """
     if isinstance(observation_space, spaces.Dict):
         return {key: _sample_observations(subspace, n) for key, subspace in observation_space.spaces.items()}  # type: ignore[misc]
-    assert isinstance(observation_space, spaces.Box)
+    if not isinstance(observation_space, spaces.Box):
+        space = copy.deepcopy(observation_space)
+        space.seed(0)
+        return np.stack([np.asarray(space.sample()) for _ in range(n)])
     low = np.where(np.isfinite(observation_space.low), observation_space.low, -1.0)
     high = np.where(np.isfinite(observation_space.high), observation_space.high, 1.0)
     rng = np.random.default_rng(0)
@@ -254,9 +262,6 @@ def check_supervisor(supervisor: Supervisor, observation_space: spaces.Space, ac
     """
     if not isinstance(action_space, spaces.Box):
         raise ValueError(f"Supervised RL blends continuous actions: the action space must be a Box, not {action_space}")
-    boxes = observation_space.spaces.values() if isinstance(observation_space, spaces.Dict) else [observation_space]
-    if not all(isinstance(space, spaces.Box) for space in boxes):
-        raise ValueError(f"Observation spaces must be a Box or a Dict of Boxes, not {observation_space}")
     actions = supervisor(_sample_observations(observation_space, n))
     check_actions(supervisor, actions, n, action_space)
     tolerance = 1e-5 * np.maximum(1.0, action_space.high - action_space.low)
