@@ -15,7 +15,7 @@ from stable_baselines3.sac.policies import SACPolicy
 from torch.nn import functional as F
 
 from sb3_supervised.common.arbitration import supervisor_weight, target_min
-from sb3_supervised.common.blend import blend, imitation_loss
+from sb3_supervised.common.blend import blend, supervised_actor_loss
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.keywords import document_supervision
 from sb3_supervised.common.safety import FailureFn
@@ -220,6 +220,10 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         if _init_setup_model:
             self._setup_model()
 
+    def min_q(self, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """``min_i Q_i(s, a)`` over the critics, ``(batch, 1)``: SAC's actor objective."""
+        return th.min(th.cat(self.critic(observations, actions), dim=1), dim=1, keepdim=True)[0]
+
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """SAC's update with the combined policy in the critic target and in the actor loss."""
         self.policy.set_training_mode(True)
@@ -271,28 +275,32 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             critic_loss.backward()
             self.critic.optimizer.step()
 
-            # L = α log π(a|s) - min_i Q_i(s, k μ_s(s) + (1 - k) a) / c + λ · ½ w(s) ||μ_a(s) - μ_s(s)||²
+            # L = (α log π(a|s) - min_i Q_i(s, k μ_s(s) + (1 - k) a)) / c + λ · ½ w(s) ||μ_a(s) - μ_s(s)||²
             supervisor_action = data.supervisor_actions  # type: ignore[union-attr]
-            q_values_pi = th.cat(self.critic(data.observations, blend(k, supervisor_action, actions_pi)), dim=1)
-            min_qf_pi, _ = th.min(q_values_pi, dim=1, keepdim=True)
-            policy_term = min_qf_pi
-            if self.normalize_q and k > 0:
-                policy_term = min_qf_pi / min_qf_pi.abs().mean().detach().clamp_min(1e-6)
-            actor_loss = (ent_coef * log_prob - policy_term).mean()
-            imitation = th.zeros(())
             burn_in = k > 0 and self._n_updates + gradient_step < self.critic_burn_in
-            if imitation_coef != 0.0 or burn_in:
-                weights = None
-                if self.q_filter and k > 0:
-                    with th.no_grad():
-                        q_supervisor = th.cat(self.critic(data.observations, supervisor_action), dim=1).min(dim=1)[0]
-                        weights = (q_supervisor >= min_qf_pi.squeeze(-1)).float()
+            release = self.release_confident and 0 < k < 1
+            mean_actions = None
+            if imitation_coef != 0.0 or burn_in or release:
                 mean_actions = self.actor(data.observations, deterministic=True)
-                if self.release_confident and 0 < k < 1:
-                    trusted = self.learner_surely_better(data.observations, supervisor_action, mean_actions.detach())
-                    weights = (~trusted).float() if weights is None else weights * (~trusted).float()
-                imitation = imitation_loss(mean_actions, supervisor_action, weights)
-                actor_loss = imitation if burn_in else actor_loss + imitation_coef * imitation
+            release_weights = None
+            if release:
+                assert mean_actions is not None
+                trusted = self.learner_surely_better(data.observations, supervisor_action, mean_actions.detach())
+                release_weights = (~trusted).float()
+            actor_loss, imitation = supervised_actor_loss(
+                self.min_q,
+                data.observations,
+                actions_pi,
+                supervisor_action,
+                k,
+                imitation_coef,
+                policy_gradient=not burn_in,
+                normalize_q=self.normalize_q and k > 0,
+                q_filter=self.q_filter and k > 0,
+                imitation_weights=release_weights,
+                entropy=ent_coef * log_prob,
+                imitation_action=mean_actions,
+            )
             actor_losses.append(actor_loss.item())
             imitation_losses.append(imitation.item())
             self.actor.optimizer.zero_grad()

@@ -109,8 +109,8 @@ def test_combined_policy_is_the_executed_action_without_noise(settings):
 
     env = DummyVecEnv([lambda offset=offset: FixedLengthEnv(offset=offset) for offset in (-3.0, -1.0, 1.0, 3.0)])
     model = SupervisedTD3("MlpPolicy", env, supervisor=half_supervisor, k=0.5, k_decay=0.0, seed=0, **{**TINY, **settings})
-    if model.arbitration:  # the ensemble's verdict, by hand: the learner is trusted where s_0 > 0 only
-        model.learner_confident = lambda obs, sup, learner: (obs[:, 0] > 0, th.zeros(len(obs)))
+    if model.arbitration:  # the ensemble's verdict, by hand: the learner's advantage is s_0, with no spread
+        model.advantage_stats = lambda obs, sup, learner: (obs[:, 0], th.zeros(len(obs)))
     model._last_obs = env.reset()
     unscaled, _ = model._sample_action(learning_starts=0, action_noise=None, n_envs=4)
     predicted, _ = CombinedPolicy(model).predict(model._last_obs)

@@ -83,6 +83,24 @@ def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
     assert released.tolist() == [True, True, False]
 
 
+def test_under_the_learner_default_the_learner_acts_where_the_ensemble_is_unsure():
+    """The arbitrated preset's rule, executed: w = k on states 0 (surely better) and 1 (unsure), 1 on state 2 only."""
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3,
+                          k=0.25, k_decay=0.0, seed=0, **{**TINY, "preset": "arbitrated"})  # fmt: skip
+    assert model.arbitration_default == "learner"
+    model.critic = FakeEnsemble()
+    obs = np.array([[0.0] * 3, [1.0] * 3, [2.0] * 3], dtype=np.float32)
+    learner = np.array([[0.9, 0.0]] * 3, dtype=np.float32)
+    model._last_obs, model.num_timesteps, model.n_envs = obs, 1_000, 3
+    model.predict = lambda o, deterministic=False: (model.policy.unscale_action(learner), None)
+    _, executed = model._sample_action(learning_starts=0, n_envs=3)
+    np.testing.assert_allclose(executed[:2], 0.25 * 0.5 + 0.75 * learner[:2], atol=1e-6)
+    np.testing.assert_allclose(executed[2], 0.5, atol=1e-6)
+    logged = model.supervision_state.close_steps()
+    assert logged["supervisor_share"] == pytest.approx((0.25 + 0.25 + 1.0) / 3)
+    assert logged["override_rate"] == pytest.approx(1 / 3)  # mean [LB > 0]: state 0 only, not every state the learner acts on
+
+
 @pytest.mark.parametrize("algo", [SupervisedTD3, SupervisedSAC])
 def test_imitation_is_released_where_surely_better_not_where_the_learner_acts(algo, monkeypatch):
     model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5, k_decay=0.0, ensemble_size=3,
@@ -94,16 +112,10 @@ def test_imitation_is_released_where_surely_better_not_where_the_learner_acts(al
     monkeypatch.setattr(model, "learner_surely_better", lambda obs, sup, learner: th.arange(len(sup)) % 2 == 0)
     seen = []
     module = "sb3_supervised.common.supervised" if algo is SupervisedTD3 else "sb3_supervised.sac"
-    if algo is SupervisedTD3:
-        original = supervised_actor_loss
-        monkeypatch.setattr(
-            f"{module}.supervised_actor_loss", lambda *a, **kw: seen.append(kw["imitation_weights"]) or original(*a, **kw)
-        )
-    else:
-        from sb3_supervised.common import blend as blend_module
-
-        original = blend_module.imitation_loss
-        monkeypatch.setattr(f"{module}.imitation_loss", lambda m, s, w=None: seen.append(w) or original(m, s, w))
+    original = supervised_actor_loss
+    monkeypatch.setattr(
+        f"{module}.supervised_actor_loss", lambda *a, **kw: seen.append(kw["imitation_weights"]) or original(*a, **kw)
+    )
     model.train(gradient_steps=2, batch_size=8)  # TD3 updates the actor every second step
     # kept (weight 1) on the odd samples, where the learner acts but is not surely better
     assert seen and seen[-1].tolist() == [0.0, 1.0] * 4

@@ -1,5 +1,7 @@
 """The batched critic ensemble: each member is an MLP of its own, and the models build, save and reload it."""
 
+from unittest import mock
+
 import numpy as np
 import pytest
 import torch as th
@@ -104,3 +106,14 @@ def test_target_min_evaluates_the_members_subset_min_would_pick():
     th.testing.assert_close(
         target_min(critic, obs, actions, None), th.cat(critic(obs, actions), dim=1).min(dim=1, keepdim=True)[0]
     )
+
+
+def test_at_k_zero_the_critic_ensemble_stays():
+    """Documented: the hand-over mechanisms stop at k = 0, the ensemble (the critic) and its REDQ target do not."""
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=4, target_subset=2, k=0.0,
+                          seed=0, **TINY)  # fmt: skip
+    drawn = []
+    original = th.randperm
+    with mock.patch("sb3_supervised.common.arbitration.th.randperm", lambda n, **kw: drawn.append(n) or original(n, **kw)):
+        model.learn(40)
+    assert model.critic.n_critics == 4 and drawn and set(drawn) == {4}  # each target drew 2 of the 4 members

@@ -37,7 +37,9 @@ def obs_supervisor(obs: np.ndarray) -> np.ndarray:
     return np.clip(np.stack([obs[:, 0] * 0.3 - 1.0, -obs[:, 1] * 0.2], axis=1), -2, 2).astype(np.float32)
 
 
-def test_one_step_by_hand():
+@pytest.mark.parametrize("normalize_q", [False, True])
+def test_one_step_by_hand(normalize_q):
+    """With normalize_q the entropy term is divided by mean |Q| too, so that α weighs entropy against Q as in SAC."""
     k = 0.4
     params = {**TINY, "learning_starts": 10_000}
     model = SupervisedSAC(
@@ -49,6 +51,7 @@ def test_one_step_by_hand():
         use_pioneer=False,
         ent_coef=0.1,
         seed=3,
+        normalize_q=normalize_q,
         **params,
     )
     model.learn(60)
@@ -67,7 +70,8 @@ def test_one_step_by_hand():
         ]
         mean = model.actor(data.observations, deterministic=True)
         imitation = 0.5 * ((mean - data.supervisor_actions) ** 2).sum(1).mean()
-        expected_actor = ((0.1 * logp.reshape(-1, 1) - q_pi).mean() + k * imitation).item()  # paper preset: lambda = k
+        scale = q_pi.abs().mean() if normalize_q else 1.0
+        expected_actor = ((0.1 * logp.reshape(-1, 1) - q_pi).mean() / scale + k * imitation).item()  # paper: lambda = k
     model.critic.optimizer.step = lambda *args, **kwargs: None  # the critic stays as it was for the actor check
     th.manual_seed(7), np.random.seed(123)
     model.train(gradient_steps=1, batch_size=16)

@@ -102,3 +102,21 @@ def test_handover_jump_by_hand():
     # without a pioneer the learner stays: the jump is |k - k'| * ||mu_s - mu_a||
     expected = np.mean(np.linalg.norm((0.8 - 0.5) * (supervisor_action - learner), axis=1))
     assert model.handover_jump(0.5) == pytest.approx(expected, rel=1e-5)
+
+
+def test_the_no_worse_gate_judges_a_partial_window_and_the_no_failure_gate_waits_for_a_full_one():
+    """The documented rule: with 3 of 10 episodes seen, no-worse compares their rate; no-failure waits for 10."""
+    state = SupervisionState(k=1.0, baseline_failure_rate=0.5)
+    for failed in (True, False, False):  # 1 / 3 <= 0.5
+        state.record_episode(0.0, failed=failed, window=10)
+    assert decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True)
+    state.record_episode(0.0, failed=True, window=10)  # 2 / 4 <= 0.5
+    assert decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True)
+    state.record_episode(0.0, failed=True, window=10)  # 3 / 5 > 0.5
+    assert not decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True)
+    clean = SupervisionState(k=1.0)
+    for _ in range(9):
+        clean.record_episode(0.0, failed=False, window=10)
+    assert not decay_due(clean, 1, 0.0, None, 10, k_require_no_failure=True)
+    clean.record_episode(0.0, failed=False, window=10)
+    assert decay_due(clean, 1, 0.0, None, 10, k_require_no_failure=True)

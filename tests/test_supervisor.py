@@ -116,3 +116,21 @@ def test_loading_a_zip_touches_no_rng(pendulum_models, algo):
     random.seed(123), np.random.seed(123), th.manual_seed(123)
     load_supervisor(path)
     assert global_rng_draws() == expected
+
+
+def test_an_in_memory_model_trained_under_vec_normalize_gets_its_statistics():
+    """A model passed as supervisor= acts on raw observations normalised by its own VecNormalize, frozen."""
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), norm_reward=False)
+    trained = TD3("MlpPolicy", venv, policy_kwargs=dict(net_arch=[8]), learning_starts=10, seed=0).learn(60)
+    assert np.abs(venv.obs_rms.mean).max() > 0.05  # statistics far from the identity
+    supervisor = load_supervisor(trained, gym.make("Pendulum-v1"))
+    raw = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, -2.0]], dtype=np.float32)
+    expected, _ = trained.predict(venv.normalize_obs(raw), deterministic=True)
+    np.testing.assert_allclose(supervisor(raw), expected, atol=1e-6)
+    mean_before = venv.obs_rms.mean.copy()
+    trained.learn(50)  # the supervisor is fixed: its statistics do not follow the model's further training
+    assert not np.allclose(venv.obs_rms.mean, mean_before)
+    np.testing.assert_allclose(supervisor.obs_normalizer.obs_rms.mean, mean_before)

@@ -39,6 +39,19 @@ def advantage_lower_bound(q_learner: th.Tensor, q_supervisor: th.Tensor, margin:
     return advantage.mean(dim=0) - margin * disagreement, disagreement
 
 
+def who_acts(mean: th.Tensor, disagreement: th.Tensor, margin: float, default: str) -> tuple[th.Tensor, th.Tensor]:
+    """
+    Per state, from the ensemble's advantage of the learner ``mean_i D_i`` and its spread ``std_i D_i``:
+    ``(learner acts, learner surely better)``. Surely better: ``LB = mean - margin * std > 0``. The learner acts
+    there (``default="supervisor"``), or wherever the supervisor is not surely better, ``mean + margin * std >= 0``
+    (``"learner"``).
+    """
+    surely_better = mean - margin * disagreement > 0
+    if default == "learner":
+        return mean + margin * disagreement >= 0, surely_better
+    return surely_better, surely_better
+
+
 def supervisor_weight(k: float, confident: th.Tensor) -> th.Tensor:
     """``w(s)``: ``k`` where the learner is confidently better, 1 (the supervisor) elsewhere; shape ``(batch, 1)``."""
     return th.where(confident, th.as_tensor(k, dtype=th.float32), th.ones(())).float().unsqueeze(-1)

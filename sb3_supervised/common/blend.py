@@ -42,36 +42,42 @@ def supervised_actor_loss(
     observations: th.Tensor,
     learner_action: th.Tensor,
     supervisor_action: th.Tensor,
-    k: float,
+    k: float | th.Tensor,
     imitation_coef: float,
     policy_gradient: bool = True,
     normalize_q: bool = False,
     q_filter: bool = False,
     imitation_weights: th.Tensor | None = None,
+    entropy: th.Tensor | None = None,
+    imitation_action: th.Tensor | None = None,
 ) -> tuple[th.Tensor, th.Tensor]:
     """
-    Actor loss: ``-mean Q(s, mu_c(s)) + lambda * 1/2 mean ||mu_a(s) - mu_s(s)||^2``.
+    Actor loss: ``(mean [α log π(a|s)] - mean Q(s, mu_c(s))) / c + lambda * 1/2 mean w(s) ||mu_a(s) - mu_s(s)||^2``.
 
-    The paper's ``(1 - k)`` factor on the policy gradient comes out of autograd through
-    :func:`blend`; it must not be multiplied in again.
+    DDPG / TD3 have no entropy term; SAC's ``a`` is its sampled action and ``mu_a`` its deterministic one. The paper's
+    ``(1 - k)`` factor on the policy gradient comes out of autograd through :func:`blend`; it must not be multiplied in again.
 
-    :param q_value_fn: ``(obs, action) -> Q`` (the first critic)
+    :param q_value_fn: ``(obs, action) -> Q`` (TD3: the first critic; SAC: the min over its critics)
     :param observations: batch of (normalised) observations
-    :param learner_action: ``mu_a(s)``, with gradient
+    :param learner_action: the actor's action in the Q term, with gradient (SAC: sampled)
     :param supervisor_action: scaled ``mu_s(s)``, a constant
-    :param k: combination factor
+    :param k: combination factor (or one per state, ``(batch, 1)``)
     :param imitation_coef: lambda, the weight of the imitation term
     :param policy_gradient: False during critic burn-in: the loss is the imitation term alone (weight 1)
-    :param normalize_q: divide the Q term by the batch's mean ``|Q|`` (a constant), as TD3+BC does,
-        so that lambda weighs imitation against a policy gradient of scale 1 whatever the reward scale
+    :param normalize_q: divide the policy objective (entropy term included, so that α keeps its meaning) by the
+        batch's mean ``|Q|`` (a constant), as TD3+BC does, so that lambda weighs imitation against a policy
+        gradient of scale 1 whatever the reward scale
     :param q_filter: imitate only on samples where ``Q(s, mu_s(s)) >= Q(s, mu_c(s))``: where the
         critic rates the supervisor's action at least as high as the executed blend
     :param imitation_weights: a further per-sample 0/1 mask of the imitation term (the arbitration's
         release: 0 where the ensemble is confident the learner beats the supervisor)
+    :param entropy: SAC's ``α log π(a|s)`` per sample, ``(batch, 1)``; None for DDPG / TD3
+    :param imitation_action: ``mu_a(s)`` of the imitation term when it is not ``learner_action`` (SAC's deterministic action)
     :return: the scalar loss and its imitation term (before lambda)
     """
+    imitated = learner_action if imitation_action is None else imitation_action
     if not policy_gradient:
-        imitation = imitation_loss(learner_action, supervisor_action)
+        imitation = imitation_loss(imitated, supervisor_action)
         return imitation, imitation
     q_values = q_value_fn(observations, blend(k, supervisor_action, learner_action))
     weights = None
@@ -80,9 +86,9 @@ def supervised_actor_loss(
             weights = (q_value_fn(observations, supervisor_action) >= q_values).float().squeeze(-1)
     if imitation_weights is not None:
         weights = imitation_weights if weights is None else weights * imitation_weights
-    imitation = imitation_loss(learner_action, supervisor_action, weights)
+    imitation = imitation_loss(imitated, supervisor_action, weights)
     scale = q_values.abs().mean().detach().clamp_min(1e-6) if normalize_q else 1.0
-    loss = -q_values.mean() / scale
+    loss = (-q_values.mean() if entropy is None else (entropy - q_values).mean()) / scale
     if imitation_coef != 0.0:
         loss = loss + imitation_coef * imitation
     return loss, imitation

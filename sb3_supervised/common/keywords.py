@@ -34,7 +34,9 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         None, "if set, decay only while the mean return of the last ``k_target_window`` episodes reaches it"
     ),
     "k_target_window": Keyword(
-        10, "episodes averaged by ``k_target_return`` and by the failure gates (which wait for a full window)"
+        10,
+        "episodes averaged by ``k_target_return`` and the failure gates (the no-failure gate waits for a full window; the "
+        "no-worse gate judges the episodes so far while there are fewer)",
     ),
     "imitation_coef": Keyword(
         None,

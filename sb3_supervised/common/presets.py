@@ -1,7 +1,8 @@
 """Presets of the hand-over mechanisms: ``"paper"`` reproduces the paper exactly, ``"safe"`` is our default.
 
 Each mechanism is a constructor keyword; ``None`` means "take the preset's value", anything else
-overrides it. All of them act only while ``k > 0``: at ``k = 0`` the model is plain DDPG / TD3.
+overrides it. All of them act only while ``k > 0`` except the critic ensemble (``ensemble_size``,
+``target_subset``), which is the critic itself and stays: at ``k = 0`` the model is plain DDPG / TD3 on that critic.
 
 The imitation weight at each ``k`` (``imitation_lambda``):
 - ``k = 0``: ``lambda = c`` with ``c = 0`` for ``imitation_coef="k"`` and the float otherwise;

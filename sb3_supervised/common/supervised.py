@@ -23,7 +23,7 @@ from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
-from sb3_supervised.common.arbitration import advantage_lower_bound, ensemble_q, supervisor_weight, target_min
+from sb3_supervised.common.arbitration import advantage_lower_bound, ensemble_q, supervisor_weight, target_min, who_acts
 from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
 from sb3_supervised.common.buffers import (
     SupervisedDictReplayBuffer,
@@ -446,22 +446,22 @@ class SupervisedMixin(_MixedInto):
         observations, scaled actions: ``w = k``, or per state under the arbitration. What acts in training and
         what :class:`~sb3_supervised.CombinedPolicy` predicts.
 
-        :return: ``(mu_c, w per state (n,), where the arbitration let the learner act or None, its disagreement or None)``
+        :return: ``(mu_c, w per state (n,), where the learner surely beats the supervisor (LB > 0, the logged
+            override rate) or None, the ensemble's disagreement or None)``
         """
         k = self.k if k is None else k
         n = len(learner_action)
         if not (self.arbitration and 0 < k < 1):
             return blend(k, supervisor_action, learner_action), np.full(n, k, dtype=np.float32), None, None
-        confident, disagreement = self.learner_confident(
+        mean, disagreement = self.advantage_stats(
             to_tensor(obs, self.device),  # type: ignore[arg-type]
             th.as_tensor(supervisor_action),
             th.as_tensor(learner_action),
         )
-        confident_np = confident.cpu().numpy()
-        weight = np.where(confident_np, k, 1.0).astype(
-            np.float32
-        )  # per state: k where the ensemble trusts the learner, else 1
-        return blend(weight[:, None], supervisor_action, learner_action), weight, confident_np, disagreement.cpu().numpy()
+        learner_acts, surely_better = who_acts(mean, disagreement, self.arbitration_margin, self.arbitration_default)
+        weight = np.where(learner_acts.cpu().numpy(), k, 1.0).astype(np.float32)  # k where the learner acts, else 1
+        combined = blend(weight[:, None], supervisor_action, learner_action)
+        return combined, weight, surely_better.cpu().numpy(), disagreement.cpu().numpy()
 
     def shield(
         self, action: np.ndarray, supervisor_action: np.ndarray, k: float | None = None
@@ -497,9 +497,7 @@ class SupervisedMixin(_MixedInto):
         or where its upper bound is not below 0 (``"learner"``: the supervisor acts only where it is surely better).
         """
         mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
-        if self.arbitration_default == "learner":
-            return mean + self.arbitration_margin * disagreement >= 0, disagreement
-        return mean - self.arbitration_margin * disagreement > 0, disagreement
+        return who_acts(mean, disagreement, self.arbitration_margin, self.arbitration_default)[0], disagreement
 
     def learner_surely_better(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor

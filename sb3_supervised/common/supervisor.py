@@ -192,7 +192,14 @@ def load_supervisor(
         )
     if isinstance(spec, Supervisor):
         supervisor = spec
-    elif isinstance(spec, (BaseAlgorithm, BasePolicy)):
+    elif isinstance(spec, BaseAlgorithm):  # trained under VecNormalize: its statistics, frozen, before its policy
+        vec_normalize = spec.get_vec_normalize_env()
+        frozen = None
+        if vec_normalize is not None:
+            frozen = copy.deepcopy(vec_normalize)  # VecNormalize pickles without its env
+            frozen.training = False
+        supervisor = _from_model(spec, obs_normalizer=frozen)
+    elif isinstance(spec, BasePolicy):
         supervisor = _from_model(spec)
     elif isinstance(spec, str):
         supervisor = _from_string(spec)
