@@ -17,9 +17,10 @@ import yaml
 
 pytest.importorskip("rl_zoo3")
 
-from sb3_supervised import SupervisedDDPG
+from sb3_supervised import SupervisedDDPG, SupervisedSAC
 from sb3_supervised.common.controllers import BUILTIN_MODELS, BUILTIN_SUPERVISORS
 from sb3_supervised.zoo import HYPERPARAMS_DIR, main, prepare_train_argv, register
+from sb3_supervised.zoo.entry import default_hyperparams_file
 
 HYPERPARAMS_FILE = Path(__file__).resolve().parent.parent / "hyperparams" / "supervised_ddpg.yml"
 # One torch thread: the CI box has few cores and workers run side by side
@@ -287,3 +288,22 @@ def test_console_script():
         pytest.skip("the package is not installed with its console scripts (pip install -e .)")
     process = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=60)
     assert process.returncode == 0 and "optimize" in process.stdout
+
+
+def test_supervised_sac_reads_its_own_hyperparams(tmp_path):
+    """SAC's entries are the zoo's sac.yml (no action noise), not DDPG's."""
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    assert default_hyperparams_file("supervised_sac") == HYPERPARAMS_DIR / "supervised_sac.yml"
+    assert default_hyperparams_file("supervised_td3") == HYPERPARAMS_FILE
+    entries = yaml.safe_load((HYPERPARAMS_DIR / "supervised_sac.yml").read_text())
+    assert set(entries) == set(load_hyperparams())  # the same tasks as DDPG's file
+    constructor = set(inspect.signature(SupervisedSAC.__init__).parameters)
+    for env_id, entry in entries.items():
+        assert entry["supervisor"] == ENTRIES[env_id] and "noise_type" not in entry
+        assert not set(entry) - constructor - ZOO_KEYS, env_id
+    register()
+    manager = ExperimentManager(argparse.Namespace(), "supervised_sac", "Pendulum-v1", str(tmp_path), n_timesteps=10, eval_freq=-1,
+                                config=str(default_hyperparams_file("supervised_sac")), device="cpu", verbose=0)  # fmt: skip
+    model, _ = manager.setup_experiment()
+    assert isinstance(model, SupervisedSAC) and model.action_noise is None and model.lr_schedule(1.0) == 1e-3

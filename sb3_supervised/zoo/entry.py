@@ -1,7 +1,7 @@
 """RL Baselines3 Zoo entry point: ``python -m sb3_supervised.zoo train|enjoy|optimize [zoo flags]``.
 
-It registers ``supervised_ddpg`` (:class:`~sb3_supervised.SupervisedDDPG`) and ``supervised_td3``
-in rl_zoo3's algorithm table (``rl_zoo3.utils.ALGOS``) and sampler tables
+It registers ``supervised_ddpg`` (:class:`~sb3_supervised.SupervisedDDPG`), ``supervised_td3`` and
+``supervised_sac`` in rl_zoo3's algorithm table (``rl_zoo3.utils.ALGOS``) and sampler tables
 (``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``), then hands over to
 rl_zoo3's own ``train`` / ``enjoy`` with the flags users know (``--algo``, ``--env``, ``-n``,
 ``-conf``, ``-f``, ``--seed``, ``-optimize``, ``--n-trials``, ``--storage``, ``--study-name``, ...).
@@ -9,8 +9,8 @@ Runs land in the zoo's ``logs/<algo>/<env>_<id>/`` layout.
 
 What it adds:
 
-* ``-conf`` defaults to this repository's ``hyperparams/supervised_ddpg.yml`` for the supervised
-  algorithms (the zoo would look in its own package);
+* ``-conf`` defaults to this repository's ``hyperparams/<algo>.yml`` for the supervised algorithms
+  (``supervised_sac.yml`` for SAC; TD3 reads ``supervised_ddpg.yml``; the zoo would look in its own package);
 * ``optimize`` is ``train -optimize``; with ``--study-name`` and no ``--storage`` the study goes to
   the journal file ``<log folder>/<algo>/<study name>.log``, so more workers started with the same
   command share it;
@@ -41,7 +41,7 @@ Flags of this entry (train / optimize):
   --failure-penalty P   tune for mean_reward - P * training failures (default 0: the zoo's objective)
   --multi-objective     tune (mean_reward, failures) as two objectives (maximize, minimize)
 
-Without -conf, supervised algorithms read {HYPERPARAMS_DIR / "supervised_ddpg.yml"}.
+Without -conf, supervised algorithms read {HYPERPARAMS_DIR}/<algo>.yml (supervised_td3: supervised_ddpg.yml).
 """
 
 
@@ -59,7 +59,7 @@ def register() -> None:
 
 
 def default_hyperparams_file(algo: str) -> Path | None:
-    """``hyperparams/<algo>.yml`` of this repository, else ``supervised_ddpg.yml`` (same keys for TD3)."""
+    """``hyperparams/<algo>.yml`` of this repository, else ``supervised_ddpg.yml`` (TD3: the same keys as DDPG)."""
     for name in (algo, "supervised_ddpg"):
         path = HYPERPARAMS_DIR / f"{name}.yml"
         if path.is_file():

@@ -1,6 +1,6 @@
-"""Optuna search space of SupervisedDDPG / SupervisedTD3 for rl_zoo3's ``-optimize``.
+"""Optuna search space of SupervisedDDPG / SupervisedTD3 / SupervisedSAC for rl_zoo3's ``-optimize``.
 
-The zoo's own DDPG (TD3) space, plus the supervision schedule: how fast ``k`` decays
+The zoo's own DDPG (TD3, SAC) space, plus the supervision schedule: how fast ``k`` decays
 (``k_decay``), how often (``k_decay_every``), the imitation weight ``imitation_coef`` and the
 pioneer's gradient steps per episode (``pioneer_gradient_steps``). :func:`register_samplers` puts
 them in ``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER`` (and the matching converters, used by
