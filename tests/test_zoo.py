@@ -303,7 +303,8 @@ def test_supervised_sac_reads_its_own_hyperparams(tmp_path):
         assert entry["supervisor"] == ENTRIES[env_id] and "noise_type" not in entry
         assert not set(entry) - constructor - ZOO_KEYS, env_id
     register()
-    manager = ExperimentManager(argparse.Namespace(), "supervised_sac", "Pendulum-v1", str(tmp_path), n_timesteps=10, eval_freq=-1,
-                                config=str(default_hyperparams_file("supervised_sac")), device="cpu", verbose=0)  # fmt: skip
+    config = str(default_hyperparams_file("supervised_sac"))
+    manager = ExperimentManager(argparse.Namespace(), "supervised_sac", "Pendulum-v1", str(tmp_path), n_timesteps=10,
+                                eval_freq=-1, config=config, device="cpu", verbose=0)  # fmt: skip
     model, _ = manager.setup_experiment()
     assert isinstance(model, SupervisedSAC) and model.action_noise is None and model.lr_schedule(1.0) == 1e-3
