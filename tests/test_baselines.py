@@ -71,3 +71,18 @@ def test_runner_rows(tmp_path, method):
     if method == "jsrl":
         assert (df["k"] == 1.0).all()  # the first stage: the guide flies whole episodes
         assert (df["failure"] == 0).all()  # and it is the good heuristic
+
+
+def test_jsrl_supervisor_share_is_the_guides_share_of_the_episodes_steps():
+    """h = 4 of a horizon of 10 in episodes of 5 steps: the guide takes 4 of 5 steps (0.8), while h / horizon is 0.4."""
+    from stable_baselines3.common.monitor import Monitor
+
+    from sb3_supervised.experiments.runner import EpisodeRecorder
+
+    model = JSRLTD3("MlpPolicy", Monitor(FixedLengthEnv(length=5)), guide=half_supervisor, horizon=10, stages=10,
+                    window=1000, **SMALL)  # fmt: skip
+    model.stage = 6
+    recorder = EpisodeRecorder(episodes=3, failure="negative_return")
+    model.learn(10**6, callback=recorder)
+    assert [row["supervisor_share"] for row in recorder.rows] == pytest.approx([0.8] * 3)
+    assert [row["k"] for row in recorder.rows] == pytest.approx([0.4] * 3)

@@ -7,7 +7,8 @@
 - :class:`ResidualWrapper`, residual RL (Johannink et al., 2019; Silver et al., 2018): the learner
   outputs a correction, and the executed action is ``clip(mu_s(s) + scale * a)`` in the scaled
   space; its deployed controller is the supervisor plus the correction.
-Both log nothing of their own; :attr:`JSRLTD3.k` (the guided share of the horizon) fills the runner's ``k`` column.
+Both log nothing of their own; :attr:`JSRLTD3.k` (the guided share of the horizon) fills the runner's ``k`` column,
+:meth:`JSRLTD3.guide_share` (the guided share of an episode's steps) its ``supervisor_share`` column.
 """
 
 from typing import Any
@@ -97,6 +98,7 @@ class JSRLTD3(TD3):
         self.stage_returns: list[float] = []
         self._episode_steps = np.zeros(self.n_envs, dtype=int)
         self._episode_returns = np.zeros(self.n_envs)
+        self._guided_steps = np.zeros(self.n_envs, dtype=int)  # steps the guide took in each env's episode so far
 
     @property
     def guide_steps(self) -> int:
@@ -108,6 +110,10 @@ class JSRLTD3(TD3):
         """The guided share of the horizon, ``h / horizon`` (1 at the start, 0 once the curriculum is done)."""
         return self.guide_steps / self.horizon
 
+    def guide_share(self, env_idx: int, length: int) -> float:
+        """The share of the steps of ``env_idx``'s episode (``length`` steps, the last one included) the guide took."""
+        return float(self._guided_steps[env_idx]) / max(length, 1)
+
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "guide"]
 
@@ -115,7 +121,8 @@ class JSRLTD3(TD3):
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
         action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
-        guided = self._episode_steps < self.guide_steps
+        guided = (self._episode_steps < self.guide_steps) & (self.guide is not None)
+        self._guided_steps += guided
         if self.guide is not None and guided.any():
             raw_obs = self._last_original_obs if self._vec_normalize_env is not None else self._last_obs
             guide_action = np.asarray(self.guide(raw_obs))  # type: ignore[arg-type]
@@ -131,7 +138,7 @@ class JSRLTD3(TD3):
         self._episode_returns += reward
         for i in np.flatnonzero(dones):
             self._end_episode(float(self._episode_returns[i]))
-            self._episode_steps[i], self._episode_returns[i] = 0, 0.0
+            self._episode_steps[i], self._episode_returns[i], self._guided_steps[i] = 0, 0.0, 0
 
     def _end_episode(self, episode_return: float) -> None:
         """The curriculum: next stage once the window mean comes within tolerance of the best so far."""

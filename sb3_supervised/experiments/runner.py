@@ -55,7 +55,8 @@ class EpisodeRecorder(BaseCallback):
 
     def _on_step(self) -> bool:
         state = getattr(self.model, "supervision_state", None)
-        share = getattr(self.model, "k", 0.0)  # JSRL: the guided share of the horizon
+        k = getattr(self.model, "k", 0.0)  # JSRL: the guided share of the horizon
+        guide_share = getattr(self.model, "guide_share", None)  # JSRL: the guided share of an episode's steps
         if self._costs is None:
             self._costs = np.zeros(len(self.locals["infos"]))
         for env_idx, (info, done) in enumerate(zip(self.locals["infos"], self.locals["dones"], strict=True)):
@@ -72,17 +73,21 @@ class EpisodeRecorder(BaseCallback):
             if state is not None and state.handovers > self._handovers:
                 self._handovers, jump = state.handovers, state.last_handover_jump
             terminated = not info.get("TimeLimit.truncated", False)
+            length = int(info["episode"]["l"])
+            if state is not None:  # the supervisor's mean weight in the executed actions since the previous episode's end
+                share = state.last_supervisor_share
+            else:
+                share = guide_share(env_idx, length) if guide_share is not None else k
             self.rows.append(
                 dict(
                     episode=len(self.rows) + 1,
                     timesteps=self.num_timesteps,
-                    length=int(info["episode"]["l"]),
+                    length=length,
                     failure=int(self.failure(ret, terminated, info)),
-                    k=state.k if state is not None else share,
+                    k=state.k if state is not None else k,
                     handover_jump=jump,
                     fallbacks=state.fallbacks if state is not None else 0,
-                    # the supervisor's mean weight in the executed actions since the previous episode's end
-                    supervisor_share=state.last_supervisor_share if state is not None else share,
+                    supervisor_share=share,
                     **{"return": ret},
                 )
             )
