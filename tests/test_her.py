@@ -72,7 +72,9 @@ def test_relabelled_samples_get_the_supervisor_at_the_relabelled_goal(algo, tmp_
 @pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3), (SupervisedSAC, SAC)])
 def test_her_at_k_zero_is_sb3(ours, theirs):
     common = dict(**SMALL, **HER, seed=2)
-    reference = theirs("MultiInputPolicy", PointGoalEnv(), **common).learn(80)
+    reference = theirs("MultiInputPolicy", PointGoalEnv(), **{**common, "policy_kwargs": dict(net_arch=[8])}).learn(
+        80
+    )  # SB3's SAC writes into it
     model = ours(
         "MultiInputPolicy", PointGoalEnv(), supervisor=to_goal, k=0.0, imitation_coef=0.0, use_pioneer=False, **common
     )
