@@ -134,6 +134,8 @@ def test_missing_relative_path_shows_the_absolute_path(tmp_path, monkeypatch):
 def test_discrete_action_space_gets_this_packages_message():
     with pytest.raises(ValueError, match=r"must be a gymnasium Box, not Discrete\(2\).*continuous version"):
         SupervisedDDPG("MlpPolicy", gym.make("CartPole-v1"), supervisor=lambda obs: np.zeros(len(obs)))
+    with pytest.raises(AssertionError):  # what SB3's DDPG raises there, and its test_action_spaces expects
+        SupervisedDDPG("MlpPolicy", "CartPole-v1")
 
 
 def test_supervisor_whose_output_shape_changes_is_named():
