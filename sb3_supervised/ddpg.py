@@ -1,6 +1,6 @@
 """SupervisedDDPG: SupervisedTD3 with DDPG's settings, as SB3's DDPG is TD3 with them."""
 
-from typing import Any
+from typing import Any, ClassVar
 
 import torch as th
 from stable_baselines3 import DDPG
@@ -53,6 +53,8 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
     """
 
+    member_targets: ClassVar[bool] = True  # an ensemble of DDPG critics: each member's own target, no min
+
     def __init__(
         self,
         policy: str | type[TD3Policy],
@@ -73,7 +75,7 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
         supervisor: SupervisorSpec | None = None,
         k: float = 1.0,
         k_decay: float = 0.06,
-        k_decay_every: int = 4,
+        k_decay_every: int | None = None,
         k_min: float = 0.0,
         k_target_return: float | None = None,
         k_target_window: int = 10,
@@ -87,7 +89,7 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
         pioneer_target: str = "buffer",
         handover_states: int = 1000,
         failure: str | FailureFn = "auto",
-        preset: str = "safe",
+        preset: str = "adaptive",
         imitation_floor: float | None = None,
         imitation_release_k: float | None = None,
         q_filter: bool | None = None,
@@ -104,6 +106,8 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
         release_margin: float | None = None,
         ensemble_size: int | None = None,
         target_subset: int | None = None,
+        learner_takes_states: bool | None = None,
+        adaptive_trust: bool | None = None,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         verbose: int = 0,
@@ -161,6 +165,8 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
             release_margin=release_margin,
             ensemble_size=ensemble_size,
             target_subset=target_subset,
+            learner_takes_states=learner_takes_states,
+            adaptive_trust=adaptive_trust,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
             verbose=verbose,

@@ -14,7 +14,7 @@ from stable_baselines3.sac import policies as sb3_policies
 from stable_baselines3.sac.policies import SACPolicy
 from torch.nn import functional as F
 
-from sb3_supervised.common.arbitration import supervisor_weight, target_min
+from sb3_supervised.common.arbitration import target_min
 from sb3_supervised.common.blend import blend, supervised_actor_loss
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.keywords import document_supervision
@@ -111,7 +111,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         supervisor: SupervisorSpec | None = None,
         k: float = 1.0,
         k_decay: float = 0.06,
-        k_decay_every: int = 4,
+        k_decay_every: int | None = None,
         k_min: float = 0.0,
         k_target_return: float | None = None,
         k_target_window: int = 10,
@@ -125,7 +125,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         pioneer_target: str = "buffer",
         handover_states: int = 1000,
         failure: str | FailureFn = "auto",
-        preset: str = "safe",
+        preset: str = "adaptive",
         imitation_floor: float | None = None,
         imitation_release_k: float | None = None,
         q_filter: bool | None = None,
@@ -142,6 +142,8 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         release_margin: float | None = None,
         ensemble_size: int | None = None,
         target_subset: int | None = None,
+        learner_takes_states: bool | None = None,
+        adaptive_trust: bool | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -216,6 +218,8 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             release_margin=release_margin,
             ensemble_size=ensemble_size,
             target_subset=target_subset,
+            learner_takes_states=learner_takes_states,
+            adaptive_trust=adaptive_trust,
         )
         if _init_setup_model:
             self._setup_model()
@@ -259,8 +263,8 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
                 next_actions, next_log_prob = self.actor.action_log_prob(data.next_observations)  # type: ignore[operator]
                 next_weight: float | th.Tensor = k
                 if self.arbitration and 0 < k < 1:  # the target follows what acts: the per-state blend at s'
-                    trusted, _ = self.learner_confident(data.next_observations, data.next_supervisor_actions, next_actions)  # type: ignore[union-attr]
-                    next_weight = supervisor_weight(k, trusted)
+                    next_supervisor = data.next_supervisor_actions  # type: ignore[union-attr]
+                    next_weight = self.state_weight(data.next_observations, next_supervisor, next_actions)[0][:, None]
                 next_combined = blend(next_weight, data.next_supervisor_actions, next_actions)  # type: ignore[union-attr]
                 # y = r + γ (1 - d) (min_i Q'_i(s', k μ_s(s') + (1 - k) a') - α log π(a'|s'))
                 next_q_values = target_min(self.critic_target, data.next_observations, next_combined, self.target_subset)

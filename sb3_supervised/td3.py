@@ -103,7 +103,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         supervisor: SupervisorSpec | None = None,
         k: float = 1.0,
         k_decay: float = 0.06,
-        k_decay_every: int = 4,
+        k_decay_every: int | None = None,
         k_min: float = 0.0,
         k_target_return: float | None = None,
         k_target_window: int = 10,
@@ -117,7 +117,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         pioneer_target: str = "buffer",
         handover_states: int = 1000,
         failure: str | FailureFn = "auto",
-        preset: str = "safe",
+        preset: str = "adaptive",
         imitation_floor: float | None = None,
         imitation_release_k: float | None = None,
         q_filter: bool | None = None,
@@ -134,6 +134,8 @@ class SupervisedTD3(SupervisedMixin, TD3):
         release_margin: float | None = None,
         ensemble_size: int | None = None,
         target_subset: int | None = None,
+        learner_takes_states: bool | None = None,
+        adaptive_trust: bool | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -206,6 +208,8 @@ class SupervisedTD3(SupervisedMixin, TD3):
             release_margin=release_margin,
             ensemble_size=ensemble_size,
             target_subset=target_subset,
+            learner_takes_states=learner_takes_states,
+            adaptive_trust=adaptive_trust,
         )
         if _init_setup_model:
             self._setup_model()

@@ -26,6 +26,8 @@ from sb3_supervised.experiments.envs import make
 SUPERVISOR_ENVS: dict[str, tuple[str, str]] = {
     "lunar_lander": ("LunarLanderContinuous-v3", "negative_return"),
     "lunar_lander_weak": ("LunarLanderContinuous-v3", "negative_return"),
+    "lunar_lander_soft": ("LunarLanderContinuous-v3", "negative_return"),
+    "lunar_lander_partial": ("LunarLanderContinuous-v3", "negative_return"),
     "pendulum": ("Pendulum-v1", "terminated"),
     "inverted_pendulum": ("InvertedPendulum-v5", "terminated"),
     "inverted_pendulum_weak": ("InvertedPendulum-v5", "terminated"),

@@ -6,7 +6,7 @@ import torch as th
 from stable_baselines3.common.logger import configure
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
-from sb3_supervised.common.arbitration import advantage_lower_bound, subset_min, supervisor_weight
+from sb3_supervised.common.arbitration import advantage_lower_bound, state_weight, subset_min, verdict
 from sb3_supervised.common.blend import supervised_actor_loss
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
@@ -19,7 +19,20 @@ def test_lower_bound_by_hand():
     lower_bound, disagreement = advantage_lower_bound(q_learner, q_supervisor, margin=1.0)
     np.testing.assert_allclose(lower_bound.numpy(), [3 - 1, 1 - 2])
     np.testing.assert_allclose(disagreement.numpy(), [1, 2])
-    np.testing.assert_allclose(supervisor_weight(0.3, lower_bound > 0).numpy(), [[0.3], [1.0]])
+    found = verdict(th.tensor([3.0, 1.0]), th.tensor([1.0, 2.0]), margin=1.0)
+    assert found.learner_better.tolist() == [True, False] and found.supervisor_better.tolist() == [False, False]
+
+
+def test_state_weight_by_hand():
+    """Four states: learner surely better, unsure with mean > 0, unsure with mean < 0, supervisor surely better."""
+    found = verdict(th.tensor([2.0, 0.5, -0.5, -2.0]), th.ones(4), margin=1.0)
+    assert found.learner_better.tolist() == [True, False, False, False]
+    assert found.supervisor_better.tolist() == [False, False, False, True]
+    np.testing.assert_allclose(state_weight(0.3, found, "supervisor").numpy(), [0.3, 1, 1, 1])
+    np.testing.assert_allclose(state_weight(0.3, found, "learner").numpy(), [0.3, 0.3, 0.3, 1])
+    # the learner takes the state where it is surely better fully: k is no cap there
+    np.testing.assert_allclose(state_weight(0.3, found, "learner", takes_states=True).numpy(), [0, 0.3, 0.3, 1])
+    np.testing.assert_allclose(state_weight(0.3, found, "supervisor", takes_states=True).numpy(), [0, 1, 1, 1])
 
 
 def test_subset_min():
@@ -58,10 +71,11 @@ def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
     model.critic = FakeEnsemble()
     obs = np.array([[0.0] * 3, [1.0] * 3, [2.0] * 3], dtype=np.float32)
     learner = np.array([[0.9, 0.0], [0.9, 0.0], [0.9, 0.0]], dtype=np.float32)  # scaled; the supervisor's is 0.5
-    confident, disagreement = model.learner_confident(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
+    weight, found = model.state_weight(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
     # advantage = slope * (0.9 - 0.5): state 0 agrees (+), state 1 has mean > 0 but a wide spread, state 2 agrees (-)
-    assert confident.tolist() == [True, False, False]
-    assert disagreement[1] > disagreement[0]
+    assert found.learner_better.tolist() == [True, False, False] and found.supervisor_better.tolist() == [False, False, True]
+    assert weight.tolist() == [0.25, 1.0, 1.0]
+    assert found.disagreement[1] > found.disagreement[0]
     # the executed blend: k = 0.25 where confident, the supervisor (w = 1) elsewhere
     model._last_obs, model.num_timesteps = obs, 1_000
     model.predict = lambda o, deterministic=False: (model.policy.unscale_action(learner), None)
@@ -73,8 +87,8 @@ def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
     assert FakeEnsemble.SLOPES[1, 0] > 0
     # the learner by default: the supervisor acts only where surely better (state 2)
     model.arbitration_default = "learner"
-    trusted, _ = model.learner_confident(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
-    assert trusted.tolist() == [True, True, False]
+    weight, _ = model.state_weight(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
+    assert weight.tolist() == [0.25, 0.25, 1.0]
     # imitation is released only where the learner is surely better, whoever acts where the ensemble is unsure
     released = model.learner_surely_better(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
     assert released.tolist() == [True, False, False]
@@ -107,8 +121,8 @@ def test_imitation_is_released_where_surely_better_not_where_the_learner_acts(al
                  arbitration=True, arbitration_default="learner", release_confident=True, failure="terminated", seed=0,
                  **TINY)  # fmt: skip
     model.learn(40)
-    everywhere = lambda obs, sup, learner: (th.ones(len(sup), dtype=th.bool), th.zeros(len(sup)))  # noqa: E731
-    monkeypatch.setattr(model, "learner_confident", everywhere)  # the learner acts on every state
+    everywhere = lambda obs, sup, learner, k=None: (th.full((len(sup),), 0.5), None)  # noqa: E731
+    monkeypatch.setattr(model, "state_weight", everywhere)  # the learner acts on every state
     monkeypatch.setattr(model, "learner_surely_better", lambda obs, sup, learner: th.arange(len(sup)) % 2 == 0)
     seen = []
     module = "sb3_supervised.common.supervised" if algo is SupervisedTD3 else "sb3_supervised.sac"
@@ -161,3 +175,38 @@ def test_the_ensemble_size_is_the_number_of_critics_or_refused(tmp_path):
     asked = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor,
                           **{**TINY, "preset": "arbitrated", "policy_kwargs": dict(net_arch=[8], n_critics=3)})  # fmt: skip
     assert asked.ensemble_size == asked.critic.n_critics == 3  # the preset's 5 yields to the critics asked for
+
+
+def test_under_the_default_the_learner_takes_the_states_where_it_is_surely_better():
+    """preset="adaptive": w = 0 on state 0 (surely better: k is no cap there), k on state 1 (unsure), 1 on state 2."""
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, k=0.25, k_decay=0.0,
+                          seed=0, **{**TINY, "preset": "adaptive"})  # fmt: skip
+    model.critic = FakeEnsemble()
+    obs = np.array([[0.0] * 3, [1.0] * 3, [2.0] * 3], dtype=np.float32)
+    learner = np.array([[0.9, 0.0]] * 3, dtype=np.float32)
+    model._last_obs, model.num_timesteps, model.n_envs = obs, 1_000, 3
+    model.predict = lambda o, deterministic=False: (model.policy.unscale_action(learner), None)
+    _, executed = model._sample_action(learning_starts=0, n_envs=3)
+    np.testing.assert_allclose(executed[0], learner[0], atol=1e-6)
+    np.testing.assert_allclose(executed[1], 0.25 * 0.5 + 0.75 * learner[1], atol=1e-6)
+    np.testing.assert_allclose(executed[2], 0.5, atol=1e-6)
+    logged = model.supervision_state.close_steps()
+    assert logged["supervisor_share"] == pytest.approx((0 + 0.25 + 1.0) / 3)
+    assert logged["override_rate"] == pytest.approx(1 / 3) and logged["takeback_rate"] == pytest.approx(1 / 3)
+
+
+@pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3, SupervisedSAC])
+def test_the_critic_target_follows_the_per_state_weight_at_the_next_state(algo, monkeypatch):
+    """y = r + γ (1 - d) Q'(s', w(s') μ_s(s') + (1 - w(s')) μ_a'(s')): with w(s') = 0 where the learner takes s'."""
+    model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5, k_decay=0.0, seed=0,
+                 **{**TINY, "preset": "adaptive", "learning_starts": 10_000})  # fmt: skip
+    model.learn(20)
+    seen = []
+    module = "sb3_supervised.common.supervised" if algo is not SupervisedSAC else "sb3_supervised.sac"
+    from sb3_supervised.common import blend as blend_module
+
+    monkeypatch.setattr(f"{module}.blend", lambda w, s, a: seen.append(w) or blend_module.blend(w, s, a))
+    weights = th.tensor([0.0, 0.5, 1.0, 0.0] * 4)
+    monkeypatch.setattr(model, "state_weight", lambda obs, sup, learner, k=None: (weights, None))
+    model.train(gradient_steps=1, batch_size=16)
+    assert th.equal(seen[0], weights[:, None])  # the target's blend at s', not the global k

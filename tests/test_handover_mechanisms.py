@@ -33,7 +33,7 @@ def test_presets_and_overrides():
         paper.fallback_threshold,
         paper.normalize_q,
     ) == (0.0, False, 0, False, False, False, None, False)
-    assert SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor).preset == "safe"
+    assert SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor).preset == "adaptive"
 
 
 def test_imitation_floor_only_while_k_positive():

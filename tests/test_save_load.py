@@ -112,7 +112,8 @@ def test_load_keywords_take_effect_as_in_the_constructor(tmp_path):
     small = dict(
         policy_kwargs=dict(net_arch=[8]), learning_starts=20, batch_size=16, buffer_size=2_000, seed=0, pioneer_batch_size=8
     )
-    model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", q_filter=False, k_decay_every=1, **small)
+    model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", q_filter=False, k_decay_every=1,
+                           preset="safe", **small)  # fmt: skip
     assert (model.preset, model.normalize_q, model.imitation_floor, model.q_filter) == ("safe", True, 1.0, False)
     model.learn(400)  # two episodes of 200
     model.save(tmp_path / "model")
@@ -198,8 +199,8 @@ def test_set_parameters_warm_starts_from_zips_with_and_without_a_pioneer(tmp_pat
 
     plain = TD3("MlpPolicy", FixedLengthEnv(), **kwargs)
     plain.save(tmp_path / "plain_td3")
-    warm = SupervisedTD3(
-        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, policy_kwargs=dict(net_arch=[8, 8]), seed=3
+    warm = SupervisedTD3(  # the safe preset keeps TD3's twin critics, which a plain TD3 zip holds
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, preset="safe", policy_kwargs=dict(net_arch=[8, 8]), seed=3
     )
     warm.set_parameters(str(tmp_path / "plain_td3.zip"))
     assert state_dicts_equal(warm.actor.state_dict(), plain.actor.state_dict())

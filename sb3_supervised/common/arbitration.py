@@ -22,6 +22,8 @@ The imitation term is released where the learner is confidently better (``releas
 can take the min over a random subset of the ensemble (REDQ's ``target_subset``).
 """
 
+from typing import NamedTuple
+
 import torch as th
 
 
@@ -39,22 +41,33 @@ def advantage_lower_bound(q_learner: th.Tensor, q_supervisor: th.Tensor, margin:
     return advantage.mean(dim=0) - margin * disagreement, disagreement
 
 
-def who_acts(mean: th.Tensor, disagreement: th.Tensor, margin: float, default: str) -> tuple[th.Tensor, th.Tensor]:
-    """
-    Per state, from the ensemble's advantage of the learner ``mean_i D_i`` and its spread ``std_i D_i``:
-    ``(learner acts, learner surely better)``. Surely better: ``LB = mean - margin * std > 0``. The learner acts
-    there (``default="supervisor"``), or wherever the supervisor is not surely better, ``mean + margin * std >= 0``
-    (``"learner"``).
-    """
-    surely_better = mean - margin * disagreement > 0
-    if default == "learner":
-        return mean + margin * disagreement >= 0, surely_better
-    return surely_better, surely_better
+class Verdict(NamedTuple):
+    """The ensemble's verdict per state on the learner's action against the supervisor's."""
+
+    learner_better: th.Tensor  # LB = mean_i D_i - margin * std_i D_i > 0: surely better
+    supervisor_better: th.Tensor  # UB = mean_i D_i + margin * std_i D_i < 0: surely worse
+    disagreement: th.Tensor  # std_i D_i
 
 
-def supervisor_weight(k: float, confident: th.Tensor) -> th.Tensor:
-    """``w(s)``: ``k`` where the learner is confidently better, 1 (the supervisor) elsewhere; shape ``(batch, 1)``."""
-    return th.where(confident, th.as_tensor(k, dtype=th.float32), th.ones(())).float().unsqueeze(-1)
+def verdict(mean: th.Tensor, disagreement: th.Tensor, margin: float) -> Verdict:
+    """From the ensemble's mean advantage of the learner ``mean_i D_i`` and its spread ``std_i D_i``, per state."""
+    return Verdict(mean - margin * disagreement > 0, mean + margin * disagreement < 0, disagreement)
+
+
+def state_weight(k: float, verdict: Verdict, default: str = "learner", takes_states: bool = False) -> th.Tensor:
+    """
+    ``w(s)``, the supervisor's weight per state, ``(batch,)``:
+
+    - 0 where the learner is surely better and ``takes_states`` (it takes the state fully: k is no cap there);
+    - ``k`` where the learner may act: surely better, or, with ``default="learner"``, anywhere the supervisor
+      is not surely better;
+    - 1 elsewhere (the supervisor acts).
+    """
+    may_act = verdict.learner_better if default == "supervisor" else ~verdict.supervisor_better
+    weight = th.where(may_act, th.as_tensor(k, dtype=th.float32), th.ones(()))
+    if takes_states:
+        weight = th.where(verdict.learner_better, th.zeros(()), weight)
+    return weight.float()
 
 
 def ensemble_q(critic: th.nn.Module, observations: th.Tensor | dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:

@@ -12,6 +12,7 @@ The callback keeps no state of its own: the episodes in progress live on the mod
 continues them. It talks to the model only through :class:`SupervisedModel`.
 """
 
+import math
 from typing import Any, Protocol
 
 import numpy as np
@@ -46,6 +47,9 @@ class SupervisedModel(Protocol):
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
 
     def failures_in_use(self) -> bool: ...
+
+    @property
+    def trust(self) -> float: ...
 
     def refresh_pioneer(self, k_next: float) -> PioneerFit | None: ...
 
@@ -89,7 +93,11 @@ class SupervisionCallback(BaseCallback):
         terminated = not info.get("TimeLimit.truncated", False)
         if isinstance(self._failure, AutoFailure):
             self._failure.in_use = model.failures_in_use()
-        state.record_episode(episode_return, self._failure(episode_return, terminated, info), model.k_target_window)
+        failed = self._failure(episode_return, terminated, info)
+        state.record_episode(episode_return, failed, model.k_target_window)
+        means = state.close_steps()  # supervisor_share, override_rate, takeback_rate, disagreement
+        if not math.isnan(state.last_supervisor_share):  # steps were recorded since the last episode's end
+            state.record.record_episode(means["supervisor_share"], failed, means["override_rate"], means["takeback_rate"])
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (
             decay_due(
@@ -122,8 +130,9 @@ class SupervisionCallback(BaseCallback):
         if due:
             record_decay(state, model.hand_over(k_next))
             self.logger.record("supervision/handover_jump", state.last_handover_jump)
-        for name, value in state.close_steps().items():  # supervisor_share, override_rate, disagreement
+        for name, value in means.items():
             self.logger.record(f"supervision/{name}", value)
+        self.logger.record("supervision/trust", model.trust)
         self.logger.record("supervision/k", state.k)
         self.logger.record("supervision/r_p", model.pioneer_buffer.threshold)
         self.logger.record("supervision/pioneer_buffer_size", len(model.pioneer_buffer))

@@ -52,6 +52,43 @@ def lunar_lander_weak(obs: np.ndarray) -> np.ndarray:
     return np.clip(action, -1.0, 1.0).astype(np.float32)
 
 
+def lunar_lander_soft(obs: np.ndarray) -> np.ndarray:
+    """
+    A weak LunarLander supervisor of another kind than :func:`lunar_lander_weak` (a check that the method is not tuned
+    to one): :func:`lunar_lander` with its vertical damping cut from 0.5 to 0.31, so it comes down too fast and
+    lands hard, now and then too hard. Its attitude loop is the good one.
+
+    Over 100 episodes (seeds 0..99) on LunarLanderContinuous-v3 (``scripts/evaluate_supervisors.py``): mean return
+    37.9 (std 85.8), 23 % crashes (return < 0).
+    """
+    s = np.asarray(obs, dtype=np.float64).reshape(-1, 8)
+    angle_targ = np.clip(s[:, 0] * 0.5 + s[:, 2] * 1.0, -0.4, 0.4)
+    hover_targ = 0.55 * np.abs(s[:, 0])
+    angle_todo = (angle_targ - s[:, 4]) * 0.5 - s[:, 5] * 1.0
+    hover_todo = (hover_targ - s[:, 1]) * 0.5 - s[:, 3] * 0.31  # the soft damping
+    contact = (s[:, 6] != 0) | (s[:, 7] != 0)
+    angle_todo = np.where(contact, 0.0, angle_todo)
+    hover_todo = np.where(contact, -s[:, 3] * 0.5, hover_todo)
+    action = np.stack([hover_todo * 20 - 1, -angle_todo * 20], axis=1)
+    return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def lunar_lander_partial(obs: np.ndarray) -> np.ndarray:
+    """
+    A LunarLander supervisor that is perfect in part of the state space and wrong in another: :func:`lunar_lander`
+    right of ``x = -0.17``; left of it, its side engine steers the wrong way (the sign of the attitude command
+    flipped), so it tilts away and often crashes there. One global blend inherits that region; a per-state rule need not.
+
+    Over 100 episodes (seeds 0..99) on LunarLanderContinuous-v3 (``scripts/evaluate_supervisors.py``): mean return
+    102.1 (std 293.0), 28 % crashes (return < 0).
+    """
+    s = np.asarray(obs, dtype=np.float64).reshape(-1, 8)
+    action = lunar_lander(s)
+    wrong = s[:, 0] < -0.17
+    action[wrong, 1] = -action[wrong, 1]
+    return action
+
+
 def pendulum(obs: np.ndarray) -> np.ndarray:
     """
     Pendulum-v1: energy-pumping swing-up, then a PD controller once the pole is near upright.
@@ -153,6 +190,8 @@ def panda_push(obs: dict[str, np.ndarray]) -> np.ndarray:
 BUILTIN_SUPERVISORS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "lunar_lander": lunar_lander,
     "lunar_lander_weak": lunar_lander_weak,
+    "lunar_lander_soft": lunar_lander_soft,
+    "lunar_lander_partial": lunar_lander_partial,
     "pendulum": pendulum,
     "inverted_pendulum": inverted_pendulum,
     "inverted_pendulum_weak": inverted_pendulum_weak,
@@ -165,6 +204,8 @@ BUILTIN_SUPERVISORS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
 BUILTIN_ENVS: dict[str, tuple[str, int | dict[str, int]]] = {
     "lunar_lander": ("LunarLanderContinuous-v3", 8),
     "lunar_lander_weak": ("LunarLanderContinuous-v3", 8),
+    "lunar_lander_soft": ("LunarLanderContinuous-v3", 8),
+    "lunar_lander_partial": ("LunarLanderContinuous-v3", 8),
     "pendulum": ("Pendulum-v1", 3),
     "inverted_pendulum": ("InvertedPendulum-v5", 4),
     "inverted_pendulum_weak": ("InvertedPendulum-v5", 4),

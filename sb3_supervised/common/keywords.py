@@ -28,7 +28,9 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     ),
     "k": Keyword(1.0, "initial combination factor ``k`` (the supervisor's weight in the executed action), in [0, 1]"),
     "k_decay": Keyword(0.06, "fraction of ``k`` removed at each decay step (``k <- k (1 - k_decay)``), in [0, 1]"),
-    "k_decay_every": Keyword(4, "finished episodes (counted over all envs) between decay steps"),
+    "k_decay_every": Keyword(
+        None, "finished episodes (counted over all envs) between decay steps (None: the preset's, 2 or the paper's 4)"
+    ),
     "k_min": Keyword(0.0, "``k`` never drops below this"),
     "k_target_return": Keyword(
         None, "if set, decay only while the mean return of the last ``k_target_window`` episodes reaches it"
@@ -67,7 +69,9 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "(see :mod:`sb3_supervised.common.safety`)",
     ),
     "preset": Keyword(
-        "safe", 'defaults of the hand-over mechanisms below: ``"safe"`` (ours) or ``"paper"`` (the paper exactly)'
+        "adaptive",
+        'defaults of the hand-over mechanisms below: ``"adaptive"`` (ours: it measures how far to trust the supervisor), '
+        '``"paper"`` (the paper exactly), ``"safe"`` or ``"arbitrated"`` (earlier ones, :mod:`sb3_supervised.common.presets`)',
     ),
     "imitation_floor": Keyword(None, "``lambda`` is at least this while ``k > 0``"),
     "imitation_release_k": Keyword(None, "below this ``k`` the floor fades as ``floor * k / imitation_release_k`` (0: never)"),
@@ -105,8 +109,21 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "confident, for the release: mean advantage minus this many ensemble standard deviations above 0 "
         "(None: ``arbitration_margin``; 0: the ensemble's mean, a Q-filter over the ensemble)",
     ),
-    "ensemble_size": Keyword(None, "critics in the ensemble (sets ``policy_kwargs['n_critics']`` at construction)"),
+    "ensemble_size": Keyword(
+        None,
+        "critics in the ensemble (sets ``policy_kwargs['n_critics']`` at construction; a preset's ensemble is not built "
+        "for a model that starts at k = 0)",
+    ),
     "target_subset": Keyword(None, "the critic target's min over this many members drawn at random (REDQ); None: all"),
+    "learner_takes_states": Keyword(
+        None,
+        "under the arbitration, the learner acts alone (w = 0) where the ensemble is sure it is better: k is no cap there",
+    ),
+    "adaptive_trust": Keyword(
+        None,
+        "the release margin and the imitation floor follow the supervisor's record (its failures while it acted, and how "
+        "often the critics find it worse than the learner; :mod:`sb3_supervised.common.trust`) instead of being fixed",
+    ),
 }
 
 

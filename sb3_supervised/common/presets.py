@@ -56,6 +56,9 @@ MECHANISMS = (
     "release_margin",
     "ensemble_size",
     "target_subset",
+    "learner_takes_states",
+    "adaptive_trust",
+    "k_decay_every",
 )
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -77,6 +80,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "release_margin": None,
         "ensemble_size": None,
         "target_subset": None,
+        "learner_takes_states": False,
+        "adaptive_trust": False,
+        "k_decay_every": 4,
     },
     # chosen on LunarLander (README, "Safe hand-over"): normalised Q with Q-filtered imitation at
     # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-worse
@@ -100,6 +106,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "release_margin": None,
         "ensemble_size": None,
         "target_subset": None,
+        "learner_takes_states": False,
+        "adaptive_trust": False,
+        "k_decay_every": 4,
     },
 }
 
@@ -117,6 +126,17 @@ PRESETS["arbitrated"] = {
     "release_margin": None,
     "ensemble_size": 5,
     "target_subset": 2,
+}
+
+
+# the default (issue "one default for every supervisor"): the arbitrated preset, with the learner taking the states where
+# the ensemble is sure it is better (w = 0), the release and the imitation floor set by the supervisor's record
+# (common/trust.py), and k lowered every 2 episodes (the arbitration's measured schedule)
+PRESETS["adaptive"] = {
+    **PRESETS["arbitrated"],
+    "learner_takes_states": True,
+    "adaptive_trust": True,
+    "k_decay_every": 2,
 }
 
 

@@ -7,6 +7,8 @@ episodes reaches ``k_target_return`` (the paper's "decrease k if a target score 
 
 from dataclasses import dataclass, field
 
+from sb3_supervised.common.trust import SupervisorRecord
+
 
 def check_unit_interval(name: str, value: float) -> float:
     """Raise a clear error unless ``0 <= value <= 1``."""
@@ -36,30 +38,38 @@ class SupervisionState:
     fallbacks: int = 0
     last_handover_jump: float = float("nan")
     # per step since the last finished episode: the supervisor's weight in the executed action, the
-    # steps where the learner overrode it (arbitration), the ensemble's disagreement
+    # steps where the ensemble found the learner surely better (override) or surely worse (take-back), its disagreement
     step_count: int = 0
     share_sum: float = 0.0
     override_count: int = 0
+    takeback_count: int = 0
     disagreement_sum: float = 0.0
     last_supervisor_share: float = float("nan")  # mean weight over the steps up to the last finished episode
+    record: SupervisorRecord = field(default_factory=SupervisorRecord)  # what the supervisor has shown (common/trust.py)
 
-    def record_steps(self, weights: list[float], overrides: int = 0, disagreement: float = 0.0) -> None:
+    def record_steps(self, weights: list[float], overrides: int = 0, disagreement: float = 0.0, takebacks: int = 0) -> None:
         """One env step of every env: the supervisor weights executed, and what the arbitration saw."""
         self.step_count += len(weights)
         self.share_sum += float(sum(weights))
         self.override_count += overrides
+        self.takeback_count += takebacks
         self.disagreement_sum += disagreement
 
     def close_steps(self) -> dict[str, float]:
-        """The means over the steps since the last call (supervisor share, override rate, disagreement); starts afresh."""
+        """
+        The means over the steps since the last call (supervisor share, override rate ``mean [LB > 0]``,
+        take-back rate ``mean [UB < 0]``, disagreement); starts afresh.
+        """
         n = max(self.step_count, 1)
         means = {
             "supervisor_share": self.share_sum / n,
             "override_rate": self.override_count / n,
+            "takeback_rate": self.takeback_count / n,
             "disagreement": self.disagreement_sum / n,
         }
         self.last_supervisor_share = means["supervisor_share"] if self.step_count else float("nan")
-        self.step_count, self.share_sum, self.override_count, self.disagreement_sum = 0, 0.0, 0, 0.0
+        self.step_count, self.share_sum, self.override_count, self.takeback_count = 0, 0.0, 0, 0
+        self.disagreement_sum = 0.0
         return means
 
     def record_episode(self, episode_return: float, failed: bool, window: int) -> None:

@@ -8,7 +8,7 @@ import inspect
 import math
 import pathlib
 import warnings
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import torch as th
@@ -23,7 +23,7 @@ from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
-from sb3_supervised.common.arbitration import advantage_lower_bound, ensemble_q, supervisor_weight, target_min, who_acts
+from sb3_supervised.common.arbitration import Verdict, advantage_lower_bound, ensemble_q, state_weight, target_min, verdict
 from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
 from sb3_supervised.common.buffers import (
     SupervisedDictReplayBuffer,
@@ -97,6 +97,9 @@ class SupervisedMixin(_MixedInto):
 
     supervisor: Supervisor | None
     pioneer: Any
+    # DDPG's critic ensemble (the default carries one for the arbitration): each member bootstraps from its own
+    # target, as DDPG's one critic does; TD3 and SAC take the min over (a subset of) the members
+    member_targets: ClassVar[bool] = False
     # the supervision keywords' attributes (set by _configure_supervision from common/keywords.py)
     k_decay: float
     k_decay_every: int
@@ -130,6 +133,8 @@ class SupervisedMixin(_MixedInto):
     release_margin: float | None
     ensemble_size: int | None
     target_subset: int | None
+    learner_takes_states: bool
+    adaptive_trust: bool
 
     def _init_supervision(self, **keywords: Any) -> None:
         unknown = set(keywords) - set(SUPERVISION_KEYWORDS)
@@ -139,6 +144,8 @@ class SupervisedMixin(_MixedInto):
         self.supervision_state = SupervisionState(k=check_unit_interval("k", keywords.get("k", 1.0)))
         self.supervision_given: list[str] = []
         self._configure_supervision(keywords)
+        if self.k == 0 and "ensemble_size" not in self.supervision_given:  # no hand-over to decide: plain SB3
+            self.ensemble_size, self.target_subset, self.arbitration = None, None, False
         if self.ensemble_size is not None:
             n_critics = self.policy_kwargs.get("n_critics")
             if n_critics is not None and n_critics != self.ensemble_size:
@@ -205,7 +212,7 @@ class SupervisedMixin(_MixedInto):
         lam = self.k if self.imitation_coef == "k" else float(self.imitation_coef)
         if self.k <= 0:
             return lam
-        floor = self.imitation_floor
+        floor = self.imitation_floor * (self.trust if self.adaptive_trust else 1.0)
         if self.k < self.imitation_release_k:
             floor *= self.k / self.imitation_release_k
         return max(lam, floor)
@@ -213,6 +220,18 @@ class SupervisedMixin(_MixedInto):
     def failures_in_use(self) -> bool:
         """Whether a gate reads the training failures now (else they are only counted and logged)."""
         return self.k > self.k_min and (self.k_require_no_failure or self.k_require_no_worse)
+
+    @property
+    def trust(self) -> float:
+        """How far the supervisor's record says to trust it, in [0, 1] (:mod:`sb3_supervised.common.trust`)."""
+        return self.supervision_state.record.trust
+
+    @property
+    def release_threshold(self) -> float:
+        """The release's margin: ``release_margin``, else ``2 trust - 1`` (``adaptive_trust``), else ``arbitration_margin``."""
+        if self.release_margin is not None:
+            return self.release_margin
+        return 2.0 * self.trust - 1.0 if self.adaptive_trust else self.arbitration_margin
 
     def _setup_model(self) -> None:
         overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
@@ -429,9 +448,14 @@ class SupervisedMixin(_MixedInto):
         else:
             learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)  # type: ignore[arg-type]
         learner_action = self.policy.scale_action(learner_unscaled)
-        combined, weight, confident, disagreement = self.combine(self._last_obs, supervisor_action, learner_action)  # type: ignore[arg-type]
-        if confident is not None and disagreement is not None:
-            self.supervision_state.record_steps(weight.tolist(), int(confident.sum()), float(disagreement.sum()))
+        combined, weight, found = self.combine(self._last_obs, supervisor_action, learner_action)  # type: ignore[arg-type]
+        if found is not None:
+            self.supervision_state.record_steps(
+                weight.tolist(),
+                int(found.learner_better.sum()),
+                float(found.disagreement.sum()),
+                int(found.supervisor_better.sum()),
+            )
         else:
             self.supervision_state.record_steps(weight.tolist())
         scaled_action = combined if action_noise is None else combined + action_noise()
@@ -444,28 +468,27 @@ class SupervisedMixin(_MixedInto):
 
     def combine(
         self, obs: Observations, supervisor_action: np.ndarray, learner_action: np.ndarray, k: float | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    ) -> tuple[np.ndarray, np.ndarray, Verdict | None]:
         """
         The noise-free combined action ``mu_c(s) = w(s) mu_s(s) + (1 - w(s)) mu_a(s)`` on a batch of (normalised)
         observations, scaled actions: ``w = k``, or per state under the arbitration. What acts in training and
         what :class:`~sb3_supervised.CombinedPolicy` predicts.
 
-        :return: ``(mu_c, w per state (n,), where the learner surely beats the supervisor (LB > 0, the logged
-            override rate) or None, the ensemble's disagreement or None)``
+        :return: ``(mu_c, w per state (n,), the ensemble's verdict per state, or None without the arbitration)``
         """
         k = self.k if k is None else k
         n = len(learner_action)
         if not (self.arbitration and 0 < k < 1):
-            return blend(k, supervisor_action, learner_action), np.full(n, k, dtype=np.float32), None, None
-        mean, disagreement = self.advantage_stats(
+            return blend(k, supervisor_action, learner_action), np.full(n, k, dtype=np.float32), None
+        weight, verdict = self.state_weight(
             to_tensor(obs, self.device),  # type: ignore[arg-type]
-            th.as_tensor(supervisor_action),
-            th.as_tensor(learner_action),
+            th.as_tensor(supervisor_action, dtype=th.float32, device=self.device),
+            th.as_tensor(learner_action, dtype=th.float32, device=self.device),  # float64 for a float64 action space
+            k,
         )
-        learner_acts, surely_better = who_acts(mean, disagreement, self.arbitration_margin, self.arbitration_default)
-        weight = np.where(learner_acts.cpu().numpy(), k, 1.0).astype(np.float32)  # k where the learner acts, else 1
-        combined = blend(weight[:, None], supervisor_action, learner_action)
-        return combined, weight, surely_better.cpu().numpy(), disagreement.cpu().numpy()
+        weight_np = weight.cpu().numpy()
+        combined = blend(weight_np[:, None], supervisor_action, learner_action)
+        return combined, weight_np, verdict
 
     def shield(
         self, action: np.ndarray, supervisor_action: np.ndarray, k: float | None = None
@@ -492,27 +515,28 @@ class SupervisedMixin(_MixedInto):
             q_values = ensemble_q(self.critic, both_obs, th.cat([learner_action, supervisor_action]).to(self.device))
             return advantage_lower_bound(q_values[:, :n], q_values[:, n:], margin=0.0)  # margin 0: the mean
 
-    def learner_confident(
-        self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
-    ) -> tuple[th.Tensor, th.Tensor]:
-        """
-        Where the learner may act, and the ensemble's disagreement: where the lower bound of its advantage
-        is above 0 (``arbitration_default="supervisor"``: the supervisor acts wherever the ensemble is unsure),
-        or where its upper bound is not below 0 (``"learner"``: the supervisor acts only where it is surely better).
-        """
+    def state_weight(
+        self,
+        obs: th.Tensor | dict[str, th.Tensor],
+        supervisor_action: th.Tensor,
+        learner_action: th.Tensor,
+        k: float | None = None,
+    ) -> tuple[th.Tensor, Verdict]:
+        """``w(s)`` per state (:func:`~sb3_supervised.common.arbitration.state_weight`) and the ensemble's verdict."""
         mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
-        return who_acts(mean, disagreement, self.arbitration_margin, self.arbitration_default)[0], disagreement
+        found = verdict(mean, disagreement, self.arbitration_margin)
+        weight = state_weight(self.k if k is None else k, found, self.arbitration_default, self.learner_takes_states)
+        return weight, found
 
     def learner_surely_better(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
     ) -> th.Tensor:
         """
-        Where imitation is released (``release_confident``): ``mean_i D_i - release_margin * std_i D_i > 0``
-        (``release_margin`` None: ``arbitration_margin``), whoever acts where the ensemble is unsure.
+        Where imitation is released (``release_confident``): ``mean_i D_i - m * std_i D_i > 0`` with ``m`` the
+        :attr:`release_threshold`, whoever acts where the ensemble is unsure.
         """
         mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
-        margin = self.arbitration_margin if self.release_margin is None else self.release_margin
-        return mean - margin * disagreement > 0
+        return mean - self.release_threshold * disagreement > 0
 
     def _store_transition(
         self,
@@ -613,16 +637,22 @@ class SupervisedMixin(_MixedInto):
                 next_learner = self.actor_target(data.next_observations)
                 next_weight: float | th.Tensor = k
                 if self.arbitration and 0 < k < 1:  # the target follows what acts: the per-state blend at s'
-                    trusted, _ = self.learner_confident(data.next_observations, data.next_supervisor_actions, next_learner)  # type: ignore[union-attr]
-                    next_weight = supervisor_weight(k, trusted)
+                    next_supervisor = data.next_supervisor_actions  # type: ignore[union-attr]
+                    next_weight = self.state_weight(data.next_observations, next_supervisor, next_learner)[0][:, None]
                 next_combined = blend(next_weight, data.next_supervisor_actions, next_learner)  # type: ignore[union-attr]
                 next_actions = (next_combined + noise).clamp(-1, 1)
-                next_q_values = target_min(self.critic_target, data.next_observations, next_actions, self.target_subset)
-                # y = r + γ (1 - d) min_i Q'_i(s', clip(k μ_s(s') + (1 - k) μ_a'(s') + ε))
+                if self.member_targets and self.critic_target.n_critics > 1:  # DDPG's ensemble: each member its own
+                    next_q_values = ensemble_q(self.critic_target, data.next_observations, next_actions).unsqueeze(-1)
+                else:
+                    next_q_values = target_min(self.critic_target, data.next_observations, next_actions, self.target_subset)
+                # y = r + γ (1 - d) min_i Q'_i(s', clip(w(s') μ_s(s') + (1 - w(s')) μ_a'(s') + ε))  (DDPG: y_i with Q'_i)
                 target_q_values = data.rewards + (1 - data.dones) * discounts * next_q_values
 
             current_q_values = self.critic(data.observations, data.actions)
-            critic_loss = sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
+            targets = target_q_values if target_q_values.dim() == 3 else [target_q_values] * len(current_q_values)
+            critic_loss = sum(
+                F.mse_loss(current_q, target) for current_q, target in zip(current_q_values, targets, strict=True)
+            )
             assert isinstance(critic_loss, th.Tensor)
             critic_losses.append(critic_loss.item())
             self.critic.optimizer.zero_grad()

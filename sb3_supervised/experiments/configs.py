@@ -101,6 +101,9 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         Method("ddpg", "DDPG (no supervisor)", "DDPG"),
         Method("td3", "TD3 (no supervisor)", "TD3"),
         Method("supervisor", f"{quality} supervisor alone", None, good),
+        # the package's default: no keyword but the supervisor (and the task's failure rule)
+        Method("adaptive", f"default (adaptive), DDPG: {quality} supervisor", "SupervisedDDPG", good),
+        Method("adaptive_td3", f"default (adaptive), TD3: {quality} supervisor", "SupervisedTD3", good),
         *_arbitrated(good, quality, schedule),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
@@ -182,6 +185,8 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
     if weak is not None:
         methods += [
             Method("weak_supervisor", "weak supervisor alone", None, weak),
+            Method("adaptive_weak", "default (adaptive), DDPG: weak supervisor", "SupervisedDDPG", weak),
+            Method("adaptive_td3_weak", "default (adaptive), TD3: weak supervisor", "SupervisedTD3", weak),
             *_arbitrated(weak, "weak", schedule, suffix="_weak"),
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
             Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
@@ -249,12 +254,14 @@ def _experiment(
     )
 
 
-def _lunar(name: str, good: str, weak: str) -> Experiment:
+def _lunar(name: str, good: str, weak: str, quality: str = "good") -> Experiment:
     """LunarLander: 300 episodes, a crash is a return below 0, k - 6 % every 4 episodes."""
     hyperparams = dict(gamma=0.98, buffer_size=200_000, learning_starts=1_000, learning_rate=1e-3, noise_std=0.1)
     schedule = dict(k_decay=0.06, k_decay_every=4)
     env_id, episodes, success, target = "LunarLanderContinuous-v3", 300, 200.0, 200.0
-    return _experiment(name, env_id, episodes, success, target, "negative_return", hyperparams, good, weak, schedule)
+    return _experiment(
+        name, env_id, episodes, success, target, "negative_return", hyperparams, good, weak, schedule, quality=quality
+    )
 
 
 # Zoo's DDPG settings for each env (gamma, buffer, noise), with 64x64 nets instead of the zoo's
@@ -264,6 +271,9 @@ EXPERIMENTS: dict[str, Experiment] = {
     # the paper's own kind of supervisor: SB3 DDPG networks of the learner's structure (64 x 64),
     # made by scripts/train_lunar_lander_supervisors.py; same task, budget and schedule as "lunar"
     "lunar_net": _lunar("lunar_net", "builtin:lunar_lander_ddpg", "builtin:lunar_lander_ddpg_weak"),
+    # supervisors of the held-out kinds, written after the rule (a check that it is not tuned to the two above):
+    # one wrong in part of the state space (28 % crashes alone), one weak in another way (23 %)
+    "lunar_check": _lunar("lunar_check", "builtin:lunar_lander_partial", "builtin:lunar_lander_soft", "partly wrong"),
     "pendulum": _experiment(
         "pendulum",
         "InvertedPendulum-v5",

@@ -1,4 +1,4 @@
-"""The default a user gets (no preset given), checked by value: normalised Q, the Q-filter, lambda >= 1,
+"""The safe preset (the default before "adaptive"), checked by value: normalised Q, the Q-filter, lambda >= 1,
 the pioneer fitted at the next k, on normalised observations under VecNormalize."""
 
 import numpy as np
@@ -11,7 +11,7 @@ from sb3_supervised import SupervisedDDPG, SupervisedTD3
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
-DEFAULT = {key: value for key, value in TINY.items() if key != "preset"}  # what a user gets: the safe preset
+DEFAULT = {**TINY, "preset": "safe"}
 
 
 def obs_supervisor(obs: np.ndarray) -> np.ndarray:
