@@ -49,16 +49,24 @@ HER = {
 }
 # suite -> variant label -> (algorithm, keywords); the first row is the baseline the ratios divide by
 SUITES: dict[str, dict[str, tuple[type, dict]]] = {
+    # the default (preset "adaptive": 5 critics for the decision, DDPG's actor update) against SB3's DDPG (at most 1.25x)
     "default": {
         BASELINE: (DDPG, {}),
-        "SupervisedDDPG, default (safe preset, pioneer on)": (SupervisedDDPG, SUPERVISOR),
-        "SupervisedDDPG, pioneer off": (SupervisedDDPG, {**SUPERVISOR, "use_pioneer": False}),
+        "SupervisedDDPG, default (adaptive, pioneer on)": (SupervisedDDPG, SUPERVISOR),
+        "SupervisedDDPG, default, pioneer off": (SupervisedDDPG, {**SUPERVISOR, "use_pioneer": False}),
+        "SupervisedDDPG, safe preset, pioneer on": (SupervisedDDPG, {**SUPERVISOR, "preset": "safe"}),
         "SupervisedDDPG, paper preset, pioneer on": (SupervisedDDPG, {**SUPERVISOR, "preset": "paper"}),
+    },
+    "td3": {
+        "TD3 (SB3)": (TD3, {}),
+        "SupervisedTD3, default (adaptive, pioneer on)": (SupervisedTD3, SUPERVISOR),
+        "SupervisedTD3, default, pioneer off": (SupervisedTD3, {**SUPERVISOR, "use_pioneer": False}),
+        "SupervisedTD3, safe preset, pioneer on": (SupervisedTD3, {**SUPERVISOR, "preset": "safe"}),
     },
     # the arbitrated preset's ensemble against SB3's TD3 (issue "safe and better": at most 1.3x), N critics
     "arbitration": {
         "TD3 (SB3)": (TD3, {}),
-        "SupervisedTD3, default (safe preset)": (SupervisedTD3, SUPERVISOR),
+        "SupervisedTD3, safe preset": (SupervisedTD3, {**SUPERVISOR, "preset": "safe"}),
         **{
             f"SupervisedTD3, arbitrated, {n} critics": (
                 SupervisedTD3,
@@ -70,11 +78,12 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
     # HER on a robot arm: the supervisor is called again on every relabelled minibatch (issue: at most 1.10x)
     "her": {
         "TD3 + HER (SB3)": (TD3, HER),
-        "SupervisedTD3 + HER, default (safe preset)": (SupervisedTD3, {**HER, **PUSH}),
-        "SupervisedTD3 + HER, pioneer off": (SupervisedTD3, {**HER, **PUSH, "use_pioneer": False}),
+        "SupervisedTD3 + HER, default (adaptive)": (SupervisedTD3, {**HER, **PUSH}),
+        "SupervisedTD3 + HER, safe preset": (SupervisedTD3, {**HER, **PUSH, "preset": "safe"}),
+        "SupervisedTD3 + HER, safe preset, pioneer off": (SupervisedTD3, {**HER, **PUSH, "preset": "safe", "use_pioneer": False}),
     },
 }
-SUITE_ENVS = {"default": ENV_ID, "arbitration": ENV_ID, "her": "PandaPush-v3"}
+SUITE_ENVS = {"default": ENV_ID, "td3": ENV_ID, "arbitration": ENV_ID, "her": "PandaPush-v3"}
 
 
 def overhead_table(times: dict[str, list[float]], env_id: str, net: list[int], steps: int, repeats: int) -> str:
@@ -130,7 +139,7 @@ def overhead(args: argparse.Namespace) -> None:
             list(ratios.values()),
             color=["grey", "tab:pink", "tab:blue", "tab:green", "tab:orange"][: len(ratios)],
         )
-        target = 1.3 if getattr(args, "suite", "default") == "arbitration" else 1.10
+        target = {"default": 1.25, "td3": 1.25, "arbitration": 1.3}.get(suite, 1.10)  # the issues' targets
         ax.axvline(target, color="red", linestyle="--", label=f"target {target:.2f}")
         ax.set_xlabel(f"wall time per env step / {next(iter(ratios))}'s")
         ax.legend()

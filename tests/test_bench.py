@@ -24,14 +24,10 @@ def test_overhead_table_by_hand():
 
 
 def test_overhead_prints_and_writes_the_same_table(tmp_path, monkeypatch, capsys):
-    labels = [
-        "DDPG (SB3)",
-        "SupervisedDDPG, default (safe preset, pioneer on)",
-        "SupervisedDDPG, pioneer off",
-        "SupervisedDDPG, paper preset, pioneer on",
-    ]
+    labels = list(bench.SUITES["default"])
+    assert labels[0] == "DDPG (SB3)" and labels[2] == "SupervisedDDPG, default, pioneer off"
     seconds = {label: [0.010, 0.010] for label in labels}
-    seconds["SupervisedDDPG, pioneer off"] = [0.012, 0.0124]
+    seconds["SupervisedDDPG, default, pioneer off"] = [0.012, 0.0124]
     calls = []
 
     def fake_time_per_step(algo: type, steps: int, seed: int, net: list[int], env_id: str, **kwargs) -> float:
@@ -47,8 +43,8 @@ def test_overhead_prints_and_writes_the_same_table(tmp_path, monkeypatch, capsys
     assert capsys.readouterr().out == expected + "\n"
     assert markdown.read_text() == expected + "\n"
     assert [line.split(" | ")[0] for line in expected.splitlines()[4:]] == [f"| {label}" for label in labels]
-    assert "| SupervisedDDPG, pioneer off | 12.20 | 1.220 |" in expected  # ratios 1.2 and 1.24
-    assert [seed for _, seed, _ in calls] == [0] * 4 + [1] * 4
+    assert "| SupervisedDDPG, default, pioneer off | 12.20 | 1.220 |" in expected  # ratios 1.2 and 1.24
+    assert [seed for _, seed, _ in calls] == [0] * len(labels) + [1] * len(labels)
     assert calls[2][2] == {"supervisor": "builtin:lunar_lander", "use_pioneer": False}
 
 
@@ -58,6 +54,6 @@ def test_her_suite_times_the_robot_arm_with_her(monkeypatch):
     seen = []
     monkeypatch.setattr(bench, "_time_per_step", lambda _a, _s, _d, _n, env_id, **kw: seen.append((env_id, kw)) or 0.1)
     bench.overhead(argparse.Namespace(steps=10, repeats=1, net=[8], plot="", markdown="", suite="her"))
-    assert [env for env, _ in seen] == ["PandaPush-v3"] * 3
+    assert [env for env, _ in seen] == ["PandaPush-v3"] * 4
     assert all(kw["replay_buffer_class"] is HerReplayBuffer for _, kw in seen)
-    assert [kw.get("supervisor") for _, kw in seen] == [None, "builtin:panda_push", "builtin:panda_push"]
+    assert [kw.get("supervisor") for _, kw in seen] == [None] + ["builtin:panda_push"] * 3

@@ -33,7 +33,9 @@ ALGOS = {
     "JSRLTD3": JSRLTD3,
     "ResidualTD3": TD3,
 }
-COLUMNS = ["episode", "timesteps", "return", "length", "failure", "k", "handover_jump", "fallbacks", "supervisor_share"]
+COLUMNS = [
+    "episode", "timesteps", "return", "length", "failure", "k", "handover_jump", "fallbacks", "supervisor_share", "trust"
+]  # fmt: skip
 EVAL_EPISODES = 20
 
 
@@ -88,6 +90,7 @@ class EpisodeRecorder(BaseCallback):
                     handover_jump=jump,
                     fallbacks=state.fallbacks if state is not None else 0,
                     supervisor_share=share,
+                    trust=self.model.trust if getattr(self.model, "adaptive_trust", False) else float("nan"),
                     **{"return": ret},
                 )
             )
@@ -149,6 +152,7 @@ def _run_supervisor_alone(
                 handover_jump=float("nan"),
                 fallbacks=0,
                 supervisor_share=1.0,
+                trust=float("nan"),
                 **{"return": summary["ret"]},
             )
         )
