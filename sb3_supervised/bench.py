@@ -80,7 +80,10 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
         "TD3 + HER (SB3)": (TD3, HER),
         "SupervisedTD3 + HER, default (adaptive)": (SupervisedTD3, {**HER, **PUSH}),
         "SupervisedTD3 + HER, safe preset": (SupervisedTD3, {**HER, **PUSH, "preset": "safe"}),
-        "SupervisedTD3 + HER, safe preset, pioneer off": (SupervisedTD3, {**HER, **PUSH, "preset": "safe", "use_pioneer": False}),
+        "SupervisedTD3 + HER, safe preset, pioneer off": (
+            SupervisedTD3,
+            {**HER, **PUSH, "preset": "safe", "use_pioneer": False},
+        ),
     },
 }
 SUITE_ENVS = {"default": ENV_ID, "td3": ENV_ID, "arbitration": ENV_ID, "her": "PandaPush-v3"}

@@ -178,10 +178,20 @@ def test_the_ensemble_size_is_the_number_of_critics_or_refused(tmp_path):
 
 
 def test_under_the_default_the_learner_takes_the_states_where_it_is_surely_better():
-    """preset="adaptive": w = 0 on state 0 (surely better: k is no cap there), k on state 1 (unsure), 1 on state 2."""
+    """
+    preset="adaptive", with a supervisor whose record leaves no trust: w = 0 on state 0 (surely better: k is no cap
+    there), k on state 1 (unsure), 1 on state 2 (the supervisor surely better). With full trust, state 0 gets k.
+    """
+    from sb3_supervised.common.trust import SupervisorRecord
+
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, k=0.25, k_decay=0.0,
                           seed=0, **{**TINY, "preset": "adaptive"})  # fmt: skip
     model.critic = FakeEnsemble()
+    obs3 = th.as_tensor(np.array([[0.0] * 3, [1.0] * 3, [2.0] * 3], dtype=np.float32))
+    weight, _ = model.state_weight(obs3, th.full((3, 2), 0.5), th.tensor([[0.9, 0.0]] * 3))
+    assert model.trust == 1.0 and weight.tolist() == [0.25, 0.25, 1.0]
+    model.supervision_state.record = SupervisorRecord(acted=20.0, failed=10.0)  # half its episodes failed
+    assert model.trust == 0.0
     obs = np.array([[0.0] * 3, [1.0] * 3, [2.0] * 3], dtype=np.float32)
     learner = np.array([[0.9, 0.0]] * 3, dtype=np.float32)
     model._last_obs, model.num_timesteps, model.n_envs = obs, 1_000, 3

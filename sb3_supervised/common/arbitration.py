@@ -54,11 +54,14 @@ def verdict(mean: th.Tensor, disagreement: th.Tensor, margin: float) -> Verdict:
     return Verdict(mean - margin * disagreement > 0, mean + margin * disagreement < 0, disagreement)
 
 
-def state_weight(k: float, verdict: Verdict, default: str = "learner", takes_states: bool = False) -> th.Tensor:
+def state_weight(
+    k: float, verdict: Verdict, default: str = "learner", takes_states: bool = False, trust: float = 0.0
+) -> th.Tensor:
     """
     ``w(s)``, the supervisor's weight per state, ``(batch,)``:
 
-    - 0 where the learner is surely better and ``takes_states`` (it takes the state fully: k is no cap there);
+    - ``k · trust`` where the learner is surely better and ``takes_states``: k is no cap there, and with no trust
+      left in the supervisor the learner takes the state fully (``trust``: :mod:`~sb3_supervised.common.trust`);
     - ``k`` where the learner may act: surely better, or, with ``default="learner"``, anywhere the supervisor
       is not surely better;
     - 1 elsewhere (the supervisor acts).
@@ -66,7 +69,7 @@ def state_weight(k: float, verdict: Verdict, default: str = "learner", takes_sta
     may_act = verdict.learner_better if default == "supervisor" else ~verdict.supervisor_better
     weight = th.where(may_act, th.as_tensor(k, dtype=th.float32), th.ones(()))
     if takes_states:
-        weight = th.where(verdict.learner_better, th.zeros(()), weight)
+        weight = th.where(verdict.learner_better, th.as_tensor(k * trust, dtype=th.float32), weight)
     return weight.float()
 
 

@@ -48,6 +48,8 @@ class SupervisedModel(Protocol):
 
     def failures_in_use(self) -> bool: ...
 
+    def learner_value_bound(self, raw_obs: Any) -> float | None: ...
+
     @property
     def trust(self) -> float: ...
 
@@ -74,12 +76,13 @@ class SupervisionCallback(BaseCallback):
         model = self.model
         episodes = model.running_episodes
         assert episodes is not None
-        step = None
-        if model.pioneer is not None and model.last_supervision_step is not None:
+        step, raw_obs = None, None
+        if model.last_supervision_step is not None:
             raw_obs, supervisor_action, combined, executed = model.last_supervision_step
-            step = (raw_obs, supervisor_action, executed if model.pioneer_target == "executed" else combined)
+            if model.pioneer is not None:
+                step = (raw_obs, supervisor_action, executed if model.pioneer_target == "executed" else combined)
         infos = self.locals["infos"]
-        episodes.add_step(model.raw_rewards(self.locals["rewards"]), infos, step)
+        episodes.add_step(model.raw_rewards(self.locals["rewards"]), infos, step, raw_obs)
         for i in np.flatnonzero(self.locals["dones"]):
             self._end_episode(int(i), infos[i])
         return True
@@ -87,7 +90,8 @@ class SupervisionCallback(BaseCallback):
     def _end_episode(self, env_idx: int, info: dict) -> None:
         model, state = self.model, self.model.supervision_state
         assert model.running_episodes is not None
-        episode_return, episode_cost, steps = model.running_episodes.pop(env_idx)
+        episode = model.running_episodes.pop(env_idx)
+        episode_return, episode_cost, steps = episode.ret, episode.cost, episode.steps
         if episode_cost is not None:
             info = {**info, "episode_cost": episode_cost}
         terminated = not info.get("TimeLimit.truncated", False)
@@ -97,7 +101,8 @@ class SupervisionCallback(BaseCallback):
         state.record_episode(episode_return, failed, model.k_target_window)
         means = state.close_steps()  # supervisor_share, override_rate, takeback_rate, disagreement
         if not math.isnan(state.last_supervisor_share):  # steps were recorded since the last episode's end
-            state.record.record_episode(means["supervisor_share"], failed, means["override_rate"], means["takeback_rate"])
+            value = model.learner_value_bound(episode.start) if episode.start is not None else None
+            state.record.record_episode(means["supervisor_share"], failed, episode.discounted, value)
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (
             decay_due(

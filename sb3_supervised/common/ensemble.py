@@ -17,6 +17,7 @@ from typing import Any
 
 import torch as th
 from stable_baselines3.common.policies import ContinuousCritic
+from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
@@ -83,7 +84,7 @@ class EnsembleCritic(ContinuousCritic):
             share_features_extractor=share_features_extractor,
         )
         self.n_critics = n_critics
-        sizes = [features_dim + int(action_space.shape[0]), *net_arch, 1]
+        sizes = [features_dim + get_action_dim(action_space), *net_arch, 1]  # a (2, 2) action box: 4 inputs
         self.layers = nn.ModuleList(BatchedLinear(n_critics, i, o) for i, o in pairwise(sizes))
         self.activation = activation_fn()
 

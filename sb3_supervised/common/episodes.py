@@ -6,44 +6,74 @@ mid-episode (``reset_num_timesteps=False``), or a checkpoint reloaded onto the s
 instead of recording a truncated episode.
 """
 
+from typing import Any, NamedTuple
+
 import numpy as np
 
-from sb3_supervised.common.observations import take
+from sb3_supervised.common.observations import Observations, take
+
+Step = tuple[np.ndarray, np.ndarray, np.ndarray]  # raw s, mu_s(s), mu_c(s)
+
+
+class Episode(NamedTuple):
+    """A finished episode as the schedule and the supervisor's record need it."""
+
+    ret: float  # the env's return
+    cost: float | None  # the summed info["cost"], when the env reports one
+    steps: list[Step]  # R_p's steps (empty when not kept)
+    start: Any  # the raw observation it started from (None if unknown)
+    discounted: float  # sum_t gamma^t r_t from that start
 
 
 class RunningEpisodes:
     """
-    Per env: the return, the summed ``info["cost"]`` (when the env reports one) and the pioneer
-    buffer's ``(s, mu_s(s), mu_c(s))`` steps of the episode in progress.
+    Per env: the return (and its discounted sum from the start), the summed ``info["cost"]`` (when the env
+    reports one), the start observation and the pioneer buffer's ``(s, mu_s(s), mu_c(s))`` steps of the episode
+    in progress.
 
     :param n_envs: number of environments of the VecEnv
+    :param gamma: the discount of ``discounted``
     """
 
-    def __init__(self, n_envs: int):
-        self.n_envs = n_envs
+    def __init__(self, n_envs: int, gamma: float = 1.0):
+        self.n_envs, self.gamma = n_envs, gamma
         self.returns = np.zeros(n_envs)
+        self.discounted = np.zeros(n_envs)
+        self.discounts = np.ones(n_envs)
         self.costs = np.zeros(n_envs)
         self.reports_cost = np.zeros(n_envs, dtype=bool)
-        self.steps: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in range(n_envs)]
+        self.starts: list[Any] = [None] * n_envs
+        self.steps: list[list[Step]] = [[] for _ in range(n_envs)]
 
-    def add_step(self, rewards: np.ndarray, infos: list[dict], step: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> None:
-        """One env step of every env; ``step`` is ``(raw_obs, mu_s, mu_c)`` batched over envs, or None (not kept)."""
+    def add_step(self, rewards: np.ndarray, infos: list[dict], step: Step | None, raw_obs: Observations | None = None) -> None:
+        """
+        One env step of every env; ``step`` is ``(raw_obs, mu_s, mu_c)`` batched over envs, or None (not kept);
+        ``raw_obs`` the observations the step was taken from (the first of an episode is its start).
+        """
         self.returns += rewards
+        self.discounted += self.discounts * rewards
+        self.discounts *= self.gamma
         for i, info in enumerate(infos):
             if "cost" in info:
                 self.costs[i] += float(info["cost"])
                 self.reports_cost[i] = True
             if step is not None:
                 self.steps[i].append((take(step[0], i), step[1][i], step[2][i]))  # type: ignore[arg-type]
+            if raw_obs is not None and self.starts[i] is None:
+                self.starts[i] = take(raw_obs, i)
 
-    def pop(self, env_idx: int) -> tuple[float, float | None, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
-        """The finished episode of one env, ``(return, summed cost or None, steps)``; that env starts afresh."""
-        episode = (
+    def pop(self, env_idx: int) -> Episode:
+        """The finished episode of one env; that env starts afresh."""
+        episode = Episode(
             float(self.returns[env_idx]),
             float(self.costs[env_idx]) if self.reports_cost[env_idx] else None,
             self.steps[env_idx],
+            self.starts[env_idx],
+            float(self.discounted[env_idx]),
         )
-        self.returns[env_idx] = self.costs[env_idx] = 0.0
+        self.returns[env_idx] = self.costs[env_idx] = self.discounted[env_idx] = 0.0
+        self.discounts[env_idx] = 1.0
         self.reports_cost[env_idx] = False
+        self.starts[env_idx] = None
         self.steps[env_idx] = []
         return episode

@@ -155,6 +155,17 @@ class SupervisedMixin(_MixedInto):
                         "ensembles: give one of them (ensemble_size sets n_critics)"
                     )
                 self.ensemble_size = int(n_critics)  # the preset's size yields to the critics the user asked for
+                if self.ensemble_size < 2:  # no ensemble to arbitrate with: one global k, as the safe preset
+                    warnings.warn(
+                        f"policy_kwargs['n_critics']={n_critics}: preset {self.preset!r} arbitrates per state with an "
+                        "ensemble of critics, which needs at least 2; it runs with one global k instead",
+                        stacklevel=3,
+                    )
+                    for name in ("arbitration", "release_confident", "learner_takes_states"):
+                        if name not in self.supervision_given:
+                            setattr(self, name, False)
+                    self.ensemble_size = None
+        if self.ensemble_size is not None:
             self.policy_kwargs = {**self.policy_kwargs, "n_critics": int(self.ensemble_size)}  # a copy: never the caller's
             if issubclass(self.policy_class, EnsembleCriticPolicy):  # one batched network (common/ensemble.py)
                 self.policy_kwargs["ensemble_critic"] = True
@@ -212,7 +223,7 @@ class SupervisedMixin(_MixedInto):
         lam = self.k if self.imitation_coef == "k" else float(self.imitation_coef)
         if self.k <= 0:
             return lam
-        floor = self.imitation_floor * (self.trust if self.adaptive_trust else 1.0)
+        floor = self.imitation_floor
         if self.k < self.imitation_release_k:
             floor *= self.k / self.imitation_release_k
         return max(lam, floor)
@@ -268,10 +279,14 @@ class SupervisedMixin(_MixedInto):
                 f"ensemble_size={self.critic.n_critics} to arbitrate on the saved critics, or train a new model"
             )
         if self.arbitration and self.critic.n_critics < 2:
-            raise ValueError(
-                f"arbitration needs an ensemble of critics, this model has {self.critic.n_critics}: "
-                "pass ensemble_size >= 2 (or policy_kwargs=dict(n_critics=...))"
-            )
+            if "arbitration" in self.supervision_given:
+                raise ValueError(
+                    f"arbitration needs an ensemble of critics, this model has {self.critic.n_critics}: "
+                    "pass ensemble_size >= 2 (or policy_kwargs=dict(n_critics=...))"
+                )
+            for name in ("arbitration", "release_confident", "learner_takes_states"):  # a preset's: one global k
+                if name not in self.supervision_given:
+                    setattr(self, name, False)
         self.pioneer = None
         if self.use_pioneer:
             self.pioneer = self.policy.make_actor(features_extractor=None)
@@ -324,6 +339,10 @@ class SupervisedMixin(_MixedInto):
             )
             raise TypeError(f"{cls.__name__}.load() got keywords that are not constructor keywords: {details}")
         overrides = {name: kwargs.pop(name) for name in list(kwargs) if name in SUPERVISION_KEYWORDS}
+        if kwargs.get("policy_kwargs") is not None:  # SB3 compares them with the saved ones, which hold what we added
+            saved = (load_from_zip_file(path, device="cpu", load_data=True)[0] or {}).get("policy_kwargs") or {}
+            added = {name: saved[name] for name in ("n_critics", "ensemble_critic") if name in saved}
+            kwargs["policy_kwargs"] = {**added, **kwargs["policy_kwargs"]}
         return super().load(  # type: ignore[misc]
             path, env, device, custom_objects, print_system_info, force_reset, _supervision_overrides=overrides, **kwargs
         )
@@ -487,7 +506,7 @@ class SupervisedMixin(_MixedInto):
             k,
         )
         weight_np = weight.cpu().numpy()
-        combined = blend(weight_np[:, None], supervisor_action, learner_action)
+        combined = blend(weight_np.reshape(n, *[1] * (learner_action.ndim - 1)), supervisor_action, learner_action)
         return combined, weight_np, verdict
 
     def shield(
@@ -508,11 +527,12 @@ class SupervisedMixin(_MixedInto):
     ) -> tuple[th.Tensor, th.Tensor]:
         """``(mean_i D_i, std_i D_i)`` of the learner's advantage over the supervisor, no grad; each rule sets its margin."""
         n = len(learner_action)
-        with th.no_grad():  # both actions in one pass of the ensemble: [learner; supervisor]
+        with th.no_grad():  # both actions in one pass of the ensemble: [learner; supervisor], flat as the critic takes them
             both_obs = (
                 {key: th.cat([value, value]) for key, value in obs.items()} if isinstance(obs, dict) else th.cat([obs, obs])
             )
-            q_values = ensemble_q(self.critic, both_obs, th.cat([learner_action, supervisor_action]).to(self.device))
+            actions = th.cat([learner_action.reshape(n, -1), supervisor_action.reshape(n, -1)]).to(self.device)
+            q_values = ensemble_q(self.critic, both_obs, actions)
             return advantage_lower_bound(q_values[:, :n], q_values[:, n:], margin=0.0)  # margin 0: the mean
 
     def state_weight(
@@ -525,8 +545,21 @@ class SupervisedMixin(_MixedInto):
         """``w(s)`` per state (:func:`~sb3_supervised.common.arbitration.state_weight`) and the ensemble's verdict."""
         mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
         found = verdict(mean, disagreement, self.arbitration_margin)
-        weight = state_weight(self.k if k is None else k, found, self.arbitration_default, self.learner_takes_states)
+        trust = self.trust if self.adaptive_trust else 0.0
+        weight = state_weight(self.k if k is None else k, found, self.arbitration_default, self.learner_takes_states, trust)
         return weight, found
+
+    def learner_value_bound(self, raw_obs: Observations) -> float | None:
+        """
+        The ensemble's lower bound on the learner's value at one raw observation, ``mean_i Q_i(s, μ_a(s)) - β std_i``
+        (β = ``arbitration_margin``): what the critics expect of it, for the supervisor's record. None without an ensemble.
+        """
+        if self.critic.n_critics < 2:
+            return None
+        obs = to_tensor(self._normalize_obs(stack([raw_obs])), self.device)  # type: ignore[arg-type]
+        with th.no_grad():
+            q_values = ensemble_q(self.critic, obs, mean_action(self.actor, obs))[:, 0]
+        return float(q_values.mean() - self.arbitration_margin * q_values.std(unbiased=False))
 
     def learner_surely_better(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
@@ -608,7 +641,7 @@ class SupervisedMixin(_MixedInto):
         env_restarts = reset_num_timesteps or self._last_obs is None  # SB3 resets the env exactly then
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, *args, **kwargs)  # type: ignore[misc]
         if env_restarts or self.running_episodes is None or self.running_episodes.n_envs != self.n_envs:
-            self.running_episodes = RunningEpisodes(self.n_envs)  # episodes in progress were cut off by the reset
+            self.running_episodes = RunningEpisodes(self.n_envs, self.gamma)  # episodes in progress were cut off
         return result
 
     def _pioneer_optimizers(self) -> list[th.optim.Optimizer]:

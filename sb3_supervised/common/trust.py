@@ -1,32 +1,35 @@
 """How far to trust the supervisor overall, from what it has shown: the record behind ``adaptive_trust``.
 
 A user does not know how good their controller is, so the model measures it while training. After
-every episode the record takes two kinds of evidence:
+every episode the record takes two kinds of evidence, each episode counted with the supervisor's share
+``w̄`` of its executed action (the mean of ``w(s)``):
 
-- **failures while it acted**: each episode counts for the supervisor with its share ``w̄`` of the
-  executed action (the mean of ``w(s)``), failed or not. The supervisor's failure rate is estimated as
+- **failures while it acted**: the supervisor's failure rate is estimated as
   ``p = (Σ w̄·failed + a) / (Σ w̄ + a + b)`` (a Beta prior of mean ``a / (a + b)`` = 5 %, worth 10 episodes),
   and ``trust_failures`` falls linearly from 1 at ``p ≤ FAILURE_OK`` to 0 at ``p ≥ FAILURE_BAD``;
-- **returns, through the critics**: per step, the ensemble says whether the learner's action is surely
-  better than the supervisor's (LB > 0) or surely worse (UB < 0) (:mod:`~sb3_supervised.common.arbitration`).
-  Their shares over recent episodes (an exponential average, ``VERDICT_MEMORY``), ``o`` and ``u``, give
-  ``trust_returns = (u + c) / (o + u + c)``: 1 while the critics find nothing either way, lower as they
-  find the learner better more often than the supervisor, so a supervisor that never fails still loses
-  trust when it is weak (HalfCheetah's weak gait never falls: its returns are what is weak).
+- **returns while it acted, against what the critics expect of the learner**: the supervisor's mean
+  discounted return from the episodes' start states ``G`` (and its spread ``σ_G``), share-weighted, against
+  a recent average ``V`` of the ensemble's lower bound on the learner's value at those states,
+  ``mean_i Q_i(s_0, μ_a(s_0)) - std_i Q_i(s_0, μ_a(s_0))``. ``trust_returns`` falls linearly from 1 at
+  ``V ≤ G`` to 0 at ``V ≥ G + RETURN_TOLERANCE · σ_G``: a supervisor that never fails still loses trust when
+  the critics are sure the learner does better from where episodes start (HalfCheetah's weak gait never
+  falls: its returns are what is weak). Nothing is concluded before ``MIN_ACTED`` episodes' worth of it.
 
 ``trust = trust_failures · trust_returns``, in [0, 1]. The model uses it where a fixed setting would
-have to know the supervisor's quality (:mod:`~sb3_supervised.common.presets`, ``preset="adaptive"``):
-the release margin ``2 trust - 1`` (1: keep imitating unless the learner is surely better, as a good
-supervisor needs; -1: imitate only where the supervisor is surely better, as a weak one needs), and the
-imitation floor ``imitation_floor · trust``.
+have to know the supervisor's quality (``preset="adaptive"``, :mod:`~sb3_supervised.common.presets`):
+the release margin of the imitation term ``2 trust - 1`` (1: keep imitating unless the learner is surely
+better, what a good supervisor needs; -1: imitate only where the supervisor is surely better, what a weak
+one needs), and how far the learner may take a state where it is surely better (``w = k · trust``).
 """
 
+import math
 from dataclasses import dataclass
 
 FAILURE_PRIOR = (0.5, 9.5)  # Beta(a, b): mean 5 %, the weight of 10 episodes
 FAILURE_OK, FAILURE_BAD = 0.05, 0.15  # failure rates of full trust and of none
-VERDICT_MEMORY = 0.9  # per episode: the exponential average of the verdicts' shares
-VERDICT_PRIOR = 0.1  # c: the share of verdicts for the supervisor it is credited with before any is seen
+RETURN_TOLERANCE = 1.0  # in the supervisor's own spread of returns: V this far above G leaves no trust
+VALUE_MEMORY = 0.9  # per episode: the exponential average of the learner's value bound
+MIN_ACTED = 5.0  # Σ w̄ before the returns are compared
 
 
 @dataclass
@@ -35,24 +38,29 @@ class SupervisorRecord:
 
     acted: float = 0.0  # Σ w̄ over the episodes
     failed: float = 0.0  # Σ w̄ over the failed episodes
-    learner_better: float = 0.0  # o: the recent share of steps where the learner was surely better
-    supervisor_better: float = 0.0  # u: the recent share of steps where the supervisor was
+    returns: float = 0.0  # Σ w̄ G
+    squares: float = 0.0  # Σ w̄ G²
+    learner_value: float | None = None  # V: the recent average of the critics' lower bound at the start states
     episodes: int = 0
 
-    def record_episode(self, share: float, failed: bool, learner_better: float, supervisor_better: float) -> None:
+    def record_episode(self, share: float, failed: bool, discounted_return: float, learner_value: float | None) -> None:
         """
         One finished episode.
 
         :param share: the supervisor's mean weight ``w̄`` in the episode's executed actions
         :param failed: whether the episode was a failure
-        :param learner_better: the share of its steps where the ensemble found the learner surely better
-        :param supervisor_better: the share of its steps where it found the supervisor surely better
+        :param discounted_return: ``Σ_t γ^t r_t`` from its start state
+        :param learner_value: the critics' lower bound on the learner's value at that start state (None: unknown)
         """
         self.acted += share
         self.failed += share * float(failed)
-        memory = VERDICT_MEMORY if self.episodes else 0.0
-        self.learner_better = memory * self.learner_better + (1 - memory) * learner_better
-        self.supervisor_better = memory * self.supervisor_better + (1 - memory) * supervisor_better
+        self.returns += share * discounted_return
+        self.squares += share * discounted_return**2
+        if learner_value is not None:
+            previous = self.learner_value
+            self.learner_value = (
+                learner_value if previous is None else VALUE_MEMORY * previous + (1 - VALUE_MEMORY) * learner_value
+            )
         self.episodes += 1
 
     @property
@@ -66,11 +74,22 @@ class SupervisorRecord:
         return min(1.0, max(0.0, (FAILURE_BAD - self.failure_rate) / (FAILURE_BAD - FAILURE_OK)))
 
     @property
+    def supervisor_return(self) -> tuple[float, float]:
+        """``(G, σ_G)``: the share-weighted mean and spread of the supervisor's discounted returns (nan before any)."""
+        if self.acted <= 0:
+            return float("nan"), float("nan")
+        mean = self.returns / self.acted
+        return mean, math.sqrt(max(self.squares / self.acted - mean**2, 0.0))
+
+    @property
     def trust_returns(self) -> float:
-        c = VERDICT_PRIOR
-        return (self.supervisor_better + c) / (self.learner_better + self.supervisor_better + c)
+        if self.acted < MIN_ACTED or self.learner_value is None:
+            return 1.0
+        mean, spread = self.supervisor_return
+        gap = (self.learner_value - mean) / (RETURN_TOLERANCE * max(spread, 1e-6 * max(abs(mean), 1.0)))
+        return min(1.0, max(0.0, 1.0 - gap))
 
     @property
     def trust(self) -> float:
-        """In [0, 1]: 1 for a supervisor that neither fails nor is found worse than the learner."""
+        """In [0, 1]: 1 for a supervisor that neither fails nor is expected to be beaten by the learner."""
         return self.trust_failures * self.trust_returns

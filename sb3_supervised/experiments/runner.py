@@ -90,7 +90,9 @@ class EpisodeRecorder(BaseCallback):
                     handover_jump=jump,
                     fallbacks=state.fallbacks if state is not None else 0,
                     supervisor_share=share,
-                    trust=self.model.trust if getattr(self.model, "adaptive_trust", False) else float("nan"),
+                    trust=getattr(self.model, "trust", float("nan"))
+                    if getattr(self.model, "adaptive_trust", False)
+                    else float("nan"),
                     **{"return": ret},
                 )
             )
