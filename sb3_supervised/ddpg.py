@@ -1,6 +1,6 @@
 """SupervisedDDPG: SupervisedTD3 with DDPG's settings, as SB3's DDPG is TD3 with them."""
 
-from typing import Any, ClassVar
+from typing import Any
 
 import torch as th
 from stable_baselines3 import DDPG
@@ -52,8 +52,6 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
     :param device: Device (cpu, cuda, ...) on which the code should be run.
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
     """
-
-    member_targets: ClassVar[bool] = True  # an ensemble of DDPG critics: each member's own target, no min
 
     def __init__(
         self,

@@ -8,7 +8,7 @@ import inspect
 import math
 import pathlib
 import warnings
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch as th
@@ -97,9 +97,6 @@ class SupervisedMixin(_MixedInto):
 
     supervisor: Supervisor | None
     pioneer: Any
-    # DDPG's critic ensemble (the default carries one for the arbitration): each member bootstraps from its own
-    # target, as DDPG's one critic does; TD3 and SAC take the min over (a subset of) the members
-    member_targets: ClassVar[bool] = False
     # the supervision keywords' attributes (set by _configure_supervision from common/keywords.py)
     k_decay: float
     k_decay_every: int
@@ -674,18 +671,12 @@ class SupervisedMixin(_MixedInto):
                     next_weight = self.state_weight(data.next_observations, next_supervisor, next_learner)[0][:, None]
                 next_combined = blend(next_weight, data.next_supervisor_actions, next_learner)  # type: ignore[union-attr]
                 next_actions = (next_combined + noise).clamp(-1, 1)
-                if self.member_targets and self.critic_target.n_critics > 1:  # DDPG's ensemble: each member its own
-                    next_q_values = ensemble_q(self.critic_target, data.next_observations, next_actions).unsqueeze(-1)
-                else:
-                    next_q_values = target_min(self.critic_target, data.next_observations, next_actions, self.target_subset)
-                # y = r + γ (1 - d) min_i Q'_i(s', clip(w(s') μ_s(s') + (1 - w(s')) μ_a'(s') + ε))  (DDPG: y_i with Q'_i)
+                next_q_values = target_min(self.critic_target, data.next_observations, next_actions, self.target_subset)
+                # y = r + γ (1 - d) min_i Q'_i(s', clip(w(s') μ_s(s') + (1 - w(s')) μ_a'(s') + ε))
                 target_q_values = data.rewards + (1 - data.dones) * discounts * next_q_values
 
             current_q_values = self.critic(data.observations, data.actions)
-            targets = target_q_values if target_q_values.dim() == 3 else [target_q_values] * len(current_q_values)
-            critic_loss = sum(
-                F.mse_loss(current_q, target) for current_q, target in zip(current_q_values, targets, strict=True)
-            )
+            critic_loss = sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
             assert isinstance(critic_loss, th.Tensor)
             critic_losses.append(critic_loss.item())
             self.critic.optimizer.zero_grad()
