@@ -5,7 +5,7 @@ import pytest
 import torch as th
 
 from sb3_supervised import SupervisedDDPG
-from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k
+from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k, significantly_more
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
@@ -120,3 +120,23 @@ def test_the_no_worse_gate_judges_a_partial_window_and_the_no_failure_gate_waits
     assert not decay_due(clean, 1, 0.0, None, 10, k_require_no_failure=True)
     clean.record_episode(0.0, failed=False, window=10)
     assert decay_due(clean, 1, 0.0, None, 10, k_require_no_failure=True)
+
+
+def test_significantly_more_is_the_binomial_tail_by_hand():
+    # P(X >= 3 | 10, 0.05) = 1 - (0.95^10 + 10 0.05 0.95^9 + 45 0.05^2 0.95^8) = 0.0115
+    assert significantly_more(3, 10, 0.05) and not significantly_more(2, 10, 0.05)  # P(X >= 2) = 0.086
+    assert not significantly_more(4, 10, 0.2) and significantly_more(5, 10, 0.2)  # 0.121 and 0.033
+    assert not significantly_more(0, 10, 0.0)
+
+
+def test_under_adaptive_trust_the_no_worse_gate_tests_against_the_supervisors_own_rate():
+    """After 2 clean episodes the old baseline is 0 and holds k at the first failure; the supervisor's rate does not."""
+    state = SupervisionState(k=0.9, baseline_failure_rate=0.0)
+    for failed in (False, False, True):
+        state.record_episode(0.0, failed=failed, window=10)
+    assert not decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True)  # 1 / 3 > 0: held
+    assert decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True, supervisor_failure_rate=0.05)  # 1 of 3: chance
+    for _ in range(2):
+        state.record_episode(0.0, failed=True, window=10)  # 3 of 5 at a 5 % rate: P = 0.0012
+    assert not decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True, supervisor_failure_rate=0.05)
+    assert decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True, supervisor_failure_rate=0.5)  # a weak one's

@@ -5,9 +5,23 @@ all envs of a VecEnv), optionally only while the mean return of the last ``k_tar
 episodes reaches ``k_target_return`` (the paper's "decrease k if a target score is achieved").
 """
 
+import math
 from dataclasses import dataclass, field
 
 from sb3_supervised.common.trust import SupervisorRecord
+
+
+SIGNIFICANCE = 0.05  # the no-worse gate's test against the supervisor's failure rate
+
+
+def significantly_more(failures: int, episodes: int, rate: float, alpha: float = SIGNIFICANCE) -> bool:
+    """
+    Whether ``failures`` in ``episodes`` are more than a failure rate of ``rate`` would give by chance:
+    the binomial tail ``P(X >= failures | episodes, rate) < alpha``. One failure in ten is no evidence
+    against a 5 % rate (tail 0.40); three are (0.012).
+    """
+    tail = sum(math.comb(episodes, x) * rate**x * (1 - rate) ** (episodes - x) for x in range(failures, episodes + 1))
+    return failures > 0 and tail < alpha
 
 
 def check_unit_interval(name: str, value: float) -> float:
@@ -97,14 +111,24 @@ def decay_due(
     k_target_window: int,
     k_require_no_failure: bool = False,
     k_require_no_worse: bool = False,
+    supervisor_failure_rate: float | None = None,
 ) -> bool:
-    """Whether ``k`` drops after the episode just recorded (readiness gates included)."""
+    """
+    Whether ``k`` drops after the episode just recorded (readiness gates included).
+
+    :param supervisor_failure_rate: with it (``adaptive_trust``), the no-worse gate holds ``k`` only while the
+        failures of the window are significantly more than this rate gives (:func:`significantly_more`), the
+        supervisor's own as its record estimates it; without, while their rate is above the one before the last decay
+    """
     if state.k <= k_min or state.episodes_since_decay < k_decay_every:
         return False
     recent_failures = state.recent_failures[-k_target_window:]
     if k_require_no_failure and (len(recent_failures) < k_target_window or any(recent_failures)):
         return False  # a full window of failure-free episodes first
-    if k_require_no_worse and state.baseline_failure_rate is not None:
+    if k_require_no_worse and supervisor_failure_rate is not None:
+        if significantly_more(sum(recent_failures), len(recent_failures), supervisor_failure_rate):
+            return False
+    elif k_require_no_worse and state.baseline_failure_rate is not None:
         if sum(recent_failures) / len(recent_failures) > state.baseline_failure_rate:
             return False
     if k_target_return is None:
