@@ -46,10 +46,10 @@ LunarLanderContinuous-v3:
   policy_kwargs: "dict(net_arch=[400, 300])"
   supervisor: "builtin:lunar_lander"
   failure: negative_return     # the paper's crash: an episode with a negative return
-  preset: safe                 # the safe hand-over (README); "paper" reproduces the paper exactly
+  preset: adaptive             # the default (README, "The default"); "paper" reproduces the paper exactly
   k: 1.0
   k_decay: 0.06
-  k_decay_every: 4
+  k_decay_every: 2             # the default's; the paper lowers k every 4 episodes
   pioneer_gradient_steps: 50
   pioneer_batch_size: 256
   pioneer_buffer_size: 50000
@@ -68,10 +68,10 @@ HalfCheetah-v5: &mujoco-defaults
   policy_kwargs: "dict(net_arch=[400, 300])"
   supervisor: "builtin:half_cheetah_weak"   # a weak gait: hand over fast
   failure: terminated
-  preset: safe
+  preset: adaptive
   k: 1.0
   k_decay: 0.04
-  k_decay_every: 4
+  k_decay_every: 2
   pioneer_gradient_steps: 50
   pioneer_batch_size: 256
   pioneer_buffer_size: 50000
