@@ -30,9 +30,11 @@ def test_state_weight_by_hand():
     assert found.supervisor_better.tolist() == [False, False, False, True]
     np.testing.assert_allclose(state_weight(0.3, found, "supervisor").numpy(), [0.3, 1, 1, 1])
     np.testing.assert_allclose(state_weight(0.3, found, "learner").numpy(), [0.3, 0.3, 0.3, 1])
-    # the learner takes the state where it is surely better fully: k is no cap there
-    np.testing.assert_allclose(state_weight(0.3, found, "learner", takes_states=True).numpy(), [0, 0.3, 0.3, 1])
-    np.testing.assert_allclose(state_weight(0.3, found, "supervisor", takes_states=True).numpy(), [0, 1, 1, 1])
+    # where it is surely better the learner gets more than 1 - k: k · max(trust, k), k² with no trust left
+    np.testing.assert_allclose(state_weight(0.3, found, "learner", takes_states=True).numpy(), [0.09, 0.3, 0.3, 1])
+    np.testing.assert_allclose(state_weight(0.3, found, "supervisor", takes_states=True).numpy(), [0.09, 1, 1, 1])
+    np.testing.assert_allclose(state_weight(0.3, found, "learner", True, trust=0.5).numpy(), [0.15, 0.3, 0.3, 1])
+    np.testing.assert_allclose(state_weight(0.3, found, "learner", True, trust=1.0).numpy(), [0.3, 0.3, 0.3, 1])
 
 
 def test_subset_min():
@@ -179,7 +181,7 @@ def test_the_ensemble_size_is_the_number_of_critics_or_refused(tmp_path):
 
 def test_under_the_default_the_learner_takes_the_states_where_it_is_surely_better():
     """
-    preset="adaptive", with a supervisor whose record leaves no trust: w = 0 on state 0 (surely better: k is no cap
+    preset="adaptive", with a supervisor whose record leaves no trust: w = k² on state 0 (surely better: k is no cap
     there), k on state 1 (unsure), 1 on state 2 (the supervisor surely better). With full trust, state 0 gets k.
     """
     from sb3_supervised.common.trust import SupervisorRecord
@@ -197,11 +199,11 @@ def test_under_the_default_the_learner_takes_the_states_where_it_is_surely_bette
     model._last_obs, model.num_timesteps, model.n_envs = obs, 1_000, 3
     model.predict = lambda o, deterministic=False: (model.policy.unscale_action(learner), None)
     _, executed = model._sample_action(learning_starts=0, n_envs=3)
-    np.testing.assert_allclose(executed[0], learner[0], atol=1e-6)
+    np.testing.assert_allclose(executed[0], 0.0625 * 0.5 + 0.9375 * learner[0], atol=1e-6)
     np.testing.assert_allclose(executed[1], 0.25 * 0.5 + 0.75 * learner[1], atol=1e-6)
     np.testing.assert_allclose(executed[2], 0.5, atol=1e-6)
     logged = model.supervision_state.close_steps()
-    assert logged["supervisor_share"] == pytest.approx((0 + 0.25 + 1.0) / 3)
+    assert logged["supervisor_share"] == pytest.approx((0.0625 + 0.25 + 1.0) / 3)
     assert logged["override_rate"] == pytest.approx(1 / 3) and logged["takeback_rate"] == pytest.approx(1 / 3)
 
 

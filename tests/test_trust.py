@@ -74,7 +74,7 @@ def test_returns_are_not_compared_before_the_supervisor_has_acted_enough():
 
 
 def test_the_adaptive_default_reads_the_record():
-    """Release margin 2 trust - 1; in the states where the learner is surely better, w = k · trust."""
+    """Release margin 2 trust - 1; in the states where the learner is surely better, w = k · max(trust, k)."""
     model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5,
                            **{**TINY, "preset": "adaptive"})  # fmt: skip
     assert (model.adaptive_trust, model.learner_takes_states, model.arbitration, model.k_decay_every) == (True, True, True, 2)
@@ -88,9 +88,11 @@ def test_the_adaptive_default_reads_the_record():
     model.advantage_stats = sure  # the ensemble is sure the learner is better everywhere
     weight, _ = model.state_weight(th.zeros(2, 3), th.zeros(2, 2), th.zeros(2, 2))
     np.testing.assert_allclose(weight.numpy(), 0.5 * trust, rtol=1e-6)
-    model.supervision_state.record = SupervisorRecord(acted=20.0, failed=10.0)  # no trust: the learner takes them
+    model.supervision_state.record = SupervisorRecord(acted=20.0, failed=10.0)  # no trust: w = k², k still the clock
     assert model.release_threshold == -1.0
-    assert model.state_weight(th.zeros(2, 3), th.zeros(2, 2), th.zeros(2, 2))[0].tolist() == [0.0, 0.0]
+    assert model.state_weight(th.zeros(2, 3), th.zeros(2, 2), th.zeros(2, 2))[0].tolist() == [0.25, 0.25]
+    model.k = 0.1
+    np.testing.assert_allclose(model.state_weight(th.zeros(2, 3), th.zeros(2, 2), th.zeros(2, 2))[0].numpy(), 0.01)
     model.release_margin = 0.3  # a margin the user gives is used as is
     assert model.release_threshold == 0.3
 

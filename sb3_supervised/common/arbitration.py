@@ -60,8 +60,9 @@ def state_weight(
     """
     ``w(s)``, the supervisor's weight per state, ``(batch,)``:
 
-    - ``k · trust`` where the learner is surely better and ``takes_states``: k is no cap there, and with no trust
-      left in the supervisor the learner takes the state fully (``trust``: :mod:`~sb3_supervised.common.trust`);
+    - ``k · max(trust, k)`` where the learner is surely better and ``takes_states``: k is no cap there (with no
+      trust left in the supervisor, ``k²``: ``trust`` of :mod:`~sb3_supervised.common.trust`), while k, the schedule's
+      clock, still paces how early the critics' verdicts are believed: early ones are often wrong;
     - ``k`` where the learner may act: surely better, or, with ``default="learner"``, anywhere the supervisor
       is not surely better;
     - 1 elsewhere (the supervisor acts).
@@ -69,7 +70,7 @@ def state_weight(
     may_act = verdict.learner_better if default == "supervisor" else ~verdict.supervisor_better
     weight = th.where(may_act, th.as_tensor(k, dtype=th.float32), th.ones(()))
     if takes_states:
-        weight = th.where(verdict.learner_better, th.as_tensor(k * trust, dtype=th.float32), weight)
+        weight = th.where(verdict.learner_better, th.as_tensor(k * max(trust, k), dtype=th.float32), weight)
     return weight.float()
 
 
