@@ -268,3 +268,29 @@ def test_demonstrations_are_logged_supervisor_episodes_in_the_buffer_before_trai
     monkeypatch.setattr(runner, "demonstrate", lambda *args: calls.append(args[2].name))
     runner.run_one("lunar", "demo", seed=0, episodes=1, out=str(tmp_path), progress_bar=False)
     assert calls == ["demo"] and len(pd.read_csv(tmp_path / "lunar" / "demo" / "seed0.csv")) == 1
+
+
+def test_headline_table_by_hand(tmp_path):
+    """Failures, their ratio to the same supervisor alone, the learner, the last 20, the share kept low after half."""
+    from sb3_supervised.experiments.report import headline
+
+    experiment = EXPERIMENTS["lunar"]  # 300 episodes: "after 150"
+    alone, ours = tmp_path / "lunar" / "supervisor", tmp_path / "lunar" / "adaptive_td3"
+    alone.mkdir(parents=True)
+    ours.mkdir(parents=True)
+    for seed, failures in enumerate([4, 6]):  # the supervisor alone: 4 and 6 failures, mean 5
+        _run([-1.0] * failures + [100.0] * (300 - failures), [1.0] * 300).assign(supervisor_share=1.0).to_csv(
+            alone / f"seed{seed}.csv", index=False
+        )
+    # ours: 1 and 2 failures (mean 1.5: 0.30x); share 0.5 to episode 200, then 0.01: 100 of the last 150 episodes low
+    share = [0.5] * 200 + [0.01] * 100
+    for seed, failures in enumerate([1, 2]):
+        _run([-1.0] * failures + [200.0] * (280 - failures) + [250.0] * 20, [0.0] * 300).assign(
+            k=list(np.linspace(1, 0, 300)), supervisor_share=share
+        ).to_csv(ours / f"seed{seed}.csv", index=False)
+        (ours / f"seed{seed}.json").write_text(json.dumps({"learner_return": 280.0 + seed}))
+    markdown = headline(experiment, ["supervisor", "adaptive_td3"], tmp_path)
+    assert "episodes after 150 with supervisor share ≤ 5 % (%)" in markdown
+    assert "| good supervisor alone | 2 | 5 (4, 6) | – | – | 100 (100, 100) | 0 (0, 0) |" in markdown
+    row = "| default (adaptive), TD3: good supervisor | 2 | 2 (1, 2) | 0.30 | 280 (280, 281) | 250 (250, 250) | 67 (67, 67) |"
+    assert row in markdown

@@ -46,6 +46,7 @@ def main() -> None:
     parser.add_argument("--out", default="results")
     parser.add_argument("--report-only", action="store_true", help="only rebuild tables and figures from the CSVs in --out")
     parser.add_argument("--report-name", default="results", help="name of the markdown report (and prefix of its figures)")
+    parser.add_argument("--compact", action="store_true", help="the headline table (failures, ratio, learner, share)")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--skip-existing", action="store_true", help="skip runs whose CSV is already in --out")
     args = parser.parse_args()
@@ -70,7 +71,7 @@ def main() -> None:
                     flush=True,
                 )
         print(f"all runs: {time.time() - start:.0f} s wall, {args.jobs} jobs")
-    print(write_report(experiment, methods, Path(args.out), args.report_name))
+    print(write_report(experiment, methods, Path(args.out), args.report_name, args.compact))
 
 
 if __name__ == "__main__":

@@ -174,6 +174,60 @@ def table(experiment: Experiment, methods: list[str], out: Path) -> str:
     return "\n".join(lines)
 
 
+def share_kept_low(df: pd.DataFrame, after: int) -> float:
+    """% of the episodes after the first ``after`` whose supervisor share is at most ``K_DONE`` (nan without a share)."""
+    if "supervisor_share" not in df or df["supervisor_share"].isna().all() or (df["k"] == 0).all() or len(df) <= after:
+        return float("nan")  # no share, or no supervisor in the executed action (k = 0 throughout: residual RL)
+    return 100.0 * float(np.mean(df["supervisor_share"].to_numpy()[after:] <= K_DONE))
+
+
+def _alone(experiment: Experiment, method: str, methods: list[str]) -> str | None:
+    """The row of ``method``'s supervisor acting alone among ``methods``, if there is one."""
+    supervisor = experiment.methods[method].supervisor
+    alone = [m for m in methods if experiment.methods[m].algo is None and experiment.methods[m].supervisor == supervisor]
+    return alone[0] if alone and alone[0] != method else None
+
+
+def headline(experiment: Experiment, methods: list[str], out: Path) -> str:
+    """Markdown: the few numbers a user asks of each method (``--compact``), mean and per seed.
+
+    Training failures, their ratio to the same supervisor alone (ratio of the seeds' means), the learner
+    alone at k = 0, the last-20 mean, and the share of the second half's episodes in which the supervisor's
+    share of the action was at most 5 %.
+
+    :param experiment: the experiment whose runs to read
+    :param methods: the methods to show, in order (those without runs are left out)
+    :param out: the runner's output folder
+    :return: the markdown table
+    """
+    half, digits = experiment.episodes // 2, 0 if abs(experiment.target) >= 10 else 2  # Reacher's returns: -5.38
+    lines = [
+        f"| method | seeds | training failures | × the supervisor alone | learner alone (k=0) | last-20 mean | "
+        f"episodes after {half} with supervisor share ≤ 5 % (%) |",
+        "|" + " --- |" * 7,
+    ]
+    crashes = {m: [float(df["failure"].sum()) for df, _ in _runs(out, experiment, m)] for m in methods}
+    for method in methods:
+        runs = _runs(out, experiment, method)
+        if not runs:
+            continue
+        alone = _alone(experiment, method, methods)
+        ratio = (
+            f"{np.mean(crashes[method]) / np.mean(crashes[alone]):.2f}"
+            if alone is not None and crashes[alone] and np.mean(crashes[alone]) > 0
+            else "–"
+        )
+        cells = [
+            _fmt(crashes[method]),
+            ratio,
+            _fmt([float(summary.get("learner_return", float("nan"))) for _, summary in runs], digits),
+            _fmt([float(np.mean(df["return"].to_numpy()[-20:])) for df, _ in runs], digits),
+            _fmt([share_kept_low(df, half) for df, _ in runs]),
+        ]
+        lines.append(f"| {experiment.methods[method].label} | {len(runs)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 LINES_PER_PANEL = 6  # more lines than this in one panel cannot be told apart
 
 
@@ -294,13 +348,17 @@ FIGURES = {
 }
 
 
-def write_report(experiment: Experiment, methods: list[str], out: Path, name: str = "results") -> str:
-    """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return it."""
+def write_report(experiment: Experiment, methods: list[str], out: Path, name: str = "results", compact: bool = False) -> str:
+    """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return it.
+
+    ``compact``: the :func:`headline` table instead of the full one.
+    """
     folder = out / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
     lengths = sorted({len(df) for m in methods for df, _ in _runs(out, experiment, m)})
     budget = "/".join(str(n) for n in lengths) if lengths else str(experiment.episodes)
-    text = [f"## {experiment.env_id}: {budget} training episodes per run", "", table(experiment, methods, out), ""]
+    body = headline(experiment, methods, out) if compact else table(experiment, methods, out)
+    text = [f"## {experiment.env_id}: {budget} training episodes per run", "", body, ""]
     prefix = "" if name == "results" else f"{name}_"
     for figure, (title, subset, needs) in FIGURES.items():
         chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
