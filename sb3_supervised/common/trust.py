@@ -19,7 +19,7 @@ every episode the record takes two kinds of evidence, each episode counted with 
 have to know the supervisor's quality (``preset="adaptive"``, :mod:`~sb3_supervised.common.presets`):
 the release margin of the imitation term ``2 trust - 1`` (1: keep imitating unless the learner is surely
 better, what a good supervisor needs; -1: imitate only where the supervisor is surely better, what a weak
-one needs), and how far the learner may take a state where it is surely better (``w = k · trust``).
+one needs), and how far the learner may take a state where it is surely better (``w = k · max(trust, k)``).
 """
 
 import math
