@@ -1,5 +1,5 @@
-"""What SupervisedDDPG and SupervisedTD3 share: acting with the blend, the supervised ``train()``,
-the pioneer, the hand-over, and the supervision keywords through the constructor, ``save`` and ``load``.
+"""What SupervisedDDPG and SupervisedTD3 share: the supervised ``train()``, the pioneer, the hand-over,
+and the supervision keywords through the constructor, ``save`` and ``load``; who acts is ``common/acting.py``.
 Mixed in front of SB3's ``TD3`` so its code is reused (SupervisedDDPG is SupervisedTD3 with DDPG's settings).
 """
 
@@ -8,22 +8,22 @@ import inspect
 import math
 import pathlib
 import warnings
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
-from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from stable_baselines3.common.utils import polyak_update, update_learning_rate
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
+from sb3_supervised.common.acting import ActingMixin, SupervisionStep
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
-from sb3_supervised.common.arbitration import Verdict, advantage_lower_bound, ensemble_q, state_weight, target_min, verdict
+from sb3_supervised.common.arbitration import target_min
 from sb3_supervised.common.blend import blend, imitation_loss, supervised_actor_loss
 from sb3_supervised.common.buffers import (
     SupervisedDictReplayBuffer,
@@ -34,18 +34,11 @@ from sb3_supervised.common.buffers import (
 from sb3_supervised.common.demonstrations import episode_columns
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
-from sb3_supervised.common.observations import Observations, batch_size, in_rows, stack, take, to_tensor
+from sb3_supervised.common.observations import Observations, batch_size, in_rows, take, to_tensor
 from sb3_supervised.common.pioneer import PIONEER_TARGETS, PioneerBuffer, PioneerFit, mean_action, train_pioneer
 from sb3_supervised.common.presets import MECHANISMS, resolve_preset
 from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
-from sb3_supervised.common.supervisor import Supervisor, check_actions, load_supervisor
-
-SupervisionStep = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # raw s, mu_s(s), mu_c(s), executed a
-
-if TYPE_CHECKING:  # what the mixin is mixed into, for the type checker
-    from stable_baselines3 import TD3 as _MixedInto
-else:
-    _MixedInto = object
+from sb3_supervised.common.supervisor import Supervisor, load_supervisor
 
 
 def supervisor_spec_of(supervisor: Any) -> str | None:
@@ -87,7 +80,7 @@ def constructor_keywords(cls: type) -> set[str]:
     return names - {"self", "policy", "env", "_init_setup_model"}
 
 
-class SupervisedMixin(_MixedInto):
+class SupervisedMixin(ActingMixin):
     """
     Turns SB3's TD3 (and DDPG, TD3's special case) into the supervised method of ``docs/design.md``.
 
@@ -228,18 +221,6 @@ class SupervisedMixin(_MixedInto):
     def failures_in_use(self) -> bool:
         """Whether a gate reads the training failures now (else they are only counted and logged)."""
         return self.k > self.k_min and (self.k_require_no_failure or self.k_require_no_worse)
-
-    @property
-    def trust(self) -> float:
-        """How far the supervisor's record says to trust it, in [0, 1] (:mod:`sb3_supervised.common.trust`)."""
-        return self.supervision_state.record.trust
-
-    @property
-    def release_threshold(self) -> float:
-        """The release's margin: ``release_margin``, else ``2 trust - 1`` (``adaptive_trust``), else ``arbitration_margin``."""
-        if self.release_margin is not None:
-            return self.release_margin
-        return 2.0 * self.trust - 1.0 if self.adaptive_trust else self.arbitration_margin
 
     def _setup_model(self) -> None:
         overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
@@ -424,174 +405,6 @@ class SupervisedMixin(_MixedInto):
             target.load_state_dict(self.actor.state_dict())
         return float(loss.item())
 
-    # -- acting -----------------------------------------------------------------------------
-
-    def supervise(self, raw_obs: np.ndarray) -> np.ndarray:
-        """Scaled, clipped ``mu_s`` on a batch of raw observations; zeros when there is no supervisor (k = 0 only)."""
-        n = batch_size(raw_obs)
-        if self.supervisor is None:
-            return np.zeros((n, *self.action_space.shape), dtype=np.float32)  # type: ignore[misc]
-        actions = self.supervisor(raw_obs)
-        check_actions(self.supervisor, actions, n, self.action_space, when=f" at step {self.num_timesteps}")  # type: ignore[arg-type]
-        return np.clip(self.policy.scale_action(actions), -1.0, 1.0).astype(np.float32)
-
-    def _raw_last_obs(self) -> np.ndarray:
-        return self._last_original_obs if self._vec_normalize_env is not None else self._last_obs  # type: ignore[return-value]
-
-    def raw_rewards(self, rewards: np.ndarray) -> np.ndarray:
-        """The env's own rewards of the last step (unnormalised under ``VecNormalize``)."""
-        return self._vec_normalize_env.get_original_reward() if self._vec_normalize_env is not None else rewards
-
-    def _sample_action(
-        self,
-        learning_starts: int,
-        action_noise: ActionNoise | None = None,
-        n_envs: int = 1,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """
-        Executed action ``clip(shield(k mu_s(s) + (1 - k) mu_a(s) + noise))``, from the very first step.
-
-        SB3's uniform warm-up (or gSDE's, ``use_sde_at_warmup``) is kept only at ``k = 0`` (plain DDPG): random actions are the
-        unsafe trials the supervisor is there to prevent. The fallback shield (``fallback_threshold``)
-        bounds what is executed, exploration noise included.
-        """
-        if self._supervisor_cache is not None and self._supervisor_cache[0] is self._last_obs:
-            supervisor_action = self._supervisor_cache[1]
-        else:
-            supervisor_action = self.supervise(self._raw_last_obs())
-        if self.k == 0.0 and self.num_timesteps < learning_starts and not (self.use_sde and self.use_sde_at_warmup):
-            learner_unscaled = np.array([self.action_space.sample() for _ in range(n_envs)])
-        else:
-            learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)  # type: ignore[arg-type]
-        learner_action = self.policy.scale_action(learner_unscaled)
-        combined, weight, found = self.combine(self._last_obs, supervisor_action, learner_action)  # type: ignore[arg-type]
-        if found is not None:
-            self.supervision_state.record_steps(
-                weight.tolist(),
-                int(found.learner_better.sum()),
-                float(found.disagreement.sum()),
-                int(found.supervisor_better.sum()),
-            )
-        else:
-            self.supervision_state.record_steps(weight.tolist())
-        scaled_action = combined if action_noise is None else combined + action_noise()
-        scaled_action, departs = self.shield(scaled_action, supervisor_action)
-        self.supervision_state.fallbacks += int(departs.sum())
-        if action_noise is not None or self.fallback_threshold is not None:
-            scaled_action = np.clip(scaled_action, -1, 1)
-        self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined, scaled_action)
-        return self.policy.unscale_action(scaled_action), scaled_action
-
-    def combine(
-        self, obs: Observations, supervisor_action: np.ndarray, learner_action: np.ndarray, k: float | None = None
-    ) -> tuple[np.ndarray, np.ndarray, Verdict | None]:
-        """
-        The noise-free combined action ``mu_c(s) = w(s) mu_s(s) + (1 - w(s)) mu_a(s)`` on a batch of (normalised)
-        observations, scaled actions: ``w = k``, or per state under the arbitration. What acts in training and
-        what :class:`~sb3_supervised.CombinedPolicy` predicts.
-
-        :return: ``(mu_c, w per state (n,), the ensemble's verdict per state, or None without the arbitration)``
-        """
-        k = self.k if k is None else k
-        n = len(learner_action)
-        if not (self.arbitration and 0 < k < 1):
-            return blend(k, supervisor_action, learner_action), np.full(n, k, dtype=np.float32), None
-        weight, verdict = self.state_weight(
-            to_tensor(obs, self.device),  # type: ignore[arg-type]
-            th.as_tensor(supervisor_action, dtype=th.float32, device=self.device),
-            th.as_tensor(learner_action, dtype=th.float32, device=self.device),  # float64 for a float64 action space
-            k,
-        )
-        weight_np = weight.cpu().numpy()
-        combined = blend(weight_np.reshape(n, *[1] * (learner_action.ndim - 1)), supervisor_action, learner_action)
-        return combined, weight_np, verdict
-
-    def shield(
-        self, action: np.ndarray, supervisor_action: np.ndarray, k: float | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """
-        The fallback shield (``fallback_threshold``, while ``k > 0``): project ``action`` onto the box of that
-        half-width around ``mu_s(s)``, per dimension in the scaled space. Returns the action and where it departed.
-        """
-        if self.fallback_threshold is None or (self.k if k is None else k) <= 0:
-            return action, np.zeros(len(action), dtype=bool)
-        bound = self.fallback_threshold
-        departs = np.abs(action - supervisor_action).max(axis=1) > bound
-        return supervisor_action + np.clip(action - supervisor_action, -bound, bound), departs
-
-    def advantage_stats(
-        self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
-    ) -> tuple[th.Tensor, th.Tensor]:
-        """``(mean_i D_i, std_i D_i)`` of the learner's advantage over the supervisor, no grad; each rule sets its margin."""
-        n = len(learner_action)
-        with th.no_grad():  # both actions in one pass of the ensemble: [learner; supervisor], flat as the critic takes them
-            both_obs = (
-                {key: th.cat([value, value]) for key, value in obs.items()} if isinstance(obs, dict) else th.cat([obs, obs])
-            )
-            actions = th.cat([learner_action.reshape(n, -1), supervisor_action.reshape(n, -1)]).to(self.device)
-            q_values = ensemble_q(self.critic, both_obs, actions)
-            return advantage_lower_bound(q_values[:, :n], q_values[:, n:], margin=0.0)  # margin 0: the mean
-
-    def state_weight(
-        self,
-        obs: th.Tensor | dict[str, th.Tensor],
-        supervisor_action: th.Tensor,
-        learner_action: th.Tensor,
-        k: float | None = None,
-    ) -> tuple[th.Tensor, Verdict]:
-        """``w(s)`` per state (:func:`~sb3_supervised.common.arbitration.state_weight`) and the ensemble's verdict."""
-        mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
-        found = verdict(mean, disagreement, self.arbitration_margin)
-        trust = self.trust if self.adaptive_trust else 0.0
-        weight = state_weight(self.k if k is None else k, found, self.arbitration_default, self.learner_takes_states, trust)
-        return weight, found
-
-    def learner_value_bound(self, raw_obs: Observations) -> float | None:
-        """
-        The ensemble's lower bound on the learner's value at one raw observation, ``mean_i Q_i(s, μ_a(s)) - β std_i``
-        (β = ``arbitration_margin``): what the critics expect of it, for the supervisor's record. None without an ensemble.
-        """
-        if self.critic.n_critics < 2:
-            return None
-        obs = to_tensor(self._normalize_obs(stack([raw_obs])), self.device)  # type: ignore[arg-type]
-        with th.no_grad():
-            q_values = ensemble_q(self.critic, obs, mean_action(self.actor, obs))[:, 0]
-        return float(q_values.mean() - self.arbitration_margin * q_values.std(unbiased=False))
-
-    def learner_surely_better(
-        self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
-    ) -> th.Tensor:
-        """
-        Where imitation is released (``release_confident``): ``mean_i D_i - m * std_i D_i > 0`` with ``m`` the
-        :attr:`release_threshold`, whoever acts where the ensemble is unsure.
-        """
-        mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
-        return mean - self.release_threshold * disagreement > 0
-
-    def _store_transition(
-        self,
-        replay_buffer: SupervisedReplayBuffer,  # type: ignore[override]
-        buffer_action: np.ndarray,
-        new_obs: np.ndarray,  # type: ignore[override]
-        reward: np.ndarray,
-        dones: np.ndarray,
-        infos: list[dict[str, Any]],
-    ) -> None:
-        """Compute ``mu_s(s')`` once (at the terminal observation where an episode ended) and store it."""
-        raw_new_obs = self._vec_normalize_env.get_original_obs() if self._vec_normalize_env is not None else new_obs
-        new_supervisor_action = self.supervise(raw_new_obs)  # type: ignore[arg-type]
-        next_supervisor_action = new_supervisor_action.copy()
-        ended = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
-        if ended:
-            terminal = stack([infos[i]["terminal_observation"] for i in ended])
-            if self._vec_normalize_env is not None:  # SB3 hands terminal observations over normalised
-                terminal = self._vec_normalize_env.unnormalize_obs(terminal)  # type: ignore[assignment, arg-type]
-            next_supervisor_action[ended] = self.supervise(terminal)  # type: ignore[arg-type]
-        assert self.last_supervision_step is not None
-        replay_buffer.set_supervisor_actions(self.last_supervision_step[1], next_supervisor_action)
-        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)  # type: ignore[misc]
-        self._supervisor_cache = (new_obs, new_supervisor_action)
-
     # -- learning ---------------------------------------------------------------------------
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
@@ -724,9 +537,6 @@ class SupervisedMixin(_MixedInto):
         self.logger.record("train/critic_loss", np.mean(critic_losses))
 
     # -- pioneer and hand-over --------------------------------------------------------------
-
-    def _normalize_obs(self, raw_obs: np.ndarray) -> np.ndarray:
-        return self._vec_normalize_env.normalize_obs(raw_obs) if self._vec_normalize_env is not None else raw_obs  # type: ignore[return-value]
 
     def refresh_pioneer(self, k_next: float) -> PioneerFit | None:
         """
