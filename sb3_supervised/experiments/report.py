@@ -191,7 +191,7 @@ def _alone(experiment: Experiment, method: str, methods: list[str]) -> str | Non
 def headline(experiment: Experiment, methods: list[str], out: Path) -> str:
     """Markdown: the few numbers a user asks of each method (``--compact``), mean and per seed.
 
-    Training failures, their ratio to the same supervisor alone (ratio of the seeds' means), the learner
+    Training failures, their ratio to the same supervisor alone (ratio of the means over the seeds both have), the learner
     alone at k = 0, the last-20 mean, and the share of the second half's episodes in which the supervisor's
     share of the action was at most 5 %.
 
@@ -206,19 +206,21 @@ def headline(experiment: Experiment, methods: list[str], out: Path) -> str:
         f"episodes after {half} with supervisor share ≤ 5 % (%) |",
         "|" + " --- |" * 7,
     ]
-    crashes = {m: [float(df["failure"].sum()) for df, _ in _runs(out, experiment, m)] for m in methods}
+    crashes = {  # method -> seed -> failures (the seed from the json, else the file's order)
+        m: {int(run[1].get("seed", i)): float(run[0]["failure"].sum()) for i, run in enumerate(_runs(out, experiment, m))}
+        for m in methods
+    }
     for method in methods:
         runs = _runs(out, experiment, method)
         if not runs:
             continue
         alone = _alone(experiment, method, methods)
-        ratio = (
-            f"{np.mean(crashes[method]) / np.mean(crashes[alone]):.2f}"
-            if alone is not None and crashes[alone] and np.mean(crashes[alone]) > 0
-            else "–"
-        )
+        seeds = [seed for seed in crashes[method] if alone is not None and seed in crashes[alone]]
+        base = np.mean([crashes[alone][seed] for seed in seeds]) if alone is not None and seeds else 0.0
+        # the ratio of the means over the seeds both rows have
+        ratio = f"{np.mean([crashes[method][seed] for seed in seeds]) / base:.2f}" if base > 0 else "–"
         cells = [
-            _fmt(crashes[method]),
+            _fmt(list(crashes[method].values())),
             ratio,
             _fmt([float(summary.get("learner_return", float("nan"))) for _, summary in runs], digits),
             _fmt([float(np.mean(df["return"].to_numpy()[-20:])) for df, _ in runs], digits),
