@@ -290,9 +290,9 @@ def test_headline_table_by_hand(tmp_path):
         ).to_csv(ours / f"seed{seed}.csv", index=False)
         (ours / f"seed{seed}.json").write_text(json.dumps({"learner_return": 280.0 + seed}))
     markdown = headline(experiment, ["supervisor", "adaptive_td3"], tmp_path)
-    (ours / "seed1.csv").unlink()  # one seed: the ratio is to that seed's own supervisor run, 1 / 4
-    assert "| 1 | 1 | 0.25 | 280 |" in headline(experiment, ["supervisor", "adaptive_td3"], tmp_path)
     assert "episodes after 150 with supervisor share ≤ 5 % (%)" in markdown
     assert "| good supervisor alone | 2 | 5 (4, 6) | – | – | 100 (100, 100) | 0 (0, 0) |" in markdown
     row = "| default (adaptive), TD3: good supervisor | 2 | 2 (1, 2) | 0.30 | 280 (280, 281) | 250 (250, 250) | 67 (67, 67) |"
     assert row in markdown
+    (ours / "seed1.csv").unlink()  # one seed: the ratio is to that seed's own supervisor run, 1 / 4
+    assert "| 1 | 1 | 0.25 | 280 |" in headline(experiment, ["supervisor", "adaptive_td3"], tmp_path)

@@ -68,10 +68,15 @@ def _flips(returns: np.ndarray, below: float | None) -> float:
     return float(np.sum(returns[FLIP_AFTER:] < below)) if below is not None else float("nan")
 
 
+def _has_share(df: pd.DataFrame) -> bool:
+    """Whether the run logged a supervisor share and had a supervisor in its executed action (not k = 0 throughout)."""
+    return "supervisor_share" in df and not df["supervisor_share"].isna().all() and not (df["k"] == 0).all()
+
+
 def _share_done_episode(df: pd.DataFrame) -> float:
     """The first episode whose mean supervisor weight in the executed actions is at most ``K_DONE`` (nan: never,
     or a run without a supervisor, whose k is 0 throughout)."""
-    if "supervisor_share" not in df or df["supervisor_share"].isna().all() or (df["k"] == 0).all():
+    if not _has_share(df):
         return float("nan")
     done = np.flatnonzero(df["supervisor_share"].to_numpy() <= K_DONE)
     return float(done[0] + 1) if len(done) else float("nan")
@@ -176,7 +181,7 @@ def table(experiment: Experiment, methods: list[str], out: Path) -> str:
 
 def share_kept_low(df: pd.DataFrame, after: int) -> float:
     """% of the episodes after the first ``after`` whose supervisor share is at most ``K_DONE`` (nan without a share)."""
-    if "supervisor_share" not in df or df["supervisor_share"].isna().all() or (df["k"] == 0).all() or len(df) <= after:
+    if not _has_share(df) or len(df) <= after:
         return float("nan")  # no share, or no supervisor in the executed action (k = 0 throughout: residual RL)
     return 100.0 * float(np.mean(df["supervisor_share"].to_numpy()[after:] <= K_DONE))
 
@@ -206,12 +211,13 @@ def headline(experiment: Experiment, methods: list[str], out: Path) -> str:
         f"episodes after {half} with supervisor share ≤ 5 % (%) |",
         "|" + " --- |" * 7,
     ]
+    runs_of = {m: _runs(out, experiment, m) for m in methods}  # read once: the ratio needs the supervisor's too
     crashes = {  # method -> seed -> failures (the seed from the json, else the file's order)
-        m: {int(run[1].get("seed", i)): float(run[0]["failure"].sum()) for i, run in enumerate(_runs(out, experiment, m))}
-        for m in methods
+        m: {int(summary.get("seed", i)): float(df["failure"].sum()) for i, (df, summary) in enumerate(runs)}
+        for m, runs in runs_of.items()
     }
     for method in methods:
-        runs = _runs(out, experiment, method)
+        runs = runs_of[method]
         if not runs:
             continue
         alone = _alone(experiment, method, methods)
