@@ -73,6 +73,27 @@ def test_returns_are_not_compared_before_the_supervisor_has_acted_enough():
     assert record.trust_returns == 0.0
 
 
+def test_the_critics_are_calibrated_against_the_returns_measured():
+    """An untrained critic near 0 above returns of -5 must not read as a learner far better than the supervisor."""
+    calibrated, uncalibrated = SupervisorRecord(), SupervisorRecord()
+    for episode in range(10):  # G: -5 and -4 in turn (mean -4.5, spread 0.5); the critics say 0 of both actions
+        ret = -5.0 + episode % 2
+        calibrated.record_episode(share=1.0, failed=False, discounted_return=ret, learner_value=0.0, executed_value=0.0)
+        uncalibrated.record_episode(share=1.0, failed=False, discounted_return=ret, learner_value=0.0)
+    assert uncalibrated.bias is None and uncalibrated.trust == 0.0  # V = 0 is 9 spreads above G
+    c = 0.0
+    for episode in range(10):
+        c = -(-5.0 + episode % 2) if episode == 0 else 0.9 * c + 0.1 * -(-5.0 + episode % 2)
+    assert calibrated.bias == pytest.approx(c) and calibrated.calibrated_learner_value == pytest.approx(-c)
+    assert calibrated.trust_returns == pytest.approx(min(1.0, 1 - (-c + 4.5) / 0.5))
+    assert calibrated.trust == 1.0  # V - C = -4.56 <= G = -4.5 + a ninth of a spread
+    # the critics see the learner's action 2 above what acted: V - C = G + 2, four spreads: no trust left
+    for episode in range(40):
+        calibrated.record_episode(share=1.0, failed=False, discounted_return=-5.0 + episode % 2, learner_value=2.0,
+                                  executed_value=0.0)  # fmt: skip
+    assert calibrated.calibrated_learner_value == pytest.approx(2.0 - 4.5, abs=0.1) and calibrated.trust == 0.0
+
+
 def test_the_adaptive_default_reads_the_record():
     """Release margin 2 trust - 1; in the states where the learner is surely better, w = k · max(trust, k)."""
     model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5,
@@ -109,6 +130,21 @@ def test_the_learner_value_bound_by_hand():
     assert plain.learner_value_bound(obs) is None  # one critic: no bound
 
 
+def test_the_executed_value_by_hand():
+    """``mean_i Q_i(s, mu_c(s))``: at k = 1 of the supervisor's action, at k = 0 of the learner's, between of the blend."""
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **{**TINY, "preset": "paper"},
+                          ensemble_size=3)  # fmt: skip
+    obs, supervisor_action = np.array([1.0, 2.0, 3.0], dtype=np.float32), np.array([0.5, -0.25], dtype=np.float32)
+    tensor = th.as_tensor(obs[None])
+    with th.no_grad():
+        learner_action = model.actor(tensor)
+        q_of = lambda action: th.cat(model.critic(tensor, action), dim=1).mean().item()  # noqa: E731
+        for k, action in [(1.0, th.as_tensor(supervisor_action[None])), (0.0, learner_action),
+                          (0.25, 0.25 * th.as_tensor(supervisor_action[None]) + 0.75 * learner_action)]:  # fmt: skip
+            model.k = k
+            assert model.executed_value(obs, supervisor_action) == pytest.approx(q_of(action), rel=1e-5, abs=1e-6)
+
+
 def test_the_record_is_kept_by_the_schedule_and_saved(tmp_path):
     model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, failure="terminated", seed=0,
                            gamma=0.5, **{**TINY, "preset": "adaptive"})  # fmt: skip
@@ -116,7 +152,28 @@ def test_the_record_is_kept_by_the_schedule_and_saved(tmp_path):
     record = model.supervision_state.record
     assert record.episodes == 6 and record.failed == record.acted > 0  # every episode failed, at its share
     assert record.supervisor_return[0] == pytest.approx(1 + 0.5 + 0.25 + 0.125 + 0.0625)  # Σ γ^t r_t from the start
-    assert not math.isnan(record.learner_value)
+    assert not math.isnan(record.learner_value) and record.bias is not None  # the critics' error, calibrated
     model.save(tmp_path / "model")
     loaded = SupervisedDDPG.load(tmp_path / "model", supervisor=half_supervisor)
     assert loaded.supervision_state.record == record and loaded.trust == model.trust
+
+
+def test_an_episode_keeps_its_start_and_the_supervisors_action_there():
+    """The calibration reads mu_s(s_0) as the supervisor gave it: a stateful controller is not asked again."""
+    from sb3_supervised.common.episodes import RunningEpisodes
+
+    episodes = RunningEpisodes(n_envs=2, gamma=0.5)
+    for t in range(3):
+        obs, actions = np.full((2, 3), float(t)), np.array([[t, -t], [10 + t, -10 - t]], dtype=np.float32)
+        episodes.add_step(np.array([1.0, 2.0]), [{}, {}], None, obs, actions)
+    first = episodes.pop(1)
+    np.testing.assert_array_equal(first.start, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(first.start_supervisor_action, [10.0, -10.0])
+    assert first.discounted == pytest.approx(2 * (1 + 0.5 + 0.25)) and first.ret == 6.0
+    episodes.add_step(np.array([1.0, 2.0]), [{}, {}], None, np.full((2, 3), 7.0), np.full((2, 2), 7.0, dtype=np.float32))
+    np.testing.assert_array_equal(episodes.pop(1).start_supervisor_action, [7.0, 7.0])  # the new episode's start
+    old = RunningEpisodes(n_envs=2)
+    del old.start_actions  # as pickled before the calibration
+    restored = RunningEpisodes.__new__(RunningEpisodes)
+    restored.__setstate__(dict(old.__dict__))
+    assert restored.start_actions == [None, None]

@@ -191,6 +191,19 @@ class ActingMixin(_MixedInto):
             q_values = ensemble_q(self.critic, obs, mean_action(self.actor, obs))[:, 0]
         return float(q_values.mean() - self.arbitration_margin * q_values.std(unbiased=False))
 
+    def executed_value(self, raw_obs: Observations, supervisor_action: np.ndarray) -> float:
+        """
+        The ensemble's mean value of the noise-free combined action ``mean_i Q_i(s, μ_c(s))`` at one raw observation,
+        ``supervisor_action`` its ``μ_s(s)`` (scaled): what the critics expect of what acts, to calibrate against the return.
+        """
+        obs_np = self._normalize_obs(stack([raw_obs]))
+        obs = to_tensor(obs_np, self.device)  # type: ignore[arg-type]
+        with th.no_grad():
+            learner_action = mean_action(self.actor, obs).cpu().numpy()
+            combined, _, _ = self.combine(obs_np, supervisor_action[None], learner_action)
+            action = th.as_tensor(combined, dtype=th.float32, device=self.device)
+            return float(ensemble_q(self.critic, obs, action).mean())
+
     def learner_surely_better(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
     ) -> th.Tensor:

@@ -77,13 +77,13 @@ class SupervisionCallback(BaseCallback):
         model = self.model
         episodes = model.running_episodes
         assert episodes is not None
-        step, raw_obs = None, None
+        step, raw_obs, supervisor_action = None, None, None
         if model.last_supervision_step is not None:
             raw_obs, supervisor_action, combined, executed = model.last_supervision_step
             if model.pioneer is not None:
                 step = (raw_obs, supervisor_action, executed if model.pioneer_target == "executed" else combined)
         infos = self.locals["infos"]
-        episodes.add_step(model.raw_rewards(self.locals["rewards"]), infos, step, raw_obs)
+        episodes.add_step(model.raw_rewards(self.locals["rewards"]), infos, step, raw_obs, supervisor_action)
         for i in np.flatnonzero(self.locals["dones"]):
             self._end_episode(int(i), infos[i])
         return True
@@ -102,8 +102,12 @@ class SupervisionCallback(BaseCallback):
         state.record_episode(episode_return, failed, model.k_target_window)
         means = state.close_steps()  # supervisor_share, override_rate, takeback_rate, disagreement
         if not math.isnan(state.last_supervisor_share):  # steps were recorded since the last episode's end
-            value = model.learner_value_bound(episode.start) if episode.start is not None else None
-            state.record.record_episode(means["supervisor_share"], failed, episode.discounted, value)
+            value, executed = None, None
+            if episode.start is not None:
+                value = model.learner_value_bound(episode.start)
+                if value is not None and episode.start_supervisor_action is not None:
+                    executed = model.executed_value(episode.start, episode.start_supervisor_action)
+            state.record.record_episode(means["supervisor_share"], failed, episode.discounted, value, executed)
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (
             decay_due(

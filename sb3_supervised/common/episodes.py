@@ -23,6 +23,7 @@ class Episode(NamedTuple):
     steps: list[Step]  # R_p's steps (empty when not kept)
     start: Any  # the raw observation it started from (None if unknown)
     discounted: float  # sum_t gamma^t r_t from that start
+    start_supervisor_action: np.ndarray | None = None  # mu_s(start), as the supervisor gave it then
 
 
 class RunningEpisodes:
@@ -43,12 +44,26 @@ class RunningEpisodes:
         self.costs = np.zeros(n_envs)
         self.reports_cost = np.zeros(n_envs, dtype=bool)
         self.starts: list[Any] = [None] * n_envs
+        self.start_actions: list[np.ndarray | None] = [None] * n_envs
         self.steps: list[list[Step]] = [[] for _ in range(n_envs)]
 
-    def add_step(self, rewards: np.ndarray, infos: list[dict], step: Step | None, raw_obs: Observations | None = None) -> None:
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Models saved before ``start_actions`` existed load with none known."""
+        state.setdefault("start_actions", [None] * state["n_envs"])
+        self.__dict__.update(state)
+
+    def add_step(
+        self,
+        rewards: np.ndarray,
+        infos: list[dict],
+        step: Step | None,
+        raw_obs: Observations | None = None,
+        supervisor_actions: np.ndarray | None = None,
+    ) -> None:
         """
         One env step of every env; ``step`` is ``(raw_obs, mu_s, mu_c)`` batched over envs, or None (not kept);
-        ``raw_obs`` the observations the step was taken from (the first of an episode is its start).
+        ``raw_obs`` the observations the step was taken from (the first of an episode is its start) and
+        ``supervisor_actions`` the supervisor's actions there (kept at the start: a stateful controller is not asked again).
         """
         self.returns += rewards
         self.discounted += self.discounts * rewards
@@ -61,6 +76,7 @@ class RunningEpisodes:
                 self.steps[i].append((take(step[0], i), step[1][i], step[2][i]))  # type: ignore[arg-type]
             if raw_obs is not None and self.starts[i] is None:
                 self.starts[i] = take(raw_obs, i)
+                self.start_actions[i] = None if supervisor_actions is None else supervisor_actions[i]
 
     def pop(self, env_idx: int) -> Episode:
         """The finished episode of one env; that env starts afresh."""
@@ -70,10 +86,11 @@ class RunningEpisodes:
             self.steps[env_idx],
             self.starts[env_idx],
             float(self.discounted[env_idx]),
+            self.start_actions[env_idx],
         )
         self.returns[env_idx] = self.costs[env_idx] = self.discounted[env_idx] = 0.0
         self.discounts[env_idx] = 1.0
         self.reports_cost[env_idx] = False
-        self.starts[env_idx] = None
+        self.starts[env_idx] = self.start_actions[env_idx] = None
         self.steps[env_idx] = []
         return episode

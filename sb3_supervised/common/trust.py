@@ -11,9 +11,15 @@ every episode the record takes two kinds of evidence, each episode counted with 
   discounted return from the episodes' start states ``G`` (and its spread ``σ_G``), share-weighted, against
   a recent average ``V`` of the ensemble's lower bound on the learner's value at those states,
   ``mean_i Q_i(s_0, μ_a(s_0)) - std_i Q_i(s_0, μ_a(s_0))``. ``trust_returns`` falls linearly from 1 at
-  ``V ≤ G`` to 0 at ``V ≥ G + RETURN_TOLERANCE · σ_G``: a supervisor that never fails still loses trust when
+  ``V - C ≤ G`` to 0 at ``V - C ≥ G + RETURN_TOLERANCE · σ_G``: a supervisor that never fails still loses trust when
   the critics are sure the learner does better from where episodes start (HalfCheetah's weak gait never
   falls: its returns are what is weak). Nothing is concluded before ``MIN_ACTED`` episodes' worth of it.
+
+  The critics' values are calibrated against what was measured first (Cal-QL grounds Q in Monte Carlo
+  returns for the same reason): ``C``, a recent average over every episode of ``mean_i Q_i(s_0, μ_c(s_0)) - G``
+  (the critics' value of what acted against the return it got), is taken off ``V``. An untrained critic near 0
+  above returns of -5 (Reacher) would otherwise read as a learner far better than the supervisor; with ``C``,
+  ``V - C`` is the return measured plus the advantage the critics see of the learner over what acted.
 
 ``trust = trust_failures · trust_returns``, in [0, 1]. The model uses it where a fixed setting would
 have to know the supervisor's quality (``preset="adaptive"``, :mod:`~sb3_supervised.common.presets`):
@@ -28,7 +34,7 @@ from dataclasses import dataclass
 FAILURE_PRIOR = (0.5, 9.5)  # Beta(a, b): mean 5 %, the weight of 10 episodes
 FAILURE_OK, FAILURE_BAD = 0.05, 0.15  # failure rates of full trust and of none
 RETURN_TOLERANCE = 1.0  # in the supervisor's own spread of returns: V this far above G leaves no trust
-VALUE_MEMORY = 0.9  # per episode: the exponential average of the learner's value bound
+VALUE_MEMORY = 0.9  # per episode: the exponential averages of the learner's value bound and of the critics' error
 MIN_ACTED = 5.0  # Σ w̄ before the returns are compared
 
 
@@ -42,8 +48,16 @@ class SupervisorRecord:
     squares: float = 0.0  # Σ w̄ G²
     learner_value: float | None = None  # V: the recent average of the critics' lower bound at the start states
     episodes: int = 0
+    bias: float | None = None  # C: the recent average of the critics' value of what acted minus the return it got
 
-    def record_episode(self, share: float, failed: bool, discounted_return: float, learner_value: float | None) -> None:
+    def record_episode(
+        self,
+        share: float,
+        failed: bool,
+        discounted_return: float,
+        learner_value: float | None,
+        executed_value: float | None = None,
+    ) -> None:
         """
         One finished episode.
 
@@ -51,6 +65,7 @@ class SupervisorRecord:
         :param failed: whether the episode was a failure
         :param discounted_return: ``Σ_t γ^t r_t`` from its start state
         :param learner_value: the critics' lower bound on the learner's value at that start state (None: unknown)
+        :param executed_value: the critics' mean value of the combined action at that start state (None: unknown)
         """
         self.acted += share
         self.failed += share * float(failed)
@@ -61,7 +76,17 @@ class SupervisorRecord:
             self.learner_value = (
                 learner_value if previous is None else VALUE_MEMORY * previous + (1 - VALUE_MEMORY) * learner_value
             )
+        if executed_value is not None:
+            error = executed_value - discounted_return
+            self.bias = error if self.bias is None else VALUE_MEMORY * self.bias + (1 - VALUE_MEMORY) * error
         self.episodes += 1
+
+    @property
+    def calibrated_learner_value(self) -> float | None:
+        """``V - C``: the critics' lower bound on the learner, less their recent error on what acted (None before any)."""
+        if self.learner_value is None:
+            return None
+        return self.learner_value - (self.bias if self.bias is not None else 0.0)
 
     @property
     def failure_rate(self) -> float:
@@ -83,10 +108,11 @@ class SupervisorRecord:
 
     @property
     def trust_returns(self) -> float:
-        if self.acted < MIN_ACTED or self.learner_value is None:
+        value = self.calibrated_learner_value
+        if self.acted < MIN_ACTED or value is None:
             return 1.0
         mean, spread = self.supervisor_return
-        gap = (self.learner_value - mean) / (RETURN_TOLERANCE * max(spread, 1e-6 * max(abs(mean), 1.0)))
+        gap = (value - mean) / (RETURN_TOLERANCE * max(spread, 1e-6 * max(abs(mean), 1.0)))
         return min(1.0, max(0.0, 1.0 - gap))
 
     @property

@@ -104,6 +104,14 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         # the package's default: no keyword but the supervisor (and the task's failure rule)
         Method("adaptive", f"default (adaptive), DDPG: {quality} supervisor", "SupervisedDDPG", good),
         Method("adaptive_td3", f"default (adaptive), TD3: {quality} supervisor", "SupervisedTD3", good),
+        _supervised(
+            "adaptive_td3+critic_check",
+            f"default, TD3, critic check: {quality} supervisor",
+            good,
+            preset="adaptive",
+            algo="SupervisedTD3",
+            k_critic_check=True,
+        ),
         *_arbitrated(good, quality, schedule),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
