@@ -177,3 +177,42 @@ def test_an_episode_keeps_its_start_and_the_supervisors_action_there():
     restored = RunningEpisodes.__new__(RunningEpisodes)
     restored.__setstate__(dict(old.__dict__))
     assert restored.start_actions == [None, None]
+
+
+def test_the_learner_is_ready_within_a_spread_of_the_supervisors_return():
+    record = SupervisorRecord()
+    assert not record.learner_ready  # no value from the critics yet: k is held
+    for episode in range(10):  # G: 10 and 14 in turn, mean 12, spread 2; the critics, calibrated (C = 0), say 9
+        record.record_episode(share=1.0, failed=False, discounted_return=10.0 + 4 * (episode % 2), learner_value=9.0,
+                              executed_value=10.0 + 4 * (episode % 2))  # fmt: skip
+    assert record.bias == pytest.approx(0.0) and not record.learner_ready  # 9 < 12 - 2
+    for _ in range(10):  # V climbs towards 11: past 10 = G - σ_G the learner is ready
+        record.record_episode(share=0.0, failed=False, discounted_return=0.0, learner_value=11.0, executed_value=0.0)
+    v = 0.9**10 * 9.0 + (1 - 0.9**10) * 11.0
+    assert record.calibrated_learner_value == pytest.approx(v) and v > 10.0 and record.learner_ready
+
+
+def test_k_is_held_while_the_learner_is_not_ready():
+    from sb3_supervised.common.schedule import SupervisionState, decay_due
+
+    state = SupervisionState()
+    state.record_episode(0.0, failed=False, window=10)
+    state.record_episode(0.0, failed=False, window=10)
+    assert decay_due(state, 2, 0.0, None, 10) and decay_due(state, 2, 0.0, None, 10, learner_ready=True)
+    assert not decay_due(state, 2, 0.0, None, 10, learner_ready=False)
+
+
+def test_the_learner_ready_gate_needs_an_ensemble():
+    with pytest.raises(ValueError, match=r"k_require_learner_ready needs an ensemble of critics.*ensemble_size >= 2"):
+        SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_require_learner_ready=True,
+                       **{**TINY, "preset": "safe"})  # fmt: skip
+
+
+@pytest.mark.parametrize("ready", [False, True])
+def test_the_schedule_reads_the_learner_ready_gate(monkeypatch, ready):
+    monkeypatch.setattr(SupervisorRecord, "learner_ready", property(lambda self: ready))
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0,
+                          failure=lambda ret, terminated, info: False, k_require_learner_ready=True, k_decay_every=1,
+                          **{**TINY, "preset": "adaptive"})  # fmt: skip
+    model.learn(30)  # 6 episodes
+    assert model.k_require_learner_ready and (model.k < 1.0) == ready

@@ -43,6 +43,7 @@ class SupervisedModel(Protocol):
     k_require_no_failure: bool
     k_require_no_worse: bool
     k_critic_check: bool
+    k_require_learner_ready: bool
     adaptive_trust: bool
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
@@ -119,6 +120,7 @@ class SupervisionCallback(BaseCallback):
                 model.k_require_no_failure,
                 model.k_require_no_worse,
                 state.record.failure_rate if model.adaptive_trust else None,
+                state.record.learner_ready if model.k_require_learner_ready else None,
             )
             and k_next < state.k
         )  # fmt: skip  (k_decay = 0: k never drops, so no hand-over either)

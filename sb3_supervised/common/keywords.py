@@ -86,6 +86,11 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "episodes before the previous decay",
     ),
     "k_critic_check": Keyword(None, "hold ``k`` when the critic predicts the next blend scores lower on recent states"),
+    "k_require_learner_ready": Keyword(
+        None,
+        "lower ``k`` only while the critics' calibrated lower bound on the learner's value at the start states is within "
+        "one spread of the supervisor's return (``adaptive_trust``'s record; a learner still worse keeps the supervisor on)",
+    ),
     "fallback_threshold": Keyword(
         None,
         "while ``k > 0``, the executed action (exploration noise included) is kept within this distance of the supervisor's, "

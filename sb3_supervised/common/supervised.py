@@ -80,6 +80,10 @@ def constructor_keywords(cls: type) -> set[str]:
     return names - {"self", "policy", "env", "_init_setup_model"}
 
 
+# what reads the critic ensemble: a preset's are switched off on a single critic, a user's are refused there
+ENSEMBLE_MECHANISMS = ("arbitration", "release_confident", "learner_takes_states", "k_require_learner_ready")
+
+
 class SupervisedMixin(ActingMixin):
     """
     Turns SB3's TD3 (and DDPG, TD3's special case) into the supervised method of ``docs/design.md``.
@@ -114,6 +118,7 @@ class SupervisedMixin(ActingMixin):
     k_require_no_failure: bool
     k_require_no_worse: bool
     k_critic_check: bool
+    k_require_learner_ready: bool
     fallback_threshold: float | None
     normalize_q: bool
     arbitration: bool
@@ -151,7 +156,7 @@ class SupervisedMixin(ActingMixin):
                         "ensemble of critics, which needs at least 2; it runs with one global k instead",
                         stacklevel=3,
                     )
-                    for name in ("arbitration", "release_confident", "learner_takes_states"):
+                    for name in ENSEMBLE_MECHANISMS:
                         if name not in self.supervision_given:
                             setattr(self, name, False)
                     self.ensemble_size = None
@@ -256,14 +261,18 @@ class SupervisedMixin(ActingMixin):
                 f"whose weights are loaded: the ensemble's size is chosen at construction. Load with "
                 f"ensemble_size={self.critic.n_critics} to arbitrate on the saved critics, or train a new model"
             )
-        if self.arbitration and self.critic.n_critics < 2:
-            if "arbitration" in self.supervision_given:
-                raise ValueError(
-                    f"arbitration needs an ensemble of critics, this model has {self.critic.n_critics}: "
-                    "pass ensemble_size >= 2 (or policy_kwargs=dict(n_critics=...))"
-                )
-            for name in ("arbitration", "release_confident", "learner_takes_states"):  # a preset's: one global k
-                if name not in self.supervision_given:
+        if self.critic.n_critics < 2:
+            for name in ENSEMBLE_MECHANISMS:
+                if (
+                    getattr(self, name)
+                    and name in self.supervision_given
+                    and name in ("arbitration", "k_require_learner_ready")
+                ):
+                    raise ValueError(
+                        f"{name} needs an ensemble of critics, this model has {self.critic.n_critics}: "
+                        "pass ensemble_size >= 2 (or policy_kwargs=dict(n_critics=...))"
+                    )
+                if name not in self.supervision_given:  # a preset's: one global k
                     setattr(self, name, False)
         self.pioneer = None
         if self.use_pioneer:

@@ -35,6 +35,7 @@ FAILURE_PRIOR = (0.5, 9.5)  # Beta(a, b): mean 5 %, the weight of 10 episodes
 FAILURE_OK, FAILURE_BAD = 0.05, 0.15  # failure rates of full trust and of none
 RETURN_TOLERANCE = 1.0  # in the supervisor's own spread of returns: V this far above G leaves no trust
 VALUE_MEMORY = 0.9  # per episode: the exponential averages of the learner's value bound and of the critics' error
+READY_TOLERANCE = 1.0  # in the supervisor's spread of returns: how far below G the learner may be for k to drop
 MIN_ACTED = 5.0  # Σ w̄ before the returns are compared
 
 
@@ -114,6 +115,20 @@ class SupervisorRecord:
         mean, spread = self.supervisor_return
         gap = (value - mean) / (RETURN_TOLERANCE * max(spread, 1e-6 * max(abs(mean), 1.0)))
         return min(1.0, max(0.0, 1.0 - gap))
+
+    @property
+    def learner_ready(self) -> bool:
+        """
+        ``V - C ≥ G - READY_TOLERANCE · σ_G``: the critics, calibrated, put the learner within a spread of the
+        supervisor's return from the start states (``k_require_learner_ready``). Not before the critics have a value.
+        """
+        value = self.calibrated_learner_value
+        if value is None:
+            return False
+        if self.acted <= 0:
+            return True  # nothing to compare with: the supervisor has not acted
+        mean, spread = self.supervisor_return
+        return value >= mean - READY_TOLERANCE * max(spread, 1e-6 * max(abs(mean), 1.0))
 
     @property
     def trust(self) -> float:
