@@ -19,7 +19,8 @@ from sb3_supervised.common.blend import blend, supervised_actor_loss
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.keywords import document_supervision
 from sb3_supervised.common.safety import FailureFn
-from sb3_supervised.common.supervised import SupervisedMixin, check_action_space
+from sb3_supervised.common.spaces import check_action_space
+from sb3_supervised.common.supervised import SupervisedMixin
 from sb3_supervised.common.supervisor import SupervisorSpec
 
 

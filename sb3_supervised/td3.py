@@ -14,7 +14,8 @@ from stable_baselines3.td3.policies import TD3Policy
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.keywords import document_supervision
 from sb3_supervised.common.safety import FailureFn
-from sb3_supervised.common.supervised import SupervisedMixin, check_action_space
+from sb3_supervised.common.spaces import check_action_space
+from sb3_supervised.common.supervised import SupervisedMixin
 from sb3_supervised.common.supervisor import SupervisorSpec
 
 

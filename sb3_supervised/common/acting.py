@@ -196,7 +196,7 @@ class ActingMixin(_MixedInto):
         The ensemble's mean value of the noise-free combined action ``mean_i Q_i(s, μ_c(s))`` at one raw observation,
         ``supervisor_action`` its ``μ_s(s)`` (scaled): what the critics expect of what acts, to calibrate against the return.
         """
-        obs_np = self._normalize_obs(stack([raw_obs]))
+        obs_np = self._normalize_obs(stack([raw_obs]))  # type: ignore[arg-type]
         obs = to_tensor(obs_np, self.device)  # type: ignore[arg-type]
         with th.no_grad():
             learner_action = mean_action(self.actor, obs).cpu().numpy()

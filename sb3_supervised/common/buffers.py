@@ -241,3 +241,32 @@ class SupervisedHerReplayBuffer(SupervisedReplayBuffer, HerReplayBuffer):  # typ
             supervisor_actions=self.to_torch(supervisor_actions),
             next_supervisor_actions=self.to_torch(next_supervisor_actions),
         )
+
+
+def supervised_buffer(
+    algorithm: str,
+    buffer_class: type[ReplayBuffer] | None,
+    buffer_kwargs: dict[str, Any],
+    observation_space: spaces.Space,
+    n_steps: int,
+    gamma: float,
+) -> tuple[type[SupervisedReplayBuffer], dict[str, Any]]:
+    """
+    The supervised buffer in place of the one SB3 would use (it stores ``mu_s(s)`` and ``mu_s(s')``), and its keywords:
+    HER's, Dict's, n-step's (the bootstrap blends at the n-th next state) or the plain one. Any other class is refused.
+    """
+    her = buffer_class is not None and issubclass(buffer_class, HerReplayBuffer)
+    own = (None, SupervisedReplayBuffer, SupervisedNStepReplayBuffer, SupervisedDictReplayBuffer)
+    if not her and buffer_class not in own:
+        raise ValueError(
+            f"{algorithm} needs its own replay buffer (ReplayBuffer, n-step, Dict or HerReplayBuffer), not {buffer_class}"
+        )
+    if her:  # SB3's HER, with the supervisor's action at the relabelled observations
+        return SupervisedHerReplayBuffer, buffer_kwargs
+    if isinstance(observation_space, spaces.Dict):
+        if n_steps > 1:
+            raise NotImplementedError("n-step returns are not supported for Dict observation spaces (nor by SB3)")
+        return SupervisedDictReplayBuffer, buffer_kwargs
+    if n_steps > 1:
+        return SupervisedNStepReplayBuffer, {**buffer_kwargs, "n_steps": n_steps, "gamma": gamma}
+    return SupervisedReplayBuffer, buffer_kwargs

@@ -1,4 +1,5 @@
-"""Logged transitions (e.g. the supervisor's own episodes) put in the replay buffer before ``learn()``.
+"""Logged transitions (e.g. the supervisor's own episodes) put in the replay buffer before ``learn()``,
+and behaviour cloning of the supervisor from them (:class:`DemonstrationsMixin`).
 
 SB3's buffers hold one column per env and fill a row of every column at a time; n-step returns and
 HER read a column as one env's stream of episodes. So each logged episode must sit whole, in order,
@@ -6,8 +7,19 @@ in one column: :func:`episode_columns` deals the episodes to the columns.
 """
 
 from itertools import pairwise
+from typing import TYPE_CHECKING
 
 import numpy as np
+import torch as th
+
+from sb3_supervised.common.blend import imitation_loss
+from sb3_supervised.common.observations import Observations, in_rows, take
+from sb3_supervised.common.pioneer import mean_action
+
+if TYPE_CHECKING:  # what the mixin is mixed into, for the type checker
+    from stable_baselines3 import TD3 as _MixedInto
+else:
+    _MixedInto = object
 
 
 def episode_bounds(done: np.ndarray) -> list[tuple[int, int]]:
@@ -42,3 +54,68 @@ def episode_columns(done: np.ndarray, n_envs: int) -> np.ndarray:
             "or prefill a model built on one env"
         )
     return np.array(columns, dtype=np.int64).T.reshape(-1, n_envs)
+
+
+class DemonstrationsMixin(_MixedInto):
+    """``prefill_replay_buffer`` and ``pretrain_actor``: start from logged episodes instead of from nothing."""
+
+    if TYPE_CHECKING:
+
+        def _actor_targets(self) -> list[th.nn.Module]: ...  # HandoverMixin's
+
+    def prefill_replay_buffer(
+        self,
+        observations: Observations,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        next_observations: Observations,
+        terminated: np.ndarray,
+        truncated: np.ndarray | None = None,
+    ) -> None:
+        """
+        Put logged transitions (e.g. the supervisor's own episodes) in the replay buffer before ``learn()``.
+
+        ``mu_s`` at ``s`` and ``s'`` is computed in one batched supervisor call. With several envs each
+        episode goes whole, in order, to one env column of the buffer (``common/demonstrations.py``), so
+        n-step returns and HER see the same episodes as with one env.
+
+        :param observations: raw observations ``(N, *obs_shape)``, or a dict of them for a Dict observation space
+        :param actions: the actions executed, in the env's units ``(N, *action_shape)``
+        :param rewards: ``(N,)``
+        :param next_observations: raw next observations (the terminal one where an episode ended)
+        :param terminated: ``(N,)``: the episode ended by the task (no bootstrap)
+        :param truncated: ``(N,)``: the episode was cut by a time limit (bootstrapped), default none
+        """
+        n = len(rewards)
+        truncated = np.zeros(n, dtype=bool) if truncated is None else np.asarray(truncated, dtype=bool)
+        done = np.logical_or(terminated, truncated)
+        index = episode_columns(done, self.n_envs)  # (rows, n_envs): each episode whole in one env column
+        flat = index.reshape(-1)
+        rows = index.shape
+        infos = [[{"TimeLimit.truncated": bool(truncated[i])} for i in row] for row in index]
+        self.replay_buffer.extend(  # type: ignore[union-attr]
+            in_rows(take(observations, flat), rows, self.observation_space),
+            in_rows(take(next_observations, flat), rows, self.observation_space),
+            self.policy.scale_action(np.asarray(actions)[flat].reshape(*rows, -1)),
+            np.asarray(rewards, dtype=np.float32)[flat].reshape(rows),
+            done[flat].reshape(rows),
+            infos,
+        )
+
+    def pretrain_actor(self, gradient_steps: int, batch_size: int | None = None) -> float:
+        """
+        Behaviour cloning before ``learn()``: fit the actor (and its target) to the supervisor's actions
+        stored in the replay buffer, ``min 1/2 mean ||mu_a(s) - mu_s(s)||^2``. Returns the last loss.
+        """
+        self.policy.set_training_mode(True)
+        loss = th.zeros(())
+        for _ in range(gradient_steps):
+            data = self.replay_buffer.sample(batch_size or self.batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            loss = imitation_loss(mean_action(self.actor, data.observations), data.supervisor_actions)  # type: ignore[union-attr]
+            self.actor.optimizer.zero_grad()
+            loss.backward()
+            self.actor.optimizer.step()
+        self.policy.set_training_mode(False)
+        for target in self._actor_targets():
+            target.load_state_dict(self.actor.state_dict())
+        return float(loss.item())

@@ -7,8 +7,12 @@ hyperparameter file. Every keyword is an attribute of the model under the same n
 value in force (a preset's value already resolved).
 """
 
+import math
 from dataclasses import dataclass
 from typing import Any
+
+from sb3_supervised.common.pioneer import PIONEER_TARGETS
+from sb3_supervised.common.schedule import check_unit_interval
 
 
 @dataclass(frozen=True)
@@ -132,6 +136,46 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
 }
 
 
+class SupervisionSettings:
+    """The supervision keywords' attributes on the model, typed: each holds the value in force (``_configure_supervision``)."""
+
+    k_decay: float
+    k_decay_every: int
+    k_min: float
+    k_target_return: float | None
+    k_target_window: int
+    imitation_coef: float | str
+    use_pioneer: bool
+    pioneer_gradient_steps: int
+    pioneer_batch_size: int
+    pioneer_learning_rate: float | None
+    pioneer_buffer_size: int
+    pioneer_threshold: float | None
+    pioneer_target: str
+    handover_states: int
+    failure: Any
+    preset: str
+    imitation_floor: float
+    imitation_release_k: float
+    q_filter: bool
+    critic_burn_in: int
+    k_require_no_failure: bool
+    k_require_no_worse: bool
+    k_critic_check: bool
+    k_require_learner_ready: bool
+    fallback_threshold: float | None
+    normalize_q: bool
+    arbitration: bool
+    arbitration_margin: float
+    arbitration_default: str
+    release_confident: bool
+    release_margin: float | None
+    ensemble_size: int | None
+    target_subset: int | None
+    learner_takes_states: bool
+    adaptive_trust: bool
+
+
 def supervision_docstring(indent: str = "    ") -> str:
     """The ``:param name: ...`` lines of every supervision keyword, in SB3's docstring format."""
     lines = []
@@ -146,3 +190,22 @@ def document_supervision(cls: type) -> type:
     assert cls.__doc__ is not None and "{supervision_params}" in cls.__doc__
     cls.__doc__ = cls.__doc__.replace("    {supervision_params}", supervision_docstring())
     return cls
+
+
+def check_supervision_values(values: dict[str, Any]) -> None:
+    """Refuse a supervision keyword's value that cannot work, naming what it must be; ``fallback_threshold=inf`` is None."""
+    check_unit_interval("k_decay", values["k_decay"])
+    check_unit_interval("k_min", values["k_min"])
+    for name in ("k_decay_every", "k_target_window", "pioneer_batch_size", "pioneer_buffer_size", "handover_states"):
+        if int(values[name]) < 1:
+            raise ValueError(f"{name} must be >= 1, got {values[name]}")
+    coef = values["imitation_coef"]
+    if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
+        raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")
+    check_unit_interval("imitation_release_k", values["imitation_release_k"])
+    if values["arbitration_default"] not in ("supervisor", "learner"):
+        raise ValueError(f"arbitration_default must be 'supervisor' or 'learner', got {values['arbitration_default']!r}")
+    if values["pioneer_target"] not in PIONEER_TARGETS:
+        raise ValueError(f"pioneer_target must be one of {PIONEER_TARGETS}, got {values['pioneer_target']!r}")
+    if values["fallback_threshold"] is not None and math.isinf(values["fallback_threshold"]):
+        values["fallback_threshold"] = None

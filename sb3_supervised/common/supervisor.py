@@ -277,3 +277,10 @@ def check_supervisor(supervisor: Supervisor, observation_space: spaces.Space, ac
             f"Supervisor {supervisor.describe()} returned actions in [{actions.min():.3g}, {actions.max():.3g}], outside the "
             f"action space [{action_space.low}, {action_space.high}]: clip them in the controller"
         )
+
+
+def supervisor_spec_of(supervisor: Any) -> str | None:
+    """The string to save in place of a supervisor: its spec, or that of the Supervisor built from one."""
+    if isinstance(supervisor, str):
+        return supervisor
+    return supervisor.spec if isinstance(supervisor, Supervisor) else None

@@ -1,0 +1,144 @@
+"""The pioneer and the hand-over: how the learner takes the supervisor's place as ``k`` drops.
+
+Before each decay step ``k -> k'`` the pioneer ``mu_p`` (a copy of the actor) is fitted so that the blend at
+``k'`` reproduces the blend that acted (``common/pioneer.py``); the hand-over then loads it into the actor and
+its target, so the executed action does not jump. Mixed into :class:`~sb3_supervised.common.supervised.SupervisedMixin`;
+the schedule callback (``common/callbacks.py``) decides when.
+"""
+
+from typing import TYPE_CHECKING, Any
+
+import torch as th
+from stable_baselines3.common.utils import update_learning_rate
+
+from sb3_supervised.common.blend import blend
+from sb3_supervised.common.observations import batch_size, to_tensor
+from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit, mean_action, train_pioneer
+
+if TYPE_CHECKING:  # what the mixin is mixed into, for the type checker
+    from stable_baselines3 import TD3 as _MixedInto
+else:
+    _MixedInto = object
+
+
+class HandoverMixin(_MixedInto):
+    """The pioneer ``mu_p``, its fit before a decay step, and the hand-over that makes it the learner."""
+
+    pioneer: Any
+    use_pioneer: bool
+    pioneer_learning_rate: float | None
+    pioneer_gradient_steps: int
+    pioneer_batch_size: int
+    pioneer_buffer_size: int
+    pioneer_target: str
+    pioneer_buffer: PioneerBuffer
+    handover_states: int
+    k: float  # SupervisedMixin's property: the combination factor
+
+    if TYPE_CHECKING:
+
+        def _normalize_obs(self, raw_obs: Any) -> Any: ...  # ActingMixin's
+
+    def _make_pioneer(self) -> None:
+        """The pioneer ``mu_p``: a copy of the actor with its own optimizer (None without ``use_pioneer``)."""
+        self.pioneer = None
+        if self.use_pioneer:
+            self.pioneer = self.policy.make_actor(features_extractor=None)
+            self.pioneer.load_state_dict(self.actor.state_dict())
+            self.pioneer.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]
+                self.pioneer.parameters(), lr=self.pioneer_learning_rate or self.lr_schedule(1), **self.policy.optimizer_kwargs
+            )
+            self.pioneer.set_training_mode(False)
+            if self.shares_features_extractor():  # the critic's too: the pioneer fits its head only (see hand_over)
+                self.pioneer.features_extractor.requires_grad_(False)
+
+    def _pioneer_optimizers(self) -> list[th.optim.Optimizer]:
+        """The pioneer's optimizer where it follows the actor's learning rate; with its own it is set here instead."""
+        if self.pioneer is None:
+            return []
+        if self.pioneer_learning_rate is None:
+            return [self.pioneer.optimizer]
+        update_learning_rate(self.pioneer.optimizer, self.pioneer_learning_rate)
+        return []
+
+    def refresh_pioneer(self, k_next: float) -> PioneerFit | None:
+        """
+        ``theta_p <- theta``, then fit the pioneer at ``k_next`` so that the next blend reproduces
+        ``pioneer_target``: ``R_p``'s noise-free blend (``"buffer"``, docs/design.md), ``R_p``'s executed
+        actions, noise included (``"executed"``, the paper's wording), or the current blend on the last
+        ``pioneer_buffer_size`` replay states (``"current_blend"``: distillation of what acts now).
+        """
+        assert self.pioneer is not None
+        buffer = self.pioneer_buffer
+        if self.pioneer_target == "current_blend":
+            raw_obs, supervisor_action = self.replay_buffer.recent(self.pioneer_buffer_size)  # type: ignore[union-attr]
+            obs = to_tensor(self._normalize_obs(raw_obs), self.device)
+            with th.no_grad():  # the target: k mu_s + (1 - k) mu_a at the current k, before the refresh
+                sup = th.as_tensor(supervisor_action, device=self.device)
+                current = blend(self.k, sup, mean_action(self.actor, obs)).cpu().numpy()
+            buffer = PioneerBuffer(max(batch_size(raw_obs), 1))
+            buffer.add_episode(0.0, raw_obs, supervisor_action, current)
+        self.pioneer.load_state_dict(self.actor.state_dict())
+        return train_pioneer(
+            self.pioneer,
+            buffer,
+            k_next,
+            self.pioneer_gradient_steps,
+            self.pioneer_batch_size,
+            lambda array: to_tensor(array, self.device),  # type: ignore[arg-type, return-value]
+            self._normalize_obs,
+        )
+
+    def _actor_targets(self) -> list[th.nn.Module]:
+        """The actor's target network(s): TD3's one; SAC has none."""
+        return [self.actor_target] if hasattr(self, "actor_target") else []
+
+    def _recent_states(self) -> tuple[th.Tensor, th.Tensor] | None:
+        """The last ``handover_states`` states (normalised) and their scaled supervisor actions, as tensors."""
+        raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)  # type: ignore[attr-defined, union-attr]
+        if batch_size(raw_obs) == 0:
+            return None
+        obs = to_tensor(self._normalize_obs(raw_obs), self.device)
+        return obs, th.as_tensor(supervisor_action, device=self.device)  # type: ignore[return-value]
+
+    def handover_jump(self, k_next: float) -> float:
+        """Mean ``||mu_c,before(s) - mu_c,after(s)||`` over the last ``handover_states`` states."""
+        recent = self._recent_states()
+        if recent is None:
+            return 0.0
+        obs, supervisor_action = recent
+        successor = self.pioneer if self.pioneer is not None else self.actor
+        with th.no_grad():
+            before = blend(self.k, supervisor_action, mean_action(self.actor, obs))
+            after = blend(k_next, supervisor_action, mean_action(successor, obs))
+        return float(th.linalg.vector_norm(before - after, dim=1).mean())
+
+    def handover_predicted_worse(self, k_next: float, tolerance: float = 0.01) -> bool:
+        """The critic's forecast: would the next blend (``k_next``, with the pioneer) score lower on recent states?"""
+        recent = self._recent_states()
+        if recent is None:
+            return False
+        obs, supervisor_action = recent
+        successor = self.pioneer if self.pioneer is not None else self.actor
+        with th.no_grad():
+            q_now = self.critic.q1_forward(obs, blend(self.k, supervisor_action, mean_action(self.actor, obs))).mean().item()
+            q_next = self.critic.q1_forward(obs, blend(k_next, supervisor_action, mean_action(successor, obs))).mean().item()
+        return q_next < q_now - tolerance * abs(q_now)
+
+    def shares_features_extractor(self) -> bool:
+        """Whether the actor's features extractor has weights and is the critic's too (``share_features_extractor``)."""
+        shared = bool(getattr(self.policy, "share_features_extractor", False))
+        return shared and any(True for _ in self.actor.features_extractor.parameters())
+
+    def hand_over(self, k_next: float) -> float:
+        """Lower ``k`` to ``k_next``; the learner and its target become the pioneer. Returns the jump."""
+        jump = self.handover_jump(k_next)
+        if self.pioneer is not None:
+            state, shared = self.pioneer.state_dict(), self.shares_features_extractor()
+            if shared:  # the actor's extractor is the critic's: a hand-over must not move Q (the pioneer's is a copy)
+                state = {name: value for name, value in state.items() if not name.startswith("features_extractor.")}
+            self.actor.load_state_dict(state, strict=not shared)
+            for target in self._actor_targets():
+                target.load_state_dict(self.pioneer.state_dict())
+        self.k = k_next
+        return jump
