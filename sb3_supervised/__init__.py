@@ -1,6 +1,7 @@
 """Supervised, physically safe reinforcement learning for Stable-Baselines3."""
 
 from sb3_supervised.common.combined_policy import CombinedPolicy
+from sb3_supervised.common.monitor import SupervisionMonitor
 from sb3_supervised.ddpg import SupervisedDDPG
 from sb3_supervised.sac import SupervisedSAC
 from sb3_supervised.common.supervisor import Supervisor, load_supervisor, load_supervisor_for_env
@@ -13,6 +14,7 @@ __all__ = [
     "SupervisedDDPG",
     "SupervisedSAC",
     "SupervisedTD3",
+    "SupervisionMonitor",
     "Supervisor",
     "load_supervisor",
     "load_supervisor_for_env",

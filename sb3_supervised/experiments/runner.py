@@ -10,13 +10,13 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3 import DDPG, SAC, TD3
-from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3, load_supervisor
 from sb3_supervised.experiments.baselines import JSRLTD3, ResidualWrapper
+from sb3_supervised.common.monitor import COLUMNS, SupervisionMonitor
 from sb3_supervised.common.observations import stack
 from sb3_supervised.common.safety import resolve_failure
 from sb3_supervised.experiments.configs import EXPERIMENTS, Experiment, Method
@@ -33,72 +33,27 @@ ALGOS = {
     "JSRLTD3": JSRLTD3,
     "ResidualTD3": TD3,
 }
-COLUMNS = [
-    "episode", "timesteps", "return", "length", "failure", "k", "handover_jump", "fallbacks", "supervisor_share", "trust"
-]  # fmt: skip
 EVAL_EPISODES = 20
 
 
-class EpisodeRecorder(BaseCallback):
-    """Records every finished episode (return, k after it, crash, hand-over jump); stops after ``episodes``.
+class EpisodeRecorder(SupervisionMonitor):
+    """The rows of :class:`~sb3_supervised.common.monitor.SupervisionMonitor`, in memory; stops after ``episodes``."""
 
-    An env that reports ``info["cost"]`` has it summed per episode into ``info["episode_cost"]`` for the
-    failure rule, as the supervised models do.
-    """
+    writes = False
 
     def __init__(self, episodes: int, failure: str, progress: Any = None):
-        super().__init__()
+        super().__init__(failure=resolve_failure(failure, None))
         self.episodes = episodes
-        self.failure = resolve_failure(failure, None)
         self.progress = progress
-        self.rows: list[dict[str, Any]] = []
-        self._handovers = 0
-        self._costs: np.ndarray | None = None
+
+    def _add(self, row: dict[str, Any]) -> None:
+        super()._add(row)
+        if self.progress is not None:
+            self.progress.update(1)
+            self.progress.set_postfix(k=f"{row['k']:.3f}", crashes=sum(r["failure"] for r in self.rows))
 
     def _on_step(self) -> bool:
-        state = getattr(self.model, "supervision_state", None)
-        k = getattr(self.model, "k", 0.0)  # JSRL: the guided share of the horizon
-        guide_share = getattr(self.model, "guide_share", None)  # JSRL: the guided share of an episode's steps
-        if self._costs is None:
-            self._costs = np.zeros(len(self.locals["infos"]))
-        for env_idx, (info, done) in enumerate(zip(self.locals["infos"], self.locals["dones"], strict=True)):
-            if "cost" in info:
-                self._costs[env_idx] += float(info["cost"])
-                info = {**info, "episode_cost": self._costs[env_idx]}
-            if not done:
-                continue
-            self._costs[env_idx] = 0.0
-            if "episode" not in info:
-                continue
-            ret = float(info["episode"]["r"])
-            jump = float("nan")
-            if state is not None and state.handovers > self._handovers:
-                self._handovers, jump = state.handovers, state.last_handover_jump
-            terminated = not info.get("TimeLimit.truncated", False)
-            length = int(info["episode"]["l"])
-            if state is not None:  # the supervisor's mean weight in the executed actions since the previous episode's end
-                share = state.last_supervisor_share
-            else:
-                share = guide_share(env_idx, length) if guide_share is not None else k
-            self.rows.append(
-                dict(
-                    episode=len(self.rows) + 1,
-                    timesteps=self.num_timesteps,
-                    length=length,
-                    failure=int(self.failure(ret, terminated, info)),
-                    k=state.k if state is not None else k,
-                    handover_jump=jump,
-                    fallbacks=state.fallbacks if state is not None else 0,
-                    supervisor_share=share,
-                    trust=getattr(self.model, "trust", float("nan"))
-                    if getattr(self.model, "adaptive_trust", False)
-                    else float("nan"),
-                    **{"return": ret},
-                )
-            )
-            if self.progress is not None:
-                self.progress.update(1)
-                self.progress.set_postfix(k=f"{self.rows[-1]['k']:.3f}", crashes=sum(r["failure"] for r in self.rows))
+        super()._on_step()
         return len(self.rows) < self.episodes
 
 
