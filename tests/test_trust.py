@@ -152,6 +152,7 @@ def test_the_record_is_kept_by_the_schedule_and_saved(tmp_path):
     record = model.supervision_state.record
     assert record.episodes == 6 and record.failed == record.acted > 0  # every episode failed, at its share
     assert record.supervisor_return[0] == pytest.approx(1 + 0.5 + 0.25 + 0.125 + 0.0625)  # Σ γ^t r_t from the start
+    assert record.supervisor_episode_return == pytest.approx((5.0, 0.0))  # the undiscounted returns, for the ready gate
     assert not math.isnan(record.learner_value) and record.bias is not None  # the critics' error, calibrated
     model.save(tmp_path / "model")
     loaded = SupervisedDDPG.load(tmp_path / "model", supervisor=half_supervisor)
@@ -181,15 +182,16 @@ def test_an_episode_keeps_its_start_and_the_supervisors_action_there():
 
 def test_the_learner_is_ready_within_a_spread_of_the_supervisors_return():
     record = SupervisorRecord()
-    assert not record.learner_ready  # no value from the critics yet: k is held
-    for episode in range(10):  # G: 10 and 14 in turn, mean 12, spread 2; the critics, calibrated (C = 0), say 9
-        record.record_episode(share=1.0, failed=False, discounted_return=10.0 + 4 * (episode % 2), learner_value=9.0,
-                              executed_value=10.0 + 4 * (episode % 2))  # fmt: skip
-    assert record.bias == pytest.approx(0.0) and not record.learner_ready  # 9 < 12 - 2
-    for _ in range(10):  # V climbs towards 11: past 10 = G - σ_G the learner is ready
-        record.record_episode(share=0.0, failed=False, discounted_return=0.0, learner_value=11.0, executed_value=0.0)
-    v = 0.9**10 * 9.0 + (1 - 0.9**10) * 11.0
-    assert record.calibrated_learner_value == pytest.approx(v) and v > 10.0 and record.learner_ready
+    assert record.learner_ready([-100.0])  # nothing known of the supervisor yet: no hold
+    for episode in range(10):  # R: 10 and 14 in turn at share 1 (mean 12, spread 2); G, discounted, is not what counts
+        record.record_episode(share=1.0, failed=False, discounted_return=1.0, learner_value=None,
+                              episode_return=10.0 + 4 * (episode % 2))  # fmt: skip
+    record.record_episode(share=0.5, failed=False, discounted_return=1.0, learner_value=None, episode_return=2.0)
+    mean = (120.0 + 0.5 * 2.0) / 10.5
+    spread = math.sqrt((10 * 0.5 * (100 + 196) + 0.5 * 4.0) / 10.5 - mean**2)
+    assert record.supervisor_episode_return == pytest.approx((mean, spread))
+    assert not record.learner_ready([mean - spread - 0.01]) and record.learner_ready([mean - spread + 0.01])
+    assert record.learner_ready([0.0, 2 * (mean - spread) + 0.02])  # the window's mean counts
 
 
 def test_k_is_held_while_the_learner_is_not_ready():
@@ -202,17 +204,18 @@ def test_k_is_held_while_the_learner_is_not_ready():
     assert not decay_due(state, 2, 0.0, None, 10, learner_ready=False)
 
 
-def test_the_learner_ready_gate_needs_an_ensemble():
-    with pytest.raises(ValueError, match=r"k_require_learner_ready needs an ensemble of critics.*ensemble_size >= 2"):
-        SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_require_learner_ready=True,
-                       **{**TINY, "preset": "safe"})  # fmt: skip
-
-
 @pytest.mark.parametrize("ready", [False, True])
 def test_the_schedule_reads_the_learner_ready_gate(monkeypatch, ready):
-    monkeypatch.setattr(SupervisorRecord, "learner_ready", property(lambda self: ready))
-    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0,
-                          failure=lambda ret, terminated, info: False, k_require_learner_ready=True, k_decay_every=1,
-                          **{**TINY, "preset": "adaptive"})  # fmt: skip
+    monkeypatch.setattr(SupervisorRecord, "learner_ready", lambda self, recent: ready)
+    model = SupervisedTD3(
+        "MlpPolicy",
+        FixedLengthEnv(),
+        supervisor=half_supervisor,
+        seed=0,
+        failure=lambda ret, terminated, info: False,
+        k_require_learner_ready=True,
+        k_decay_every=1,
+        **TINY,
+    )  # fmt: skip  (the paper's preset: no ensemble needed)
     model.learn(30)  # 6 episodes
     assert model.k_require_learner_ready and (model.k < 1.0) == ready

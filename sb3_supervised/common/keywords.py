@@ -92,8 +92,8 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "k_critic_check": Keyword(None, "hold ``k`` when the critic predicts the next blend scores lower on recent states"),
     "k_require_learner_ready": Keyword(
         None,
-        "lower ``k`` only while the critics' calibrated lower bound on the learner's value at the start states is within "
-        "one spread of the supervisor's return (``adaptive_trust``'s record; a learner still worse keeps the supervisor on)",
+        "lower ``k`` only while the mean return of the last ``k_target_window`` episodes is within one spread of the "
+        "supervisor's own mean return, as measured while it acted (the hand-over goes on only while it costs no return)",
     ),
     "fallback_threshold": Keyword(
         None,

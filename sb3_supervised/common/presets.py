@@ -30,9 +30,9 @@ to it (``imitation_coef=0.5`` under ``"safe"`` gives ``lambda = 0.5``); give ``i
   crashes hold the supervisor in control (the no-failure gate did: k stuck at 0.33, 54 crashes).
 - ``k_critic_check``: before lowering ``k``, hold it if the critic predicts the next blend
   (``k'`` with the pioneer) does worse than the current one on recent states.
-- ``k_require_learner_ready``: lower ``k`` only while the critics, calibrated against the returns measured, put
-  the learner within one spread of the supervisor's return from the start states (``common/trust.py``,
-  ``SupervisorRecord.learner_ready``): the pace follows the learner, not the clock alone.
+- ``k_require_learner_ready``: lower ``k`` only while the last ``k_target_window`` episodes' mean return is
+  within one spread of the supervisor's own (``common/trust.py``, ``SupervisorRecord.learner_ready``): the
+  paper's target score, set from what the supervisor has shown; the pace follows the returns, not the clock alone.
 - ``fallback_threshold``: per step, the executed action is kept within this distance of the
   supervisor's, per action dimension (scaled space): the combined action is projected onto that box.
 - ``normalize_q``: divide the actor's Q term by the batch mean ``|Q|`` (TD3+BC), so the imitation

@@ -34,7 +34,7 @@ from sb3_supervised.common.supervisor import Supervisor, load_supervisor, superv
 
 
 # what reads the critic ensemble: a preset's are switched off on a single critic, a user's are refused there
-ENSEMBLE_MECHANISMS = ("arbitration", "release_confident", "learner_takes_states", "k_require_learner_ready")
+ENSEMBLE_MECHANISMS = ("arbitration", "release_confident", "learner_takes_states")
 
 
 class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMixin, SupervisionSettings):
@@ -151,18 +151,14 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
                 f"whose weights are loaded: the ensemble's size is chosen at construction. Load with "
                 f"ensemble_size={self.critic.n_critics} to arbitrate on the saved critics, or train a new model"
             )
-        if self.critic.n_critics < 2:
-            for name in ENSEMBLE_MECHANISMS:
-                if (
-                    getattr(self, name)
-                    and name in self.supervision_given
-                    and name in ("arbitration", "k_require_learner_ready")
-                ):
-                    raise ValueError(
-                        f"{name} needs an ensemble of critics, this model has {self.critic.n_critics}: "
-                        "pass ensemble_size >= 2 (or policy_kwargs=dict(n_critics=...))"
-                    )
-                if name not in self.supervision_given:  # a preset's: one global k
+        if self.arbitration and self.critic.n_critics < 2:
+            if "arbitration" in self.supervision_given:
+                raise ValueError(
+                    f"arbitration needs an ensemble of critics, this model has {self.critic.n_critics}: "
+                    "pass ensemble_size >= 2 (or policy_kwargs=dict(n_critics=...))"
+                )
+            for name in ENSEMBLE_MECHANISMS:  # a preset's: one global k
+                if name not in self.supervision_given:
                     setattr(self, name, False)
         self._make_pioneer()
         spec = self.supervisor if self.supervisor is not None else self.supervisor_spec
