@@ -37,12 +37,12 @@ class PrintEvery10Episodes(BaseCallback):
         return len(self.returns) < self.episodes
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--net", type=int, nargs="+", default=[64, 64], help="hidden layers of actor and critic")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     th.set_num_threads(1)
     model = SupervisedDDPG(
         "MlpPolicy",

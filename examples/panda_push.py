@@ -1,0 +1,69 @@
+"""A robot arm: panda-gym's PandaPush-v3 with a scripted push as the supervisor, TD3 + HER.
+
+Goal-conditioned Dict observations take SB3's ``MultiInputPolicy`` and ``HerReplayBuffer`` as they are; the
+supervisor gets the raw Dict observation. A training episode is a failure when the cube leaves the table
+(``info["cost"]``, set by :class:`~sb3_supervised.experiments.envs.CubeOffTable`). Success is panda-gym's
+``info["is_success"]``. Known limit (issue "The robot arm"): the hand-over of a push loses successes today.
+
+    python examples/panda_push.py --episodes 600 --seed 0
+
+Writes one row per episode to ``runs/panda_push/supervision.csv`` (``python -m sb3_supervised.plot runs/panda_push``).
+"""
+
+import argparse
+
+import numpy as np
+import torch as th
+from stable_baselines3 import HerReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import NormalActionNoise
+
+from sb3_supervised import SupervisedTD3, SupervisionMonitor
+from sb3_supervised.experiments.envs import make_panda_push
+
+
+class Successes(BaseCallback):
+    """Keeps ``info["is_success"]`` at each episode's end; stops after ``episodes`` (a success ends one early)."""
+
+    def __init__(self, episodes: int) -> None:
+        super().__init__()
+        self.episodes = episodes
+        self.successes: list[bool] = []
+
+    def _on_step(self) -> bool:
+        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
+            if done:
+                self.successes.append(bool(info.get("is_success", False)))
+        return len(self.successes) < self.episodes
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--episodes", type=int, default=600, help="training episodes (at most 50 steps each)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--log", default="runs/panda_push", help="folder of supervision.csv")
+    args = parser.parse_args(argv)
+    th.set_num_threads(1)
+    env = make_panda_push()
+    model = SupervisedTD3(
+        "MultiInputPolicy",
+        env,
+        supervisor="builtin:panda_push",
+        failure="cost",
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+        action_noise=NormalActionNoise(np.zeros(3), 0.1 * np.ones(3)),
+        gamma=0.95,
+        learning_starts=1_000,
+        policy_kwargs=dict(net_arch=[128, 128]),
+        seed=args.seed,
+    )
+    monitor, successes = SupervisionMonitor(args.log), Successes(args.episodes)
+    model.learn(50 * args.episodes, callback=[monitor, successes])
+    done, off_table = successes.successes, model.supervision_state.failures
+    print(f"{len(done)} training episodes: {sum(done)} pushes succeeded, cube off the table in {off_table}")
+    print(f"final k {model.k:.3f}; success in the last 50: {np.mean(done[-50:]):.0%}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,54 @@
+"""Every script in examples/ runs, on a cut-down budget, as a user would start it."""
+
+import importlib.util
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_example_has_a_test():
+    tested = set(re.findall(r'_load\("(\w+)"\)', Path(__file__).read_text()))
+    assert {path.stem for path in EXAMPLES.glob("*.py")} <= tested
+
+
+def test_the_pendulum_controller_swings_up_and_holds(capsys, tmp_path):
+    import gymnasium as gym
+
+    example = _load("pendulum_controller")
+    env = gym.make("Pendulum-v1")
+    returns = []
+    for seed in range(5):  # the controller alone: the -140 its docstring promises
+        obs, _ = env.reset(seed=seed)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(example.swing_up_pd(obs[None])[0])
+            total, done = total + float(reward), terminated or truncated
+        returns.append(total)
+    assert -200 < np.mean(returns) and not any(example.fell(r, False, {}) for r in returns)
+    example.main(["--episodes", "2", "--log", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "2 training episodes" in out and "learner alone" in out
+    assert len((tmp_path / "supervision.csv").read_text().splitlines()) == 3
+
+
+def test_the_lunar_lander_example(capsys):
+    pytest.importorskip("Box2D")
+    _load("lunar_lander").main(["--episodes", "10", "--net", "16"])
+    assert re.search(r"episodes +10 +mean return", capsys.readouterr().out)
+
+
+def test_the_panda_push_example(capsys, tmp_path):
+    pytest.importorskip("panda_gym")
+    _load("panda_push").main(["--episodes", "2", "--log", str(tmp_path)])
+    assert re.search(r"2 training episodes: \d pushes succeeded", capsys.readouterr().out)
