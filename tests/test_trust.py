@@ -152,7 +152,6 @@ def test_the_record_is_kept_by_the_schedule_and_saved(tmp_path):
     record = model.supervision_state.record
     assert record.episodes == 6 and record.failed == record.acted > 0  # every episode failed, at its share
     assert record.supervisor_return[0] == pytest.approx(1 + 0.5 + 0.25 + 0.125 + 0.0625)  # Σ γ^t r_t from the start
-    assert record.supervisor_episode_return == pytest.approx((5.0, 0.0))  # the undiscounted returns, for the ready gate
     assert not math.isnan(record.learner_value) and record.bias is not None  # the critics' error, calibrated
     model.save(tmp_path / "model")
     loaded = SupervisedDDPG.load(tmp_path / "model", supervisor=half_supervisor)
@@ -178,44 +177,3 @@ def test_an_episode_keeps_its_start_and_the_supervisors_action_there():
     restored = RunningEpisodes.__new__(RunningEpisodes)
     restored.__setstate__(dict(old.__dict__))
     assert restored.start_actions == [None, None]
-
-
-def test_the_learner_is_ready_within_a_spread_of_the_supervisors_return():
-    record = SupervisorRecord()
-    assert record.learner_ready([-100.0])  # nothing known of the supervisor yet: no hold
-    for episode in range(10):  # R: 10 and 14 in turn at share 1 (mean 12, spread 2); G, discounted, is not what counts
-        record.record_episode(share=1.0, failed=False, discounted_return=1.0, learner_value=None,
-                              episode_return=10.0 + 4 * (episode % 2))  # fmt: skip
-    record.record_episode(share=0.5, failed=False, discounted_return=1.0, learner_value=None, episode_return=2.0)
-    mean = (120.0 + 0.5 * 2.0) / 10.5
-    spread = math.sqrt((10 * 0.5 * (100 + 196) + 0.5 * 4.0) / 10.5 - mean**2)
-    assert record.supervisor_episode_return == pytest.approx((mean, spread))
-    assert not record.learner_ready([mean - spread - 0.01]) and record.learner_ready([mean - spread + 0.01])
-    assert record.learner_ready([0.0, 2 * (mean - spread) + 0.02])  # the window's mean counts
-
-
-def test_k_is_held_while_the_learner_is_not_ready():
-    from sb3_supervised.common.schedule import SupervisionState, decay_due
-
-    state = SupervisionState()
-    state.record_episode(0.0, failed=False, window=10)
-    state.record_episode(0.0, failed=False, window=10)
-    assert decay_due(state, 2, 0.0, None, 10) and decay_due(state, 2, 0.0, None, 10, learner_ready=True)
-    assert not decay_due(state, 2, 0.0, None, 10, learner_ready=False)
-
-
-@pytest.mark.parametrize("ready", [False, True])
-def test_the_schedule_reads_the_learner_ready_gate(monkeypatch, ready):
-    monkeypatch.setattr(SupervisorRecord, "learner_ready", lambda self, recent: ready)
-    model = SupervisedTD3(
-        "MlpPolicy",
-        FixedLengthEnv(),
-        supervisor=half_supervisor,
-        seed=0,
-        failure=lambda ret, terminated, info: False,
-        k_require_learner_ready=True,
-        k_decay_every=1,
-        **TINY,
-    )  # fmt: skip  (the paper's preset: no ensemble needed)
-    model.learn(30)  # 6 episodes
-    assert model.k_require_learner_ready and (model.k < 1.0) == ready

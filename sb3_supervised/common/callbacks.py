@@ -43,7 +43,6 @@ class SupervisedModel(Protocol):
     k_require_no_failure: bool
     k_require_no_worse: bool
     k_critic_check: bool
-    k_require_learner_ready: bool
     adaptive_trust: bool
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
@@ -110,7 +109,7 @@ class SupervisionCallback(BaseCallback):
                 value = model.learner_value_bound(episode.start)
                 if value is not None and episode.start_supervisor_action is not None:
                     executed = model.executed_value(episode.start, episode.start_supervisor_action)
-            state.record.record_episode(means["supervisor_share"], failed, episode.discounted, value, executed, episode.ret)
+            state.record.record_episode(means["supervisor_share"], failed, episode.discounted, value, executed)
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (
             decay_due(
@@ -122,7 +121,6 @@ class SupervisionCallback(BaseCallback):
                 model.k_require_no_failure,
                 model.k_require_no_worse,
                 state.record.failure_rate if model.adaptive_trust else None,
-                state.record.learner_ready(state.recent_returns) if model.k_require_learner_ready else None,
             )
             and k_next < state.k
         )  # fmt: skip  (k_decay = 0: k never drops, so no hand-over either)

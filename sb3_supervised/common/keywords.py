@@ -90,11 +90,6 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "episodes before the previous decay",
     ),
     "k_critic_check": Keyword(None, "hold ``k`` when the critic predicts the next blend scores lower on recent states"),
-    "k_require_learner_ready": Keyword(
-        None,
-        "lower ``k`` only while the mean return of the last ``k_target_window`` episodes is within one spread of the "
-        "supervisor's own mean return, as measured while it acted (the hand-over goes on only while it costs no return)",
-    ),
     "fallback_threshold": Keyword(
         None,
         "while ``k > 0``, the executed action (exploration noise included) is kept within this distance of the supervisor's, "
@@ -162,7 +157,6 @@ class SupervisionSettings:
     k_require_no_failure: bool
     k_require_no_worse: bool
     k_critic_check: bool
-    k_require_learner_ready: bool
     fallback_threshold: float | None
     normalize_q: bool
     arbitration: bool

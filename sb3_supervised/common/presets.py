@@ -30,9 +30,6 @@ to it (``imitation_coef=0.5`` under ``"safe"`` gives ``lambda = 0.5``); give ``i
   crashes hold the supervisor in control (the no-failure gate did: k stuck at 0.33, 54 crashes).
 - ``k_critic_check``: before lowering ``k``, hold it if the critic predicts the next blend
   (``k'`` with the pioneer) does worse than the current one on recent states.
-- ``k_require_learner_ready``: lower ``k`` only while the last ``k_target_window`` episodes' mean return is
-  within one spread of the supervisor's own (``common/trust.py``, ``SupervisorRecord.learner_ready``): the
-  paper's target score, set from what the supervisor has shown; the pace follows the returns, not the clock alone.
 - ``fallback_threshold``: per step, the executed action is kept within this distance of the
   supervisor's, per action dimension (scaled space): the combined action is projected onto that box.
 - ``normalize_q``: divide the actor's Q term by the batch mean ``|Q|`` (TD3+BC), so the imitation
@@ -49,7 +46,6 @@ MECHANISMS = (
     "k_require_no_failure",
     "k_require_no_worse",
     "k_critic_check",
-    "k_require_learner_ready",
     "fallback_threshold",
     "normalize_q",
     "imitation_release_k",
@@ -74,7 +70,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         "k_require_no_failure": False,
         "k_require_no_worse": False,
         "k_critic_check": False,
-        "k_require_learner_ready": False,
         "fallback_threshold": None,
         "normalize_q": False,
         "imitation_release_k": 0.0,
@@ -101,7 +96,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         "k_require_no_failure": False,
         "k_require_no_worse": True,
         "k_critic_check": False,
-        "k_require_learner_ready": False,
         "fallback_threshold": None,
         "normalize_q": True,
         "imitation_release_k": 0.0,

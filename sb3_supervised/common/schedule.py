@@ -112,7 +112,6 @@ def decay_due(
     k_require_no_failure: bool = False,
     k_require_no_worse: bool = False,
     supervisor_failure_rate: float | None = None,
-    learner_ready: bool | None = None,
 ) -> bool:
     """
     Whether ``k`` drops after the episode just recorded (readiness gates included).
@@ -120,10 +119,8 @@ def decay_due(
     :param supervisor_failure_rate: with it (``adaptive_trust``), the no-worse gate holds ``k`` only while the
         failures of the window are significantly more than this rate gives (:func:`significantly_more`), the
         supervisor's own as its record estimates it; without, while their rate is above the one before the last decay
-    :param learner_ready: with it (``k_require_learner_ready``), ``k`` is held while it is False
-        (:attr:`~sb3_supervised.common.trust.SupervisorRecord.learner_ready`)
     """
-    if state.k <= k_min or state.episodes_since_decay < k_decay_every or learner_ready is False:
+    if state.k <= k_min or state.episodes_since_decay < k_decay_every:
         return False
     recent_failures = state.recent_failures[-k_target_window:]
     if k_require_no_failure and (len(recent_failures) < k_target_window or any(recent_failures)):

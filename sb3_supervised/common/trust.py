@@ -35,7 +35,6 @@ FAILURE_PRIOR = (0.5, 9.5)  # Beta(a, b): mean 5 %, the weight of 10 episodes
 FAILURE_OK, FAILURE_BAD = 0.05, 0.15  # failure rates of full trust and of none
 RETURN_TOLERANCE = 1.0  # in the supervisor's own spread of returns: V this far above G leaves no trust
 VALUE_MEMORY = 0.9  # per episode: the exponential averages of the learner's value bound and of the critics' error
-READY_TOLERANCE = 1.0  # in the supervisor's spread of episode returns: how far below its mean k may still drop
 MIN_ACTED = 5.0  # Σ w̄ before the returns are compared
 
 
@@ -50,8 +49,6 @@ class SupervisorRecord:
     learner_value: float | None = None  # V: the recent average of the critics' lower bound at the start states
     episodes: int = 0
     bias: float | None = None  # C: the recent average of the critics' value of what acted minus the return it got
-    episode_returns: float = 0.0  # Σ w̄ R (R: the undiscounted episode return)
-    episode_squares: float = 0.0  # Σ w̄ R²
 
     def record_episode(
         self,
@@ -60,7 +57,6 @@ class SupervisorRecord:
         discounted_return: float,
         learner_value: float | None,
         executed_value: float | None = None,
-        episode_return: float | None = None,
     ) -> None:
         """
         One finished episode.
@@ -70,15 +66,11 @@ class SupervisorRecord:
         :param discounted_return: ``Σ_t γ^t r_t`` from its start state
         :param learner_value: the critics' lower bound on the learner's value at that start state (None: unknown)
         :param executed_value: the critics' mean value of the combined action at that start state (None: unknown)
-        :param episode_return: its undiscounted return (None: the discounted one)
         """
         self.acted += share
         self.failed += share * float(failed)
         self.returns += share * discounted_return
         self.squares += share * discounted_return**2
-        undiscounted = discounted_return if episode_return is None else episode_return
-        self.episode_returns += share * undiscounted
-        self.episode_squares += share * undiscounted**2
         if learner_value is not None:
             previous = self.learner_value
             self.learner_value = (
@@ -122,26 +114,6 @@ class SupervisorRecord:
         mean, spread = self.supervisor_return
         gap = (value - mean) / (RETURN_TOLERANCE * max(spread, 1e-6 * max(abs(mean), 1.0)))
         return min(1.0, max(0.0, 1.0 - gap))
-
-    @property
-    def supervisor_episode_return(self) -> tuple[float, float]:
-        """``(R, σ_R)``: the share-weighted mean and spread of the supervisor's undiscounted episode returns (nan: none)."""
-        if self.acted <= 0:
-            return float("nan"), float("nan")
-        mean = self.episode_returns / self.acted
-        return mean, math.sqrt(max(self.episode_squares / self.acted - mean**2, 0.0))
-
-    def learner_ready(self, recent_returns: list[float]) -> bool:
-        """
-        ``mean(recent_returns) ≥ R - READY_TOLERANCE · σ_R``: the last episodes, whoever acted in them, score within a
-        spread of the supervisor's own returns (``k_require_learner_ready``: the hand-over goes on only while it does
-        not cost returns). Measured returns, not the critics: an untrained critic cannot say the learner is ready.
-        True before ``MIN_ACTED`` episodes' worth of the supervisor.
-        """
-        if self.acted < MIN_ACTED or not recent_returns:
-            return True
-        mean, spread = self.supervisor_episode_return
-        return sum(recent_returns) / len(recent_returns) >= mean - READY_TOLERANCE * spread
 
     @property
     def trust(self) -> float:

@@ -112,14 +112,6 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             algo="SupervisedTD3",
             k_critic_check=True,
         ),
-        _supervised(
-            "adaptive_td3+ready",
-            f"default, TD3, k held until the learner is ready: {quality} supervisor",
-            good,
-            preset="adaptive",
-            algo="SupervisedTD3",
-            k_require_learner_ready=True,
-        ),
         *_arbitrated(good, quality, schedule),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
