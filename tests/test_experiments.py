@@ -1,6 +1,7 @@
 """The experiments runner on a tiny budget, and its metrics on a hand-made run."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -296,3 +297,30 @@ def test_headline_table_by_hand(tmp_path):
     assert row in markdown
     (ours / "seed1.csv").unlink()  # one seed: the ratio is to that seed's own supervisor run, 1 / 4
     assert "| 1 | 1 | 0.25 | 280 |" in headline(experiment, ["supervisor", "adaptive_td3"], tmp_path)
+
+
+def test_every_committed_report_is_rebuilt_from_its_csvs():
+    """``python -m sb3_supervised.experiments.rebuild --check``: each table under docs/results is what its CSVs give."""
+    from sb3_supervised.experiments.rebuild import REPORTS, differing
+
+    results = Path(__file__).resolve().parents[1] / "docs" / "results"
+    assert differing(results) == []
+    committed = {p.relative_to(results).as_posix() for p in results.glob("*/*.md") if p.parent.name != "bench"}
+    assert {f"{r.experiment}/{r.name}.md" for r in REPORTS} == committed - {"lunar_net/pioneer_diagnosis.md"}
+
+
+def test_a_changed_csv_is_caught_by_the_rebuild_check(tmp_path):
+    import shutil
+
+    from sb3_supervised.experiments.rebuild import Report, differing
+
+    results = Path(__file__).resolve().parents[1] / "docs" / "results"
+    shutil.copytree(results / "reacher", tmp_path / "reacher", ignore=shutil.ignore_patterns("*.png"))
+    report = [Report("reacher", "default", ["supervisor", "adaptive_td3", "jsrl", "residual"], compact=True)]
+    assert differing(tmp_path, report) == []
+    csv_path = tmp_path / "reacher" / "jsrl" / "seed0.csv"
+    lines = csv_path.read_text().splitlines()
+    fields = lines[-1].split(",")
+    fields[2] = "0.0"  # the last episode's return
+    csv_path.write_text("\n".join([*lines[:-1], ",".join(fields)]) + "\n")
+    assert differing(tmp_path, report) == ["reacher/default.md"]

@@ -356,10 +356,13 @@ FIGURES = {
 }
 
 
-def write_report(experiment: Experiment, methods: list[str], out: Path, name: str = "results", compact: bool = False) -> str:
+def write_report(
+    experiment: Experiment, methods: list[str], out: Path, name: str = "results", compact: bool = False, draw: bool = True
+) -> str:
     """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return it.
 
-    ``compact``: the :func:`headline` table instead of the full one.
+    ``compact``: the :func:`headline` table instead of the full one; ``draw=False``: the markdown only (it links
+    the figures all the same).
     """
     folder = out / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
@@ -371,11 +374,13 @@ def write_report(experiment: Experiment, methods: list[str], out: Path, name: st
     for figure, (title, subset, needs) in FIGURES.items():
         chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
         if len(chosen) >= (1 if subset is None else 2) and (needs is None or any(m in chosen for m in needs)):
-            _curves(experiment, chosen, out, folder / f"{prefix}{figure}.png", f"{experiment.env_id}: {title}")
+            if draw:
+                _curves(experiment, chosen, out, folder / f"{prefix}{figure}.png", f"{experiment.env_id}: {title}")
             text.append(f"![{title}]({prefix}{figure}.png)")
     shared = [m for m in arbitrated(experiment, methods) if _runs(out, experiment, m)]
     if shared:  # the arbitration decides per state: its share of the action, next to the return
-        _share_curves(experiment, shared, out, folder / f"{prefix}share.png", f"{experiment.env_id}: supervisor's share")
+        if draw:
+            _share_curves(experiment, shared, out, folder / f"{prefix}share.png", f"{experiment.env_id}: supervisor's share")
         text.append(f"![supervisor's share]({prefix}share.png)")
     markdown = "\n".join(text) + "\n"
     (folder / f"{name}.md").write_text(markdown)

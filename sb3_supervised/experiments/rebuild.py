@@ -1,0 +1,148 @@
+"""``python -m sb3_supervised.experiments.rebuild [--out docs/results] [--check]``: every report from its CSVs.
+
+Each table and figure under ``docs/results/<experiment>/`` is written by
+:func:`~sb3_supervised.experiments.report.write_report` from the committed per-episode CSVs of the methods
+:data:`REPORTS` lists for it. This command rewrites them all; ``--check`` rewrites only the tables, in a
+scratch copy, and fails naming any that differ from the committed ones (figures are drawn, not compared).
+The commands that produced the runs are the reports' own (``python -m sb3_supervised.experiments <experiment>
+--methods <the methods below> --seeds ...``; ``README.md`` and ``docs/results.md`` name them).
+"""
+
+import argparse
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import NamedTuple
+
+from sb3_supervised.experiments.configs import EXPERIMENTS
+from sb3_supervised.experiments.report import write_report
+
+
+class Report(NamedTuple):
+    experiment: str
+    name: str  # <name>.md and the figures prefixed <name>_
+    methods: list[str]
+    compact: bool = False  # the headline table (report.headline) instead of the full one
+
+
+REPORTS = [
+    # the default (issue "one default for every supervisor"), 3 seeds each
+    Report(
+        "lunar",
+        "default",
+        [
+            "supervisor",
+            "adaptive_td3",
+            "jsrl",
+            "residual",
+            "weak_supervisor",
+            "adaptive_td3_weak",
+            "adaptive_weak",
+            "jsrl_weak",
+            "residual_weak",
+        ],
+        compact=True,
+    ),
+    Report("lunar_net", "default", ["weak_supervisor", "adaptive_td3_weak", "jsrl_weak", "residual_weak"], compact=True),
+    Report("lunar_check", "default", ["supervisor", "adaptive_td3", "adaptive", "jsrl", "residual"], compact=True),
+    Report("reacher", "default", ["supervisor", "adaptive_td3", "jsrl", "residual"], compact=True),
+    # the per-state arbitration before the default (README of that time: "Per-state arbitration")
+    Report(
+        "lunar",
+        "arbitration",
+        [
+            "supervisor",
+            "weak_supervisor",
+            "arbitrated_learner_fast",
+            "safe_td3_fast",
+            "arbitrated_learner_fast_mean",
+            "arbitrated_learner_fast_liberal",
+            "jsrl",
+            "residual",
+            "arbitrated_learner_liberal_weak",
+            "arbitrated_learner_weak",
+            "arbitrated_learner_fast_weak",
+            "arbitrated_learner_fast_mean_weak",
+            "arbitrated_learner_fast_liberal_weak",
+            "arbitrated_learner_fast_fade_weak",
+            "jsrl_weak",
+            "residual_weak",
+        ],
+    ),
+    Report(
+        "lunar_net",
+        "arbitration",
+        ["weak_supervisor", "paper_weak", "safe_weak", "arbitrated_learner_fast_weak", "arbitrated_learner_fast_liberal_weak"],
+    ),
+    Report("reacher", "arbitration", ["arbitrated", "arbitrated_learner_fast"]),
+    Report("pendulum", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_weak"]),
+    Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
+    # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
+    Report(
+        "lunar_net",
+        "results",
+        [
+            "supervisor",
+            "weak_supervisor",
+            "paper",
+            "paper_no_pioneer",
+            "paper+distill",
+            "safe",
+            "safe_no_pioneer",
+            "safe+distill",
+            "paper_weak",
+            "safe_weak",
+        ],
+    ),
+    Report(
+        "panda",
+        "results",
+        ["supervisor", "td3_her", "sac_her", "safe_td3", "safe_sac", "paper_td3", "safe_td3_target", "safe_td3_demo"],
+    ),
+]
+
+
+def rebuild(out: Path, reports: list[Report] = REPORTS, draw: bool = True) -> list[Path]:
+    """Rewrite every report under ``out`` from the CSVs there; returns the markdown files written."""
+    written = []
+    for report in reports:
+        write_report(EXPERIMENTS[report.experiment], report.methods, out, report.name, report.compact, draw=draw)
+        written.append(out / report.experiment / f"{report.name}.md")
+    return written
+
+
+def differing(out: Path, reports: list[Report] = REPORTS) -> list[str]:
+    """The reports whose table, rebuilt from ``out``'s CSVs in a scratch copy, differs from the one in ``out``."""
+    with tempfile.TemporaryDirectory() as scratch:
+        copy = Path(scratch)
+        for report in reports:
+            for method in report.methods:
+                source = out / report.experiment / method
+                if source.is_dir() and not (copy / report.experiment / method).exists():
+                    shutil.copytree(source, copy / report.experiment / method, ignore=shutil.ignore_patterns("*.zip"))
+        rebuild(copy, reports, draw=False)
+        return [
+            f"{report.experiment}/{report.name}.md"
+            for report in reports
+            if (copy / report.experiment / f"{report.name}.md").read_text()
+            != (out / report.experiment / f"{report.name}.md").read_text()
+        ]
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default="docs/results", help="the folder of the CSVs and the reports")
+    parser.add_argument("--check", action="store_true", help="only compare the rebuilt tables with the committed ones")
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    if args.check:
+        changed = differing(out)
+        print("\n".join(f"differs: {name}" for name in changed) or f"all {len(REPORTS)} reports match their CSVs")
+        sys.exit(1 if changed else 0)
+    for path in rebuild(out):
+        print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
