@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from sb3_supervised.experiments.configs import EXPERIMENTS
-from sb3_supervised.experiments.report import write_report
+from sb3_supervised.experiments.report import overview, write_report
 
 
 class Report(NamedTuple):
@@ -32,6 +32,7 @@ REPORTS = [
         "lunar",
         "default",
         [
+            "td3",
             "supervisor",
             "adaptive_td3",
             "jsrl",
@@ -46,7 +47,7 @@ REPORTS = [
     ),
     Report("lunar_net", "default", ["weak_supervisor", "adaptive_td3_weak", "jsrl_weak", "residual_weak"], compact=True),
     Report("lunar_check", "default", ["supervisor", "adaptive_td3", "adaptive", "jsrl", "residual"], compact=True),
-    Report("reacher", "default", ["supervisor", "adaptive_td3", "jsrl", "residual"], compact=True),
+    Report("reacher", "default", ["td3", "supervisor", "adaptive_td3", "jsrl", "residual"], compact=True),
     # the per-state arbitration before the default (README of that time: "Per-state arbitration")
     Report(
         "lunar",
@@ -103,9 +104,15 @@ REPORTS = [
 ]
 
 
+OVERVIEW = "overview.md"  # the README's headline table, across tasks
+
+
 def rebuild(out: Path, reports: list[Report] = REPORTS, draw: bool = True) -> list[Path]:
-    """Rewrite every report under ``out`` from the CSVs there; returns the markdown files written."""
+    """Rewrite every report under ``out`` from the CSVs there (and, for all of them, the overview); returns the files."""
     written = []
+    if reports is REPORTS:
+        (out / OVERVIEW).write_text(overview(out, EXPERIMENTS))
+        written.append(out / OVERVIEW)
     for report in reports:
         write_report(EXPERIMENTS[report.experiment], report.methods, out, report.name, report.compact, draw=draw)
         written.append(out / report.experiment / f"{report.name}.md")
@@ -122,12 +129,10 @@ def differing(out: Path, reports: list[Report] = REPORTS) -> list[str]:
                 if source.is_dir() and not (copy / report.experiment / method).exists():
                     shutil.copytree(source, copy / report.experiment / method, ignore=shutil.ignore_patterns("*.zip"))
         rebuild(copy, reports, draw=False)
-        return [
-            f"{report.experiment}/{report.name}.md"
-            for report in reports
-            if (copy / report.experiment / f"{report.name}.md").read_text()
-            != (out / report.experiment / f"{report.name}.md").read_text()
-        ]
+        names = [f"{report.experiment}/{report.name}.md" for report in reports]
+        if reports is REPORTS:
+            names.append(OVERVIEW)
+        return [name for name in names if (copy / name).read_text() != (out / name).read_text()]
 
 
 def main(argv: list[str] | None = None) -> None:

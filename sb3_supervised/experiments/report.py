@@ -385,3 +385,74 @@ def write_report(
     markdown = "\n".join(text) + "\n"
     (folder / f"{name}.md").write_text(markdown)
     return markdown
+
+
+# the README's headline table: per task and supervisor, what each method did (experiment, method per column)
+OVERVIEW_COLUMNS = ("supervisor alone", "TD3, no supervisor", "JSRL (TD3)", "residual RL (TD3)", "ours: the default (TD3)")
+OVERVIEW_ROWS: list[tuple[str, list[tuple[str, str]]]] = [
+    (
+        "LunarLander, good heuristic",
+        [("lunar", "supervisor"), ("lunar", "td3"), ("lunar", "jsrl"), ("lunar", "residual"), ("lunar", "adaptive_td3")],
+    ),
+    (
+        "LunarLander, weak heuristic",
+        [
+            ("lunar", "weak_supervisor"),
+            ("lunar", "td3"),
+            ("lunar", "jsrl_weak"),
+            ("lunar", "residual_weak"),
+            ("lunar", "adaptive_td3_weak"),
+        ],
+    ),
+    (
+        "LunarLander, weak DDPG network",
+        [
+            ("lunar_net", "weak_supervisor"),
+            ("lunar", "td3"),
+            ("lunar_net", "jsrl_weak"),
+            ("lunar_net", "residual_weak"),
+            ("lunar_net", "adaptive_td3_weak"),
+        ],
+    ),
+    (
+        "LunarLander, right in part, wrong in another",
+        [
+            ("lunar_check", "supervisor"),
+            ("lunar", "td3"),
+            ("lunar_check", "jsrl"),
+            ("lunar_check", "residual"),
+            ("lunar_check", "adaptive_td3"),
+        ],
+    ),
+    (
+        "Reacher, Jacobian-transpose controller",
+        [
+            ("reacher", "supervisor"),
+            ("reacher", "td3"),
+            ("reacher", "jsrl"),
+            ("reacher", "residual"),
+            ("reacher", "adaptive_td3"),
+        ],
+    ),
+]
+
+
+def overview_cell(out: Path, experiment: Experiment, method: str, alone: bool) -> str:
+    """``failures / score`` over the seeds (means): the score is the learner alone, or the supervisor's own mean return."""
+    runs = _runs(out, experiment, method)
+    if not runs:
+        return "not run"
+    failures = np.mean([df["failure"].sum() for df, _ in runs])
+    scores = [df["return"].mean() if alone else summary.get("learner_return", np.nan) for df, summary in runs]
+    digits = 2 if abs(np.nanmean(scores)) < 20 else 0
+    seeds = "" if len(runs) == 3 else f" ({len(runs)} seed{'s' if len(runs) > 1 else ''})"
+    return f"{failures:.0f} / {np.nanmean(scores):.{digits}f}{seeds}"
+
+
+def overview(out: Path, experiments: dict[str, Experiment]) -> str:
+    """The headline table across tasks: training failures / learner alone, per method (3 seeds unless said)."""
+    lines = ["| task, supervisor | " + " | ".join(OVERVIEW_COLUMNS) + " |", "| --- |" + " --- |" * len(OVERVIEW_COLUMNS)]
+    for label, cells in OVERVIEW_ROWS:
+        values = [overview_cell(out, experiments[e], m, alone=i == 0) for i, (e, m) in enumerate(cells)]
+        lines.append(f"| {label} | " + " | ".join(values) + " |")
+    return "\n".join(lines) + "\n"
