@@ -27,3 +27,34 @@ def test_files_the_readme_names_exist():
     assert named, "the README names no file"
     missing = sorted(path for path in named if not (ROOT / path).exists())
     assert not missing, missing
+
+
+def test_quick_start_block_runs_as_written(tmp_path, monkeypatch):
+    section = README[README.index("## Quick start") :]
+    block = re.search(r"```python\n(.*?)```", section, re.DOTALL)
+    assert block is not None
+    monkeypatch.chdir(tmp_path)
+    th.set_num_threads(1)
+    namespace: dict = {}
+    exec(compile(block.group(1), "README.md", "exec"), namespace)
+    assert len((tmp_path / "runs" / "pendulum" / "supervision.csv").read_text().splitlines()) == 1 + 10  # 200-step episodes
+    assert (tmp_path / "pendulum.zip").exists() and namespace["model"].k < 1.0
+
+
+def test_the_headline_table_is_the_rebuilt_overview():
+    """The README's table is docs/results/overview.md as ``python -m sb3_supervised.experiments.rebuild`` writes it."""
+    overview = (ROOT / "docs" / "results" / "overview.md").read_text()
+    assert overview in README
+
+
+def test_the_docs_links_and_named_files_exist():
+    missing = []
+    for page in (ROOT / "docs").glob("*.md"):
+        text = page.read_text()
+        for link in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+            if not link.startswith("http") and not (page.parent / link).exists():
+                missing.append(f"{page.name}: {link}")
+        for path in re.findall(r"`((?:sb3_supervised|tests|scripts|examples|hyperparams)/[\w./-]+)`", text):
+            if not (ROOT / path).exists():
+                missing.append(f"{page.name}: {path}")
+    assert not missing, missing

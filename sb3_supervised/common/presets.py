@@ -1,16 +1,11 @@
-"""Presets of the hand-over mechanisms: ``"paper"`` reproduces the paper exactly, ``"safe"`` is our default.
+"""Presets of the hand-over mechanisms: ``"paper"`` reproduces the paper exactly, ``"adaptive"`` is the default.
 
 Each mechanism is a constructor keyword; ``None`` means "take the preset's value", anything else
 overrides it. All of them act only while ``k > 0`` except the critic ensemble (``ensemble_size``,
 ``target_subset``), which is the critic itself and stays: at ``k = 0`` the model is plain DDPG / TD3 on that critic.
 
-The imitation weight at each ``k`` (``imitation_lambda``):
-- ``k = 0``: ``lambda = c`` with ``c = 0`` for ``imitation_coef="k"`` and the float otherwise;
-- ``k > 0``: ``lambda = max(c(k), floor(k))`` with ``c(k) = k`` for ``"k"`` (else the float) and
-  ``floor(k) = imitation_floor * min(1, k / imitation_release_k)`` (no fade when ``imitation_release_k = 0``).
-So ``preset="paper"``: ``lambda = k``. ``preset="safe"``: ``lambda = 1`` while ``k > 0`` (``max(k, 1)``), 0 at
-``k = 0``. An ``imitation_coef`` given by the user is used as is: the preset's floor does not apply
-to it (``imitation_coef=0.5`` under ``"safe"`` gives ``lambda = 0.5``); give ``imitation_floor`` too to keep one.
+The imitation weight at each ``k`` (``imitation_lambda``) is written once, in ``docs/design.md`` ("The
+imitation weight λ at each k"): with ``imitation_floor = 1`` every preset but the paper's keeps λ = 1 while k > 0.
 
 - ``imitation_floor``: lambda is at least this while the supervisor is in the blend (the paper's
   ``lambda <- k`` lets the learner drift off the supervisor exactly when it takes over).
@@ -84,7 +79,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "adaptive_trust": False,
         "k_decay_every": 4,
     },
-    # chosen on LunarLander (README, "Safe hand-over"): normalised Q with Q-filtered imitation at
+    # chosen on LunarLander (docs/presets.md): normalised Q with Q-filtered imitation at
     # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-worse
     # gate holds k while crashes are above the rate at the higher k's. Burn-in and the fallback did not
     # pay for themselves there.
@@ -115,7 +110,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 # the safe preset with the per-state arbitration of common/arbitration.py (issue: "safe and better"). The learner acts
 # where the ensemble is unsure: with the supervisor acting there, a good supervisor kept half of every action at k = 0.01
-# and a weak one crashed more than alone (README, "Per-state arbitration")
+# and a weak one crashed more than alone (docs/results/lunar/arbitration.md)
 PRESETS["arbitrated"] = {
     **PRESETS["safe"],
     "q_filter": False,
