@@ -9,15 +9,19 @@ ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
 
 
-def test_api_block_runs_as_written(tmp_path, monkeypatch):
-    section = README[README.index("## API") :]
-    block = re.search(r"```python\n(.*?)```", section, re.DOTALL)
+def _run_first_block(heading: str, folder: Path, monkeypatch) -> dict:
+    """Run the first python block after ``heading`` as written, in ``folder``; return its namespace."""
+    block = re.search(r"```python\n(.*?)```", README[README.index(heading) :], re.DOTALL)
     assert block is not None
-    monkeypatch.chdir(tmp_path)
+    monkeypatch.chdir(folder)
     th.set_num_threads(1)
     namespace: dict = {}
     exec(compile(block.group(1), "README.md", "exec"), namespace)
-    model = namespace["model"]
+    return namespace
+
+
+def test_api_block_runs_as_written(tmp_path, monkeypatch):
+    model = _run_first_block("## API", tmp_path, monkeypatch)["model"]
     assert model.num_timesteps == 3_000 and (tmp_path / "lander.zip").exists()
 
 
@@ -30,13 +34,7 @@ def test_files_the_readme_names_exist():
 
 
 def test_quick_start_block_runs_as_written(tmp_path, monkeypatch):
-    section = README[README.index("## Quick start") :]
-    block = re.search(r"```python\n(.*?)```", section, re.DOTALL)
-    assert block is not None
-    monkeypatch.chdir(tmp_path)
-    th.set_num_threads(1)
-    namespace: dict = {}
-    exec(compile(block.group(1), "README.md", "exec"), namespace)
+    namespace = _run_first_block("## Quick start", tmp_path, monkeypatch)
     assert len((tmp_path / "runs" / "pendulum" / "supervision.csv").read_text().splitlines()) == 1 + 10  # 200-step episodes
     assert (tmp_path / "pendulum.zip").exists() and namespace["model"].k < 1.0
 
