@@ -24,6 +24,13 @@ class Report(NamedTuple):
     name: str  # <name>.md and the figures prefixed <name>_
     methods: list[str]
     compact: bool = False  # the headline table (report.headline) instead of the full one
+    note: str = ""  # printed under the title: which code measured which rows
+
+
+BEFORE_CALIBRATION = (
+    "Rows of the default measured before the critics' calibration of the supervisor's record (commit 76e3906) "
+    "ran at commit 4d9396d: {rows}. The other rows of the default ran at 76e3906 or 53b9a6d, whose default is today's."
+)
 
 
 REPORTS = [
@@ -44,9 +51,22 @@ REPORTS = [
             "residual_weak",
         ],
         compact=True,
+        note=BEFORE_CALIBRATION.format(rows="the DDPG row"),
     ),
-    Report("lunar_net", "default", ["weak_supervisor", "adaptive_td3_weak", "jsrl_weak", "residual_weak"], compact=True),
-    Report("lunar_check", "default", ["supervisor", "adaptive_td3", "adaptive", "jsrl", "residual"], compact=True),
+    Report(
+        "lunar_net",
+        "default",
+        ["weak_supervisor", "adaptive_td3_weak", "jsrl_weak", "residual_weak"],
+        compact=True,
+        note=BEFORE_CALIBRATION.format(rows="the TD3 row (not rerun yet)"),
+    ),
+    Report(
+        "lunar_check",
+        "default",
+        ["supervisor", "adaptive_td3", "adaptive", "jsrl", "residual"],
+        compact=True,
+        note=BEFORE_CALIBRATION.format(rows="the DDPG row"),
+    ),
     Report("reacher", "default", ["td3", "supervisor", "adaptive_td3", "jsrl", "residual"], compact=True),
     # the per-state arbitration before the default (README of that time: "Per-state arbitration")
     Report(
@@ -114,7 +134,9 @@ def rebuild(out: Path, reports: list[Report] = REPORTS, draw: bool = True) -> li
         (out / OVERVIEW).write_text(overview(out, EXPERIMENTS))
         written.append(out / OVERVIEW)
     for report in reports:
-        write_report(EXPERIMENTS[report.experiment], report.methods, out, report.name, report.compact, draw=draw)
+        write_report(
+            EXPERIMENTS[report.experiment], report.methods, out, report.name, report.compact, draw=draw, note=report.note
+        )
         written.append(out / report.experiment / f"{report.name}.md")
     return written
 

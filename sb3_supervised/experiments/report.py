@@ -357,19 +357,25 @@ FIGURES = {
 
 
 def write_report(
-    experiment: Experiment, methods: list[str], out: Path, name: str = "results", compact: bool = False, draw: bool = True
+    experiment: Experiment,
+    methods: list[str],
+    out: Path,
+    name: str = "results",
+    compact: bool = False,
+    draw: bool = True,
+    note: str = "",
 ) -> str:
     """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return it.
 
     ``compact``: the :func:`headline` table instead of the full one; ``draw=False``: the markdown only (it links
-    the figures all the same).
+    the figures all the same); ``note``: a paragraph under the title (which code measured which rows).
     """
     folder = out / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
     lengths = sorted({len(df) for m in methods for df, _ in _runs(out, experiment, m)})
     budget = "/".join(str(n) for n in lengths) if lengths else str(experiment.episodes)
     body = headline(experiment, methods, out) if compact else table(experiment, methods, out)
-    text = [f"## {experiment.env_id}: {budget} training episodes per run", "", body, ""]
+    text = [f"## {experiment.env_id}: {budget} training episodes per run", "", *([note, ""] if note else []), body, ""]
     prefix = "" if name == "results" else f"{name}_"
     for figure, (title, subset, needs) in FIGURES.items():
         chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
