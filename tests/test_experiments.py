@@ -312,11 +312,11 @@ def test_every_committed_report_is_rebuilt_from_its_csvs():
 def test_a_changed_csv_is_caught_by_the_rebuild_check(tmp_path):
     import shutil
 
-    from sb3_supervised.experiments.rebuild import Report, differing
+    from sb3_supervised.experiments.rebuild import REPORTS, differing
 
     results = Path(__file__).resolve().parents[1] / "docs" / "results"
     shutil.copytree(results / "reacher", tmp_path / "reacher", ignore=shutil.ignore_patterns("*.png"))
-    report = [Report("reacher", "default", ["supervisor", "adaptive_td3", "jsrl", "residual"], compact=True)]
+    report = [r for r in REPORTS if (r.experiment, r.name) == ("reacher", "default")]
     assert differing(tmp_path, report) == []
     csv_path = tmp_path / "reacher" / "jsrl" / "seed0.csv"
     lines = csv_path.read_text().splitlines()

@@ -443,22 +443,26 @@ OVERVIEW_ROWS: list[tuple[str, list[tuple[str, str]]]] = [
 ]
 
 
-def overview_cell(out: Path, experiment: Experiment, method: str, alone: bool) -> str:
+def overview_cell(out: Path, experiment: Experiment, method: str, alone: bool, digits: int = 0) -> str:
     """``failures / score`` over the seeds (means): the score is the learner alone, or the supervisor's own mean return."""
     runs = _runs(out, experiment, method)
     if not runs:
         return "not run"
     failures = np.mean([df["failure"].sum() for df, _ in runs])
     scores = [df["return"].mean() if alone else summary.get("learner_return", np.nan) for df, summary in runs]
-    digits = 2 if abs(np.nanmean(scores)) < 20 else 0
     seeds = "" if len(runs) == 3 else f" ({len(runs)} seed{'s' if len(runs) > 1 else ''})"
     return f"{failures:.0f} / {np.nanmean(scores):.{digits}f}{seeds}"
 
 
 def overview(out: Path, experiments: dict[str, Experiment]) -> str:
-    """The headline table across tasks: training failures / learner alone, per method (3 seeds unless said)."""
+    """
+    The headline table across tasks: training failures / learner alone, per method (3 seeds unless said); scores with
+    2 decimals where the supervisor's own is below 20 in size (Reacher), else none.
+    """
     lines = ["| task, supervisor | " + " | ".join(OVERVIEW_COLUMNS) + " |", "| --- |" + " --- |" * len(OVERVIEW_COLUMNS)]
     for label, cells in OVERVIEW_ROWS:
-        values = [overview_cell(out, experiments[e], m, alone=i == 0) for i, (e, m) in enumerate(cells)]
+        first = _runs(out, experiments[cells[0][0]], cells[0][1])
+        digits = 2 if first and abs(np.mean([df["return"].mean() for df, _ in first])) < 20 else 0
+        values = [overview_cell(out, experiments[e], m, i == 0, digits) for i, (e, m) in enumerate(cells)]
         lines.append(f"| {label} | " + " | ".join(values) + " |")
     return "\n".join(lines) + "\n"
