@@ -82,3 +82,10 @@ def test_the_plot_draws_every_log_it_finds(tmp_path, capsys):
 
 def test_moving_mean_by_hand():
     assert moving_mean([1.0, 3.0, 5.0, 7.0], window=2) == [1.0, 2.0, 4.0, 6.0]
+
+
+def test_the_zoo_builds_the_monitor_from_a_yml_entry(tmp_path):
+    """docs/guide.md's yml entry: rl_zoo3 turns it into the callback with its path."""
+    zoo = pytest.importorskip("rl_zoo3.utils")
+    (monitor,) = zoo.get_callback_list({"callback": [{"sb3_supervised.SupervisionMonitor": {"path": str(tmp_path)}}]})
+    assert isinstance(monitor, SupervisionMonitor) and monitor.path == tmp_path
