@@ -58,7 +58,7 @@ REPORTS = [
         "default",
         ["weak_supervisor", "adaptive_td3_weak", "jsrl_weak", "residual_weak"],
         compact=True,
-        note=BEFORE_CALIBRATION.format(rows="the TD3 row (not rerun yet)"),
+        note="The default's row ran at commit 53b9a6d, whose default is today's.",
     ),
     Report(
         "lunar_check",
