@@ -21,7 +21,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.observations import stack
 from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit
-from sb3_supervised.common.safety import AutoFailure, FailureFn, resolve_failure
+from sb3_supervised.common.safety import AutoFailure, FailureFn, env_id_of, resolve_failure
 from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k, record_decay
 
 
@@ -69,11 +69,7 @@ class SupervisionCallback(BaseCallback):
     model: SupervisedModel  # type: ignore[assignment]
 
     def _init_callback(self) -> None:
-        try:
-            env_id = self.training_env.get_attr("spec", [0])[0].id
-        except (AttributeError, IndexError):
-            env_id = None
-        self._failure: FailureFn = resolve_failure(self.model.failure, env_id)
+        self._failure: FailureFn = resolve_failure(self.model.failure, env_id_of(self.training_env))
 
     def _on_step(self) -> bool:
         model = self.model

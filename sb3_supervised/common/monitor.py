@@ -15,20 +15,12 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_supervised.common.safety import AutoFailure, FailureFn, resolve_failure
+from sb3_supervised.common.safety import AutoFailure, FailureFn, env_id_of, resolve_failure
 
 COLUMNS = [
     "episode", "timesteps", "return", "length", "failure", "k", "handover_jump", "fallbacks", "supervisor_share", "trust"
 ]  # fmt: skip
 FILE_NAME = "supervision.csv"
-
-
-def env_id_of(training_env: Any) -> str | None:
-    """The registered id of a VecEnv's first env (None when it has no spec)."""
-    try:
-        return training_env.get_attr("spec", [0])[0].id
-    except (AttributeError, IndexError):
-        return None
 
 
 class SupervisionMonitor(BaseCallback):

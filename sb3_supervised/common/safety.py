@@ -88,6 +88,14 @@ class AutoFailure:
         return terminated
 
 
+def env_id_of(training_env: Any) -> str | None:
+    """The registered id of a VecEnv's first env (None when it has no spec): what ``failure="auto"`` picks by."""
+    try:
+        return training_env.get_attr("spec", [0])[0].id
+    except (AttributeError, IndexError):
+        return None
+
+
 def resolve_failure(failure: str | FailureFn, env_id: str | None) -> FailureFn:
     """
     :param failure: a predicate, its name, or ``"auto"``: ``negative_return`` for LunarLander,
