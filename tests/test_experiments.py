@@ -317,18 +317,18 @@ def test_a_changed_csv_is_caught_by_the_rebuild_check(tmp_path):
     results = Path(__file__).resolve().parents[1] / "docs" / "results"
     shutil.copytree(results / "reacher", tmp_path / "reacher", ignore=shutil.ignore_patterns("*.png"))
     report = [r for r in REPORTS if (r.experiment, r.name) == ("reacher", "default")]
-    assert differing(tmp_path, report) == []
+    assert differing(tmp_path, report, with_overview=False) == []
     csv_path = tmp_path / "reacher" / "jsrl" / "seed0.csv"
     lines = csv_path.read_text().splitlines()
     fields = lines[-1].split(",")
     fields[2] = "0.0"  # the last episode's return
     csv_path.write_text("\n".join([*lines[:-1], ",".join(fields)]) + "\n")
-    assert differing(tmp_path, report) == ["reacher/default.md"]
+    assert differing(tmp_path, report, with_overview=False) == ["reacher/default.md"]
 
 
 def test_overview_cell_by_hand(tmp_path):
     """``failures / score``: mean failures over the seeds; the learner alone, or the supervisor's own mean return."""
-    from sb3_supervised.experiments.report import overview_cell
+    from sb3_supervised.experiments.report import _runs, overview_cell
 
     experiment = EXPERIMENTS["lunar"]
     alone, ours = tmp_path / "lunar" / "supervisor", tmp_path / "lunar" / "adaptive_td3"
@@ -337,11 +337,11 @@ def test_overview_cell_by_hand(tmp_path):
     for seed, failures in enumerate([4, 6, 8]):  # failures 4, 6, 8: mean 6; returns: failures at -10, the rest 110
         _run([-10.0] * failures + [110.0] * (100 - failures), [1.0] * 100).to_csv(alone / f"seed{seed}.csv", index=False)
     assert (
-        overview_cell(tmp_path, experiment, "supervisor", alone=True)
+        overview_cell(_runs(tmp_path, experiment, "supervisor"), alone=True)
         == f"6 / {np.mean([110 - 1.2 * f for f in (4, 6, 8)]):.0f}"
     )
     for seed in range(2):
         _run([-1.0] + [200.0] * 99, [0.0] * 100).to_csv(ours / f"seed{seed}.csv", index=False)
         (ours / f"seed{seed}.json").write_text(json.dumps({"learner_return": 250.0 + 10 * seed}))
-    assert overview_cell(tmp_path, experiment, "adaptive_td3", alone=False) == "1 / 255 (2 seeds)"
-    assert overview_cell(tmp_path, experiment, "jsrl", alone=False) == "not run"
+    assert overview_cell(_runs(tmp_path, experiment, "adaptive_td3"), alone=False) == "1 / 255 (2 seeds)"
+    assert overview_cell(_runs(tmp_path, experiment, "jsrl"), alone=False) == "not run"

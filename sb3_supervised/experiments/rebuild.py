@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from sb3_supervised.experiments.configs import EXPERIMENTS
-from sb3_supervised.experiments.report import overview, write_report
+from sb3_supervised.experiments.report import OVERVIEW_ROWS, overview, write_report
 
 
 class Report(NamedTuple):
@@ -127,10 +127,10 @@ REPORTS = [
 OVERVIEW = "overview.md"  # the README's headline table, across tasks
 
 
-def rebuild(out: Path, reports: list[Report] = REPORTS, draw: bool = True) -> list[Path]:
-    """Rewrite every report under ``out`` from the CSVs there (and, for all of them, the overview); returns the files."""
+def rebuild(out: Path, reports: list[Report] = REPORTS, draw: bool = True, with_overview: bool = True) -> list[Path]:
+    """Rewrite the reports (and ``overview.md``) under ``out`` from the CSVs there; returns the files written."""
     written = []
-    if reports is REPORTS:
+    if with_overview:
         (out / OVERVIEW).write_text(overview(out, EXPERIMENTS))
         written.append(out / OVERVIEW)
     for report in reports:
@@ -141,18 +141,19 @@ def rebuild(out: Path, reports: list[Report] = REPORTS, draw: bool = True) -> li
     return written
 
 
-def differing(out: Path, reports: list[Report] = REPORTS) -> list[str]:
-    """The reports whose table, rebuilt from ``out``'s CSVs in a scratch copy, differs from the one in ``out``."""
+def differing(out: Path, reports: list[Report] = REPORTS, with_overview: bool = True) -> list[str]:
+    """The reports (and ``overview.md``) whose table, rebuilt from ``out``'s CSVs in a scratch copy, differs from ``out``'s."""
+    runs = {(report.experiment, method) for report in reports for method in report.methods}
+    if with_overview:
+        runs |= {cell for _, cells in OVERVIEW_ROWS for cell in cells}
     with tempfile.TemporaryDirectory() as scratch:
         copy = Path(scratch)
-        for report in reports:
-            for method in report.methods:
-                source = out / report.experiment / method
-                if source.is_dir() and not (copy / report.experiment / method).exists():
-                    shutil.copytree(source, copy / report.experiment / method, ignore=shutil.ignore_patterns("*.zip"))
-        rebuild(copy, reports, draw=False)
+        for experiment, method in runs:
+            if (out / experiment / method).is_dir():
+                shutil.copytree(out / experiment / method, copy / experiment / method, ignore=shutil.ignore_patterns("*.zip"))
+        rebuild(copy, reports, draw=False, with_overview=with_overview)
         names = [f"{report.experiment}/{report.name}.md" for report in reports]
-        if reports is REPORTS:
+        if with_overview:
             names.append(OVERVIEW)
         return [name for name in names if (copy / name).read_text() != (out / name).read_text()]
 

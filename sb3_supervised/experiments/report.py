@@ -443,9 +443,11 @@ OVERVIEW_ROWS: list[tuple[str, list[tuple[str, str]]]] = [
 ]
 
 
-def overview_cell(out: Path, experiment: Experiment, method: str, alone: bool, digits: int = 0) -> str:
-    """``failures / score`` over the seeds (means): the score is the learner alone, or the supervisor's own mean return."""
-    runs = _runs(out, experiment, method)
+def overview_cell(runs: list[tuple[pd.DataFrame, dict]], alone: bool, digits: int = 0) -> str:
+    """
+    ``failures / score`` over a method's runs (means): the score is the learner alone, or the supervisor's own mean
+    return (``alone``).
+    """
     if not runs:
         return "not run"
     failures = np.mean([df["failure"].sum() for df, _ in runs])
@@ -459,10 +461,11 @@ def overview(out: Path, experiments: dict[str, Experiment]) -> str:
     The headline table across tasks: training failures / learner alone, per method (3 seeds unless said); scores with
     2 decimals where the supervisor's own is below 20 in size (Reacher), else none.
     """
+    runs = {cell: _runs(out, experiments[cell[0]], cell[1]) for _, cells in OVERVIEW_ROWS for cell in cells}  # read once
     lines = ["| task, supervisor | " + " | ".join(OVERVIEW_COLUMNS) + " |", "| --- |" + " --- |" * len(OVERVIEW_COLUMNS)]
     for label, cells in OVERVIEW_ROWS:
-        first = _runs(out, experiments[cells[0][0]], cells[0][1])
+        first = runs[cells[0]]
         digits = 2 if first and abs(np.mean([df["return"].mean() for df, _ in first])) < 20 else 0
-        values = [overview_cell(out, experiments[e], m, i == 0, digits) for i, (e, m) in enumerate(cells)]
+        values = [overview_cell(runs[cell], i == 0, digits) for i, cell in enumerate(cells)]
         lines.append(f"| {label} | " + " | ".join(values) + " |")
     return "\n".join(lines) + "\n"
