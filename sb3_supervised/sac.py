@@ -145,6 +145,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         target_subset: int | None = None,
         learner_takes_states: bool | None = None,
         adaptive_trust: bool | None = None,
+        choose_action: bool | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -221,7 +222,13 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             target_subset=target_subset,
             learner_takes_states=learner_takes_states,
             adaptive_trust=adaptive_trust,
+            choose_action=choose_action,
         )
+        if self.choose_action:
+            raise ValueError(
+                "choose_action (preset='choice') is implemented for SupervisedTD3 and SupervisedDDPG: SAC's sampled "
+                "action has no single action to choose against the supervisor's. Use SupervisedTD3, or another preset"
+            )
         if _init_setup_model:
             self._setup_model()
 

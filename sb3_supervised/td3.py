@@ -137,6 +137,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         target_subset: int | None = None,
         learner_takes_states: bool | None = None,
         adaptive_trust: bool | None = None,
+        choose_action: bool | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -211,6 +212,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
             target_subset=target_subset,
             learner_takes_states=learner_takes_states,
             adaptive_trust=adaptive_trust,
+            choose_action=choose_action,
         )
         if _init_setup_model:
             self._setup_model()

@@ -38,6 +38,7 @@ class ActingMixin(_MixedInto):
     arbitration_default: str
     learner_takes_states: bool
     adaptive_trust: bool
+    choose_action: bool
     fallback_threshold: float | None
     _supervisor_cache: tuple[Any, np.ndarray] | None
     last_supervision_step: SupervisionStep | None
@@ -174,9 +175,12 @@ class ActingMixin(_MixedInto):
     ) -> tuple[th.Tensor, Verdict]:
         """``w(s)`` per state (:func:`~sb3_supervised.common.arbitration.state_weight`) and the ensemble's verdict."""
         mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
-        found = verdict(mean, disagreement, self.arbitration_margin)
+        # the choice hands a state to the learner where its imitation is released: one rule for who acts and who imitates
+        found = verdict(mean, disagreement, self.release_threshold if self.choose_action else self.arbitration_margin)
         trust = self.trust if self.adaptive_trust else 0.0
-        weight = state_weight(self.k if k is None else k, found, self.arbitration_default, self.learner_takes_states, trust)
+        weight = state_weight(
+            self.k if k is None else k, found, self.arbitration_default, self.learner_takes_states, trust, self.choose_action
+        )
         return weight, found
 
     def learner_value_bound(self, raw_obs: Observations) -> float | None:

@@ -55,10 +55,12 @@ def verdict(mean: th.Tensor, disagreement: th.Tensor, margin: float) -> Verdict:
 
 
 def state_weight(
-    k: float, verdict: Verdict, default: str = "learner", takes_states: bool = False, trust: float = 0.0
+    k: float, verdict: Verdict, default: str = "learner", takes_states: bool = False, trust: float = 0.0, choose: bool = False
 ) -> th.Tensor:
     """
-    ``w(s)``, the supervisor's weight per state, ``(batch,)``:
+    ``w(s)``, the supervisor's weight per state, ``(batch,)``. With ``choose`` (``choose_action``), one of the two acts:
+    0 where the learner is surely better, 1 elsewhere, whatever ``k`` (IBRL's choice, under a lower confidence bound).
+    Otherwise:
 
     - ``k · max(trust, k)`` where the learner is surely better and ``takes_states``: k is no cap there (with no
       trust left in the supervisor, ``k²``: ``trust`` of :mod:`~sb3_supervised.common.trust`), while k, the schedule's
@@ -67,6 +69,8 @@ def state_weight(
       is not surely better;
     - 1 elsewhere (the supervisor acts).
     """
+    if choose:
+        return (~verdict.learner_better).float()
     may_act = verdict.learner_better if default == "supervisor" else ~verdict.supervisor_better
     weight = th.where(may_act, th.as_tensor(k, dtype=th.float32), th.ones(()))
     if takes_states:
@@ -91,6 +95,24 @@ def subset_min(q_values: th.Tensor, subset: int | None) -> th.Tensor:
     if subset is not None and subset < q_values.shape[1]:
         q_values = q_values[:, th.randperm(q_values.shape[1], device=q_values.device)[:subset]]
     return th.min(q_values, dim=1, keepdim=True)[0]
+
+
+def chosen_target(
+    critic_target: th.nn.Module,
+    next_observations: th.Tensor | dict[str, th.Tensor],
+    next_learner: th.Tensor,
+    next_supervisor: th.Tensor,
+    noise: th.Tensor,
+    subset: int | None,
+) -> th.Tensor:
+    """
+    IBRL's bootstrap under ``choose_action``: ``max(min_i Q'_i(s', μ_a'(s') + ε), min_i Q'_i(s', μ_s(s') + ε))``,
+    ``(batch, 1)``: the value of the better of the two actions at ``s'``, so the critic keeps the worth of the
+    supervisor's action where the young learner's is worse (the push is not unlearned while the learner is bad).
+    """
+    learner_q = target_min(critic_target, next_observations, (next_learner + noise).clamp(-1, 1), subset)
+    supervisor_q = target_min(critic_target, next_observations, (next_supervisor + noise).clamp(-1, 1), subset)
+    return th.max(learner_q, supervisor_q)
 
 
 def target_min(

@@ -40,9 +40,12 @@ class HandoverMixin(_MixedInto):
         def _normalize_obs(self, raw_obs: Any) -> Any: ...  # ActingMixin's
 
     def _make_pioneer(self) -> None:
-        """The pioneer ``mu_p``: a copy of the actor with its own optimizer (None without ``use_pioneer``)."""
+        """
+        The pioneer ``mu_p``: a copy of the actor with its own optimizer (None without ``use_pioneer``, or under
+        ``choose_action``: one action or the other acts whatever ``k``, so a drop of ``k`` has no jump to smooth).
+        """
         self.pioneer = None
-        if self.use_pioneer:
+        if self.use_pioneer and not getattr(self, "choose_action", False):
             self.pioneer = self.policy.make_actor(features_extractor=None)
             self.pioneer.load_state_dict(self.actor.state_dict())
             self.pioneer.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]

@@ -75,7 +75,7 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "preset": Keyword(
         "adaptive",
         'defaults of the hand-over mechanisms below: ``"adaptive"`` (ours: it measures how far to trust the supervisor), '
-        '``"paper"`` (the paper exactly), ``"safe"`` or ``"arbitrated"`` (earlier ones, :mod:`sb3_supervised.common.presets`)',
+        '``"paper"`` (the paper exactly), ``"choice"`` (ours for phase-switching controllers: one action or the other per state), ``"safe"`` or ``"arbitrated"`` (earlier ones, :mod:`sb3_supervised.common.presets`)',
     ),
     "imitation_floor": Keyword(None, "``lambda`` is at least this while ``k > 0``"),
     "imitation_release_k": Keyword(None, "below this ``k`` the floor fades as ``floor * k / imitation_release_k`` (0: never)"),
@@ -128,6 +128,12 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "the release margin and the imitation floor follow the supervisor's record (its failures while it acted, and how "
         "often the critics find it worse than the learner; :mod:`sb3_supervised.common.trust`) instead of being fixed",
     ),
+    "choose_action": Keyword(
+        None,
+        "under the arbitration, execute per state either the learner's action (where the ensemble is sure it is better, "
+        "at the release's margin) or the supervisor's, never a blend; the critic target takes the better of the two (IBRL). "
+        "For controllers whose half action is no action (a push, a grasp); DDPG and TD3 only",
+    ),
 }
 
 
@@ -168,6 +174,7 @@ class SupervisionSettings:
     target_subset: int | None
     learner_takes_states: bool
     adaptive_trust: bool
+    choose_action: bool
 
 
 def supervision_docstring(indent: str = "    ") -> str:
@@ -199,6 +206,11 @@ def check_supervision_values(values: dict[str, Any]) -> None:
     check_unit_interval("imitation_release_k", values["imitation_release_k"])
     if values["arbitration_default"] not in ("supervisor", "learner"):
         raise ValueError(f"arbitration_default must be 'supervisor' or 'learner', got {values['arbitration_default']!r}")
+    if values["choose_action"] and not values["arbitration"]:
+        raise ValueError(
+            "choose_action=True chooses per state by the arbitration's ensemble of critics: pass arbitration=True too, "
+            "or preset='choice'"
+        )
     if values["pioneer_target"] not in PIONEER_TARGETS:
         raise ValueError(f"pioneer_target must be one of {PIONEER_TARGETS}, got {values['pioneer_target']!r}")
     if values["fallback_threshold"] is not None and math.isinf(values["fallback_threshold"]):

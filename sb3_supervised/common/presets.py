@@ -53,6 +53,7 @@ MECHANISMS = (
     "target_subset",
     "learner_takes_states",
     "adaptive_trust",
+    "choose_action",
     "k_decay_every",
 )
 
@@ -77,6 +78,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "target_subset": None,
         "learner_takes_states": False,
         "adaptive_trust": False,
+        "choose_action": False,
         "k_decay_every": 4,
     },
     # chosen on LunarLander (docs/presets.md): normalised Q with Q-filtered imitation at
@@ -103,6 +105,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "target_subset": None,
         "learner_takes_states": False,
         "adaptive_trust": False,
+        "choose_action": False,
         "k_decay_every": 4,
     },
 }
@@ -133,6 +136,11 @@ PRESETS["adaptive"] = {
     "adaptive_trust": True,
     "k_decay_every": 2,
 }
+
+
+# for phase-switching controllers (a push, a pick) whose half action is no action (issue "the robot arm"): the default's
+# rule with one of the two actions executed per state instead of a blend, and the better of the two in the critic target
+PRESETS["choice"] = {**PRESETS["adaptive"], "choose_action": True}
 
 
 def resolve_preset(preset: str, **overrides: Any) -> dict[str, Any]:

@@ -18,7 +18,7 @@ from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from sb3_supervised.common.acting import ActingMixin, SupervisionStep
-from sb3_supervised.common.arbitration import target_min
+from sb3_supervised.common.arbitration import chosen_target, target_min
 from sb3_supervised.common.blend import blend, supervised_actor_loss
 from sb3_supervised.common.buffers import supervised_buffer
 from sb3_supervised.common.demonstrations import DemonstrationsMixin
@@ -34,7 +34,7 @@ from sb3_supervised.common.supervisor import Supervisor, load_supervisor, superv
 
 
 # what reads the critic ensemble: a preset's are switched off on a single critic, a user's are refused there
-ENSEMBLE_MECHANISMS = ("arbitration", "release_confident", "learner_takes_states")
+ENSEMBLE_MECHANISMS = ("arbitration", "release_confident", "learner_takes_states", "choose_action")
 
 
 class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMixin, SupervisionSettings):
@@ -230,13 +230,18 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
                 noise = data.actions.clone().data.normal_(0, self.target_policy_noise)
                 noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
                 next_learner = self.actor_target(data.next_observations)
-                next_weight: float | th.Tensor = k
-                if self.arbitration and 0 < k < 1:  # the target follows what acts: the per-state blend at s'
-                    next_supervisor = data.next_supervisor_actions  # type: ignore[union-attr]
-                    next_weight = self.state_weight(data.next_observations, next_supervisor, next_learner)[0][:, None]
-                next_combined = blend(next_weight, data.next_supervisor_actions, next_learner)  # type: ignore[union-attr]
-                next_actions = (next_combined + noise).clamp(-1, 1)
-                next_q_values = target_min(self.critic_target, data.next_observations, next_actions, self.target_subset)
+                next_supervisor = data.next_supervisor_actions  # type: ignore[union-attr]
+                chooses = self.arbitration and self.choose_action and 0 < k < 1
+                if chooses:  # IBRL: the better of the two actions at s'
+                    next_q_values = chosen_target(
+                        self.critic_target, data.next_observations, next_learner, next_supervisor, noise, self.target_subset
+                    )
+                else:
+                    next_weight: float | th.Tensor = k
+                    if self.arbitration and 0 < k < 1:  # the target follows what acts: the per-state blend at s'
+                        next_weight = self.state_weight(data.next_observations, next_supervisor, next_learner)[0][:, None]
+                    next_actions = (blend(next_weight, next_supervisor, next_learner) + noise).clamp(-1, 1)
+                    next_q_values = target_min(self.critic_target, data.next_observations, next_actions, self.target_subset)
                 # y = r + γ (1 - d) min_i Q'_i(s', clip(w(s') μ_s(s') + (1 - w(s')) μ_a'(s') + ε))
                 target_q_values = data.rewards + (1 - data.dones) * discounts * next_q_values
 
@@ -264,7 +269,7 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
                     data.observations,
                     learner_actions,
                     data.supervisor_actions,  # type: ignore[union-attr]
-                    k,
+                    0.0 if chooses else k,  # chosen, the learner's action is all of what it executes
                     imitation_coef,
                     policy_gradient=not (k > 0 and self._n_updates <= self.critic_burn_in),
                     normalize_q=self.normalize_q and k > 0,

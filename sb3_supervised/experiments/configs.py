@@ -332,6 +332,9 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         Method("sac_her", "SAC + HER (no supervisor)", "SAC"),
         # the package default as a user gets it: its own schedule (k every 2 episodes), not the rows' slower one
         _supervised("adaptive_td3", "default (adaptive) on TD3 + HER: scripted push", push, "adaptive", "SupervisedTD3"),
+        _supervised(
+            "choice_td3", "choice (one action per state) on TD3 + HER: scripted push", push, "choice", "SupervisedTD3"
+        ),
         _supervised("safe_td3", "safe default on TD3 + HER: scripted push", push, "safe", "SupervisedTD3", **schedule),
         _supervised("safe_sac", "safe default on SAC + HER: scripted push", push, "safe", "SupervisedSAC", **schedule),
         _supervised("paper_td3", "paper on TD3 + HER: scripted push", push, algo="SupervisedTD3", **schedule),
