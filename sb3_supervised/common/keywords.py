@@ -75,7 +75,8 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "preset": Keyword(
         "adaptive",
         'defaults of the hand-over mechanisms below: ``"adaptive"`` (ours: it measures how far to trust the supervisor), '
-        '``"paper"`` (the paper exactly), ``"choice"`` (ours for phase-switching controllers: one action or the other per state), ``"safe"`` or ``"arbitrated"`` (earlier ones, :mod:`sb3_supervised.common.presets`)',
+        '``"paper"`` (the paper exactly), ``"choice"`` (ours for phase-switching controllers: one action or the other '
+        'per state), ``"safe"`` or ``"arbitrated"`` (earlier ones, :mod:`sb3_supervised.common.presets`)',
     ),
     "imitation_floor": Keyword(None, "``lambda`` is at least this while ``k > 0``"),
     "imitation_release_k": Keyword(None, "below this ``k`` the floor fades as ``floor * k / imitation_release_k`` (0: never)"),

@@ -1,0 +1,110 @@
+"""``choose_action`` (``preset="choice"``): per state one of the two actions acts, and the target takes the better one."""
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
+from sb3_supervised.common import supervised as supervised_module
+from sb3_supervised.common.arbitration import chosen_target, state_weight, verdict
+from sb3_supervised.common.trust import SupervisorRecord
+
+from .helpers import TINY, FixedLengthEnv, half_supervisor
+from .test_arbitration import FakeEnsemble
+
+CHOICE = {**TINY, "preset": "choice"}
+OBS3 = np.array([[0.0] * 3, [1.0] * 3, [2.0] * 3], dtype=np.float32)  # FakeEnsemble's three states
+LEARNER3 = np.array([[0.9, 0.0]] * 3, dtype=np.float32)  # scaled; the supervisor's is 0.5
+
+
+def test_the_choice_by_hand_ignores_k():
+    """Learner surely better, unsure (mean > 0), unsure (mean < 0), supervisor surely better: 0, 1, 1, 1 at any k."""
+    found = verdict(th.tensor([2.0, 0.5, -0.5, -2.0]), th.ones(4), margin=1.0)
+    for k in (0.1, 0.3, 0.9):
+        assert state_weight(k, found, "learner", takes_states=True, trust=0.5, choose=True).tolist() == [0, 1, 1, 1]
+
+
+def test_the_chosen_target_by_hand():
+    """``max(min_i Q'_i(s', μ_a'), min_i Q'_i(s', μ_s))`` with FakeEnsemble's ``Q_i = c_i a_0``, no noise."""
+    next_learner, next_supervisor = th.tensor([[0.9, 0.0]] * 3), th.tensor([[0.5, 0.0]] * 3)
+    target = chosen_target(FakeEnsemble(), th.as_tensor(OBS3), next_learner, next_supervisor, th.zeros(3, 2), None)
+    # state 0: slopes 1, 1.1, 0.9: min 0.81 vs 0.45; state 1: 3, -2, 0.5: -1.8 vs -1.0; state 2: all -1: -0.9 vs -0.5
+    np.testing.assert_allclose(target.numpy(), [[0.81], [-1.0], [-0.5]], rtol=1e-6)
+    noise = th.full((3, 2), 0.2)  # the same smoothing noise on both actions, clipped to [-1, 1]
+    noisy = chosen_target(FakeEnsemble(), th.as_tensor(OBS3), th.ones(3, 2), next_supervisor, noise, None)
+    np.testing.assert_allclose(noisy.numpy(), [[0.9], [-1.4], [-0.7]], rtol=1e-6)
+
+
+def _choice_model(**kwargs):
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, k=0.25, k_decay=0.0,
+                          seed=0, **{**CHOICE, **kwargs})  # fmt: skip
+    model.critic = FakeEnsemble()
+    return model
+
+
+def test_one_of_the_two_acts_at_the_margin_the_supervisors_record_sets():
+    """
+    Full trust: the learner acts only where the ensemble is surely better at margin 1 (state 0); no trust left
+    (margin -1): also where it is unsure (state 1); never where it is surely worse (state 2). Never a blend.
+    """
+    model = _choice_model()
+    assert model.choose_action and model.trust == 1.0
+    obs, supervisor = th.as_tensor(OBS3), th.full((3, 2), 0.5)
+    assert model.state_weight(obs, supervisor, th.as_tensor(LEARNER3))[0].tolist() == [0.0, 1.0, 1.0]
+    model.supervision_state.record = SupervisorRecord(acted=20.0, failed=10.0)  # half its episodes failed
+    assert model.trust == 0.0
+    assert model.state_weight(obs, supervisor, th.as_tensor(LEARNER3))[0].tolist() == [0.0, 0.0, 1.0]
+    model._last_obs, model.num_timesteps, model.n_envs = OBS3, 1_000, 3
+    model.predict = lambda o, deterministic=False: (model.policy.unscale_action(LEARNER3), None)
+    _, executed = model._sample_action(learning_starts=0, n_envs=3)
+    np.testing.assert_allclose(executed, [[0.9, 0.0], [0.9, 0.0], [0.5, 0.5]], atol=1e-6)
+    assert model.supervision_state.close_steps()["supervisor_share"] == pytest.approx(1 / 3)
+
+
+@pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3])
+def test_train_bootstraps_on_the_better_action_and_the_actor_on_its_own(algo, monkeypatch):
+    """
+    The critic's target is ``r + γ (1 - d) chosen_target(...)`` (here a constant 2: y = 1 + 0.99 · 2 while episodes
+    go on), and the actor's Q term is ``Q(s, μ_a(s))``: the blend weight handed to the loss is 0, not k.
+    """
+    model = algo("MlpPolicy", FixedLengthEnv(length=50), supervisor=half_supervisor, k=0.5, k_decay=0.0, seed=0,
+                 ensemble_size=3, **{**CHOICE, "learning_starts": 10_000})  # fmt: skip
+    model.learn(20)
+    calls, targets, ks = [], [], []
+
+    def fake_target(critic, next_obs, next_learner, next_supervisor, noise, subset):
+        calls.append((next_learner, next_supervisor))
+        return th.full((len(next_learner), 1), 2.0)
+
+    loss = supervised_module.F.mse_loss
+    monkeypatch.setattr(supervised_module, "chosen_target", fake_target)
+    monkeypatch.setattr(supervised_module.F, "mse_loss", lambda q, y: targets.append(y) or loss(q, y))
+    actor_loss = supervised_module.supervised_actor_loss
+    monkeypatch.setattr(supervised_module, "supervised_actor_loss", lambda *a, **kw: ks.append(a[4]) or actor_loss(*a, **kw))
+    model.policy_delay = 1
+    model.train(gradient_steps=1, batch_size=16)
+    assert len(calls) == 1
+    np.testing.assert_allclose(calls[0][1].numpy(), 0.5)  # μ_s(s') of the half supervisor, scaled
+    np.testing.assert_allclose(targets[0].numpy(), 1.0 + model.gamma * 2.0, rtol=1e-6)
+    assert ks == [0.0]
+
+
+def test_choice_has_no_pioneer_and_survives_save_and_load(tmp_path):
+    model = SupervisedTD3("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", seed=0, **CHOICE)
+    assert model.pioneer is None and model.arbitration and model.choose_action
+    model.learn(30)
+    model.save(tmp_path / "model")
+    loaded = SupervisedTD3.load(tmp_path / "model")
+    assert loaded.choose_action and loaded.preset == "choice" and loaded.pioneer is None
+
+
+def test_a_choice_without_its_ensemble_or_on_sac_is_refused():
+    with pytest.raises(ValueError, match="arbitration=True"):
+        SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, choose_action=True, **TINY)
+    with pytest.raises(ValueError, match="SupervisedTD3"):
+        SupervisedSAC("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **CHOICE)
+    # on one critic the preset's choice goes with the arbitration it needs (one global k, a warning says so)
+    with pytest.warns(UserWarning, match="n_critics"):
+        model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor,
+                              **{**CHOICE, "policy_kwargs": dict(net_arch=[8, 8], n_critics=1)})  # fmt: skip
+    assert not model.choose_action and not model.arbitration
