@@ -1,5 +1,6 @@
 """The comparison methods (JSRL, residual RL) against values computed by hand, and in the runner."""
 
+import gymnasium as gym
 import json
 
 import numpy as np
@@ -33,6 +34,33 @@ def test_residual_executes_the_supervisor_plus_the_correction():
         wrapped.step(np.array(residual, dtype=np.float32))
         # scaled: 0.5 + 0.5 * residual, clipped to [-1, 1], then back to [-2, 2]
         np.testing.assert_allclose(env.executed[-1], expected, atol=1e-6)
+
+
+class DictRecordingEnv(RecordingEnv):
+    """RecordingEnv with goal-style Dict observations (what HER tasks such as PandaPush give)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        box = self.observation_space
+        self.observation_space = gym.spaces.Dict({"observation": box, "desired_goal": box})
+
+    def _obs(self):
+        return {"observation": np.full(3, self.t, dtype=np.float32), "desired_goal": np.full(3, 2.0, dtype=np.float32)}
+
+
+def test_residual_on_dict_observations_asks_the_supervisor_with_a_batch_of_one():
+    seen = []
+
+    def goal_supervisor(obs):  # the goal's first entry, as the action: 2.0 is 1.0 scaled on [-2, 2]
+        seen.append(obs)
+        return np.repeat(obs["desired_goal"][:, :1], 2, axis=1)
+
+    env = DictRecordingEnv()
+    wrapped = ResidualWrapper(env, goal_supervisor, residual_scale=0.5)
+    wrapped.reset(seed=0)
+    wrapped.step(np.array([-1.0, 0.0], dtype=np.float32))
+    assert seen[-1]["desired_goal"].shape == (1, 3) and seen[-1]["observation"].shape == (1, 3)
+    np.testing.assert_allclose(env.executed[-1], [1.0, 2.0], atol=1e-6)  # scaled 1 - 0.5 = 0.5 -> 1.0; 1 -> 2.0
 
 
 def test_jsrl_guide_acts_for_the_first_h_steps():

@@ -19,6 +19,7 @@ from gymnasium import spaces
 from stable_baselines3 import TD3
 from stable_baselines3.common.noise import ActionNoise
 
+from sb3_supervised.common.observations import stack
 from sb3_supervised.common.supervisor import SupervisorSpec, load_supervisor
 
 
@@ -55,7 +56,7 @@ class ResidualWrapper(gym.Wrapper):
 
     def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:  # type: ignore[override]
         assert self._obs is not None, "reset() first"
-        base = _scale(self.env_action_space, self.supervisor(np.asarray(self._obs)[None])[0])
+        base = _scale(self.env_action_space, self.supervisor(stack([self._obs]))[0])  # a batch of one, Dict or Box
         executed = np.clip(base + self.residual_scale * np.asarray(action), -1.0, 1.0)
         obs, reward, terminated, truncated, info = self.env.step(_unscale(self.env_action_space, executed).astype(np.float32))
         self._obs = obs

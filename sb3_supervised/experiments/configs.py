@@ -335,6 +335,8 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         _supervised(
             "choice_td3", "choice (one action per state) on TD3 + HER: scripted push", push, "choice", "SupervisedTD3"
         ),
+        Method("jsrl", "JSRL (TD3 + HER): scripted push as guide", "JSRLTD3", push),
+        Method("residual", "residual RL (TD3 + HER) on the scripted push", "ResidualTD3", push),
         _supervised("safe_td3", "safe default on TD3 + HER: scripted push", push, "safe", "SupervisedTD3", **schedule),
         _supervised("safe_sac", "safe default on SAC + HER: scripted push", push, "safe", "SupervisedSAC", **schedule),
         _supervised("paper_td3", "paper on TD3 + HER: scripted push", push, algo="SupervisedTD3", **schedule),
