@@ -112,6 +112,8 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             algo="SupervisedTD3",
             k_critic_check=True,
         ),
+        # one action per state instead of a blend (issue "the robot arm"), on the tasks of the default's table
+        _supervised("choice_td3", f"choice, TD3: {quality} supervisor", good, preset="choice", algo="SupervisedTD3"),
         *_arbitrated(good, quality, schedule),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
@@ -195,6 +197,7 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             Method("weak_supervisor", "weak supervisor alone", None, weak),
             Method("adaptive_weak", "default (adaptive), DDPG: weak supervisor", "SupervisedDDPG", weak),
             Method("adaptive_td3_weak", "default (adaptive), TD3: weak supervisor", "SupervisedTD3", weak),
+            _supervised("choice_td3_weak", "choice, TD3: weak supervisor", weak, preset="choice", algo="SupervisedTD3"),
             *_arbitrated(weak, "weak", schedule, suffix="_weak"),
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
             Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
