@@ -338,6 +338,13 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         _supervised(
             "choice_td3", "choice (one action per state) on TD3 + HER: scripted push", push, "choice", "SupervisedTD3"
         ),
+        # the choice at a fixed margin, whatever the supervisor's record: 1 (the trusted case) and 2 standard deviations
+        *(
+            _supervised(
+                f"choice_td3_m{m}", f"choice, margin {m}: scripted push", push, "choice", "SupervisedTD3", release_margin=m
+            )
+            for m in (1.0, 2.0)
+        ),
         Method("jsrl", "JSRL (TD3 + HER): scripted push as guide", "JSRLTD3", push),
         Method("residual", "residual RL (TD3 + HER) on the scripted push", "ResidualTD3", push),
         _supervised("safe_td3", "safe default on TD3 + HER: scripted push", push, "safe", "SupervisedTD3", **schedule),
