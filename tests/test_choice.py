@@ -1,5 +1,7 @@
 """``choose_action`` (``preset="choice"``): per state one of the two actions acts, and the target takes the better one."""
 
+import math
+
 import numpy as np
 import pytest
 import torch as th
@@ -7,6 +9,8 @@ import torch as th
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
 from sb3_supervised.common import supervised as supervised_module
 from sb3_supervised.common.arbitration import chosen_target, state_weight, verdict
+from sb3_supervised.common.readiness import MARGIN_RAISE, READINESS_WINDOW, LearnerRecord, share_slope
+from sb3_supervised.common.schedule import SupervisionState
 from sb3_supervised.common.trust import SupervisorRecord
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
@@ -108,3 +112,57 @@ def test_a_choice_without_its_ensemble_or_on_sac_is_refused():
         model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor,
                               **{**CHOICE, "policy_kwargs": dict(net_arch=[8, 8], n_critics=1)})  # fmt: skip
     assert not model.choose_action and not model.arbitration
+
+
+def test_the_slope_of_returns_on_the_share_by_hand():
+    """G = 1 + 2 w̄ + (1, -1, 1, -1)/10 at w̄ = 0, 0, 1, 1: b = 2 by least squares, se(b) = sqrt(0.04/2 / 1) = 0.1414."""
+    slope, error = share_slope([0.0, 0.0, 1.0, 1.0], [1.1, 0.9, 3.1, 2.9])
+    assert slope == pytest.approx(2.0) and error == pytest.approx(math.sqrt(0.04 / 2), rel=1e-6)
+    assert all(math.isnan(v) for v in share_slope([0.5, 0.5, 0.5], [1.0, 2.0, 3.0]))  # shares that do not vary
+    assert all(math.isnan(v) for v in share_slope([0.0, 1.0], [1.0, 2.0]))  # too few episodes
+
+
+def test_the_learner_is_found_worse_only_on_significant_evidence():
+    record = LearnerRecord()
+    for share, ret in [(0.2, -18.0), (0.9, -11.0), (0.3, -17.0), (0.8, -12.0), (0.25, -18.5), (0.85, -10.5)]:
+        record.record_episode(share, ret)
+    assert record.learner_worse  # the episodes the learner led returned less
+    flat = LearnerRecord()
+    for share, ret in [(0.2, -11.0), (0.9, -18.0), (0.3, -12.0), (0.8, -17.0), (0.25, -11.5), (0.85, -18.5)]:
+        flat.record_episode(share, ret)  # the learner's episodes returned more: no evidence against it
+    assert not flat.learner_worse
+    noisy = LearnerRecord()
+    for share, ret in [(0.2, -18.0), (0.9, -11.0), (0.3, -11.0), (0.8, -18.0), (0.25, -12.0), (0.85, -12.0)]:
+        noisy.record_episode(share, ret)
+    assert not noisy.learner_worse  # a slope within the noise
+    for _ in range(READINESS_WINDOW):
+        record.record_episode(1.0, -11.0)
+    assert len(record.shares) == READINESS_WINDOW and not record.learner_worse  # the window forgets
+
+
+def test_a_learner_found_worse_gives_the_states_back():
+    """State 1 (mean D 0.2, std 0.82) goes to the learner at margin -1 (no trust) but not at -1 + MARGIN_RAISE = 1."""
+    model = _choice_model()
+    model.supervision_state.record = SupervisorRecord(acted=20.0, failed=10.0)  # no trust left: margin -1
+    obs, supervisor = th.as_tensor(OBS3), th.full((3, 2), 0.5)
+    assert model.state_weight(obs, supervisor, th.as_tensor(LEARNER3))[0].tolist() == [0.0, 0.0, 1.0]
+    for share, ret in [(0.2, -18.0), (0.9, -11.0), (0.3, -17.0), (0.8, -12.0), (0.25, -18.5), (0.85, -10.5)]:
+        model.supervision_state.learner_record.record_episode(share, ret)
+    assert model.choice_margin == pytest.approx(-1.0 + MARGIN_RAISE)
+    assert model.state_weight(obs, supervisor, th.as_tensor(LEARNER3))[0].tolist() == [0.0, 1.0, 1.0]
+    released = model.learner_surely_better(obs, supervisor, th.as_tensor(LEARNER3))
+    assert released.tolist() == [True, False, False]  # imitation is released where the learner acts
+
+
+def test_the_schedule_keeps_the_learners_record_and_saves_it(tmp_path):
+    model = SupervisedTD3("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", seed=0, **CHOICE)
+    model.learn(600)  # 3 episodes of 200 steps
+    record = model.supervision_state.learner_record
+    assert len(record.shares) == 3 and all(0.0 <= share <= 1.0 for share in record.shares)
+    model.save(tmp_path / "model")
+    assert SupervisedTD3.load(tmp_path / "model").supervision_state.learner_record.returns == record.returns
+    state = model.supervision_state.__dict__.copy()
+    del state["learner_record"]  # a model saved before the record was kept
+    old = SupervisionState.__new__(SupervisionState)
+    old.__setstate__(state)
+    assert old.learner_record.shares == []

@@ -17,6 +17,7 @@ from sb3_supervised.common.blend import blend
 from sb3_supervised.common.buffers import SupervisedReplayBuffer
 from sb3_supervised.common.observations import Observations, batch_size, stack, to_tensor
 from sb3_supervised.common.pioneer import mean_action
+from sb3_supervised.common.readiness import MARGIN_RAISE
 from sb3_supervised.common.schedule import SupervisionState
 from sb3_supervised.common.supervisor import Supervisor, check_actions
 
@@ -56,6 +57,15 @@ class ActingMixin(_MixedInto):
         if self.release_margin is not None:
             return self.release_margin
         return 2.0 * self.trust - 1.0 if self.adaptive_trust else self.arbitration_margin
+
+    @property
+    def choice_margin(self) -> float:
+        """
+        The margin of ``choose_action``: the release's, raised by ``MARGIN_RAISE`` while the episodes the learner
+        led more of returned significantly less (:mod:`sb3_supervised.common.readiness`).
+        """
+        worse = self.supervision_state.learner_record.learner_worse
+        return self.release_threshold + (MARGIN_RAISE if worse else 0.0)
 
     def supervise(self, raw_obs: np.ndarray) -> np.ndarray:
         """Scaled, clipped ``mu_s`` on a batch of raw observations; zeros when there is no supervisor (k = 0 only)."""
@@ -176,7 +186,7 @@ class ActingMixin(_MixedInto):
         """``w(s)`` per state (:func:`~sb3_supervised.common.arbitration.state_weight`) and the ensemble's verdict."""
         mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
         # the choice hands a state to the learner where its imitation is released: one rule for who acts and who imitates
-        found = verdict(mean, disagreement, self.release_threshold if self.choose_action else self.arbitration_margin)
+        found = verdict(mean, disagreement, self.choice_margin if self.choose_action else self.arbitration_margin)
         trust = self.trust if self.adaptive_trust else 0.0
         weight = state_weight(
             self.k if k is None else k, found, self.arbitration_default, self.learner_takes_states, trust, self.choose_action
@@ -213,10 +223,11 @@ class ActingMixin(_MixedInto):
     ) -> th.Tensor:
         """
         Where imitation is released (``release_confident``): ``mean_i D_i - m * std_i D_i > 0`` with ``m`` the
-        :attr:`release_threshold`, whoever acts where the ensemble is unsure.
+        :attr:`release_threshold` (under ``choose_action`` the :attr:`choice_margin`: released where it acts).
         """
         mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
-        return mean - self.release_threshold * disagreement > 0
+        margin = self.choice_margin if self.choose_action else self.release_threshold
+        return mean - margin * disagreement > 0
 
     def _store_transition(
         self,

@@ -106,6 +106,7 @@ class SupervisionCallback(BaseCallback):
                 if value is not None and episode.start_supervisor_action is not None:
                     executed = model.executed_value(episode.start, episode.start_supervisor_action)
             state.record.record_episode(means["supervisor_share"], failed, episode.discounted, value, executed)
+            state.learner_record.record_episode(means["supervisor_share"], episode.discounted)
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (
             decay_due(

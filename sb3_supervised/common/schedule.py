@@ -8,6 +8,7 @@ episodes reaches ``k_target_return`` (the paper's "decrease k if a target score 
 import math
 from dataclasses import dataclass, field
 
+from sb3_supervised.common.readiness import LearnerRecord
 from sb3_supervised.common.trust import SupervisorRecord
 
 
@@ -60,6 +61,11 @@ class SupervisionState:
     disagreement_sum: float = 0.0
     last_supervisor_share: float = float("nan")  # mean weight over the steps up to the last finished episode
     record: SupervisorRecord = field(default_factory=SupervisorRecord)  # what the supervisor has shown (common/trust.py)
+    learner_record: LearnerRecord = field(default_factory=LearnerRecord)  # shares against returns (common/readiness.py)
+
+    def __setstate__(self, state: dict) -> None:
+        """A state saved before the learner's record was kept gets an empty one."""
+        self.__dict__.update({"learner_record": LearnerRecord(), **state})
 
     def record_steps(self, weights: list[float], overrides: int = 0, disagreement: float = 0.0, takebacks: int = 0) -> None:
         """One env step of every env: the supervisor weights executed, and what the arbitration saw."""
