@@ -345,3 +345,24 @@ def test_overview_cell_by_hand(tmp_path):
         (ours / f"seed{seed}.json").write_text(json.dumps({"learner_return": 250.0 + 10 * seed}))
     assert overview_cell(_runs(tmp_path, experiment, "adaptive_td3"), alone=False) == "1 / 255 (2 seeds)"
     assert overview_cell(_runs(tmp_path, experiment, "jsrl"), alone=False) == "not run"
+
+
+def test_goal_table_and_success_windows_by_hand(tmp_path):
+    """PandaPush (success: return > -49.5): success per 50-episode window, its worst window, failures, learner alone."""
+    from sb3_supervised.experiments.report import goal_table, success_windows
+
+    experiment = EXPERIMENTS["panda"]
+    assert experiment.goal
+    run = _run([-10.0] * 45 + [-50.0] * 5 + [-50.0] * 30 + [-20.0] * 20 + [-5.0] * 10, [0.5] * 110)
+    np.testing.assert_allclose(success_windows(run, experiment), [90.0, 40.0])  # the last 10 episodes: no whole window
+    alone, ours = tmp_path / "panda" / "supervisor", tmp_path / "panda" / "choice_td3"
+    alone.mkdir(parents=True)
+    ours.mkdir(parents=True)
+    run.assign(failure=[False] * 108 + [True] * 2).to_csv(alone / "seed0.csv", index=False)
+    run.assign(failure=[True] * 6 + [False] * 104).to_csv(ours / "seed0.csv", index=False)
+    (ours / "seed0.json").write_text(json.dumps({"learner_returns": [-50.0, -3.0, -7.0, -50.0]}))
+    markdown = goal_table(experiment, ["supervisor", "choice_td3"], tmp_path)
+    assert "learner alone (k=0) success % of 4" in markdown
+    # 45 + 20 + 10 of 110 episodes succeeded: 68 %; worst window 40 %; 2 failures alone, 6 ours (3.0x); learner 2 of 4
+    assert "| scripted push alone | 1 | 68 | 40 | 2 | 1.0 | – |" in markdown
+    assert "| 1 | 68 | 40 | 6 | 3.0 | 50 |" in markdown

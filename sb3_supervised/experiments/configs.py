@@ -38,6 +38,7 @@ class Experiment:
     net: tuple[int, ...] = (64, 64)
     policy: str = "MlpPolicy"
     make_env: Callable[[], gym.Env] | None = None  # instead of gym.make(env_id): wrappers, registration
+    goal: bool = False  # a goal task: reports count successes per window, not crashes (report.goal_table)
     # HalfCheetah never terminates; an episode below this after the first FLIP_AFTER is a flip (issue "safe and better")
     flip_below: float | None = None
 
@@ -400,4 +401,5 @@ EXPERIMENTS["panda"] = Experiment(
     net=(128, 128),
     policy="MultiInputPolicy",
     make_env=make_panda_push,
+    goal=True,
 )

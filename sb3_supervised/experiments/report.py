@@ -236,6 +236,92 @@ def headline(experiment: Experiment, methods: list[str], out: Path) -> str:
     return "\n".join(lines)
 
 
+SUCCESS_WINDOW = 50  # episodes per window of a goal task's success rate (issue "the robot arm")
+
+
+def success_windows(df: pd.DataFrame, experiment: Experiment, window: int = SUCCESS_WINDOW) -> np.ndarray:
+    """% of the episodes that succeeded (return above ``experiment.success``) in each whole window of ``window`` episodes."""
+    success = df["return"].to_numpy() > experiment.success
+    n = len(success) // window
+    return 100.0 * success[: n * window].reshape(n, window).mean(axis=1)
+
+
+def learner_success(summary: dict, experiment: Experiment) -> float:
+    """% of the learner-alone evaluation episodes (k = 0) that succeeded; nan without them (a supervisor alone)."""
+    returns = summary.get("learner_returns") or []
+    return 100.0 * float(np.mean(np.asarray(returns) > experiment.success)) if returns else float("nan")
+
+
+def goal_table(experiment: Experiment, methods: list[str], out: Path) -> str:
+    """
+    Markdown for a goal task (the robot arm): per method, the success rate over all training episodes, in its
+    worst window of ``SUCCESS_WINDOW`` episodes, the failures (the cube off the table) and their ratio to the
+    supervisor alone, and the learner alone's success at k = 0; mean and per seed.
+    """
+    alone_runs = [_runs(out, experiment, m) for m in methods if experiment.methods[m].algo is None]
+    base = np.mean([df["failure"].sum() for df, _ in alone_runs[0]]) if alone_runs and alone_runs[0] else 0.0
+    evaluated = {len(summary.get("learner_returns") or []) for m in methods for _, summary in _runs(out, experiment, m)}
+    n_eval = "/".join(str(n) for n in sorted(evaluated - {0})) or "–"
+    lines = [
+        f"| method | seeds | training success % | worst {SUCCESS_WINDOW}-episode window % | failures | × the supervisor "
+        f"alone | learner alone (k=0) success % of {n_eval} |",
+        "|" + " --- |" * 7,
+    ]
+    for method in methods:
+        runs = _runs(out, experiment, method)
+        if not runs:
+            continue
+        failures = [float(df["failure"].sum()) for df, _ in runs]
+        cells = [
+            _fmt([100.0 * float(np.mean(df["return"].to_numpy() > experiment.success)) for df, _ in runs]),
+            _fmt([float(success_windows(df, experiment).min()) for df, _ in runs]),
+            _fmt(failures),
+            f"{np.mean(failures) / base:.1f}" if base > 0 else "–",
+            _fmt([learner_success(summary, experiment) for _, summary in runs]),
+        ]
+        lines.append(f"| {experiment.methods[method].label} | {len(runs)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _success_curves(experiment: Experiment, methods: list[str], out: Path, path: Path, title: str) -> None:
+    """Success % per window of ``SUCCESS_WINDOW`` episodes (mean over seeds, band: their range) and k (dotted)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    k_axis = ax.twinx()
+    for i, method in enumerate(methods[:LINES_PER_PANEL]):
+        runs = _runs(out, experiment, method)
+        windows = [success_windows(df, experiment) for df, _ in runs]
+        n = min(len(w) for w in windows)
+        centres = SUCCESS_WINDOW * (np.arange(n) + 0.5)
+        stacked, color = np.array([w[:n] for w in windows]), plt.get_cmap("tab10")(i)
+        ax.plot(
+            centres,
+            stacked.mean(axis=0),
+            color=color,
+            marker="o",
+            label=f"{experiment.methods[method].label} ({len(runs)} seeds)",
+        )
+        if len(runs) > 1:
+            ax.fill_between(centres, stacked.min(axis=0), stacked.max(axis=0), color=color, alpha=0.15, linewidth=0)
+        if experiment.methods[method].supervisor is not None and experiment.methods[method].algo is not None:
+            k = np.mean([df["k"].to_numpy()[: n * SUCCESS_WINDOW] for df, _ in runs], axis=0)
+            k_axis.plot(np.arange(1, len(k) + 1), k, color=color, linestyle=":", alpha=0.7)
+    ax.set_xlabel("training episode")
+    ax.set_ylabel(f"success % per {SUCCESS_WINDOW} episodes (mean; band: seeds' range)")
+    ax.set_ylim(0, 100)
+    k_axis.set_ylabel("k (dotted)")
+    k_axis.set_ylim(0, 1.05)
+    ax.legend(fontsize=7, loc="lower left")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 LINES_PER_PANEL = 6  # more lines than this in one panel cannot be told apart
 
 
@@ -368,15 +454,24 @@ def write_report(
     """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return it.
 
     ``compact``: the :func:`headline` table instead of the full one; ``draw=False``: the markdown only (it links
-    the figures all the same); ``note``: a paragraph under the title (which code measured which rows).
+    the figures all the same); ``note``: a paragraph under the title (which code measured which rows). A goal task
+    (``experiment.goal``: the robot arm) gets :func:`goal_table` and the success per window instead.
     """
     folder = out / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
     lengths = sorted({len(df) for m in methods for df, _ in _runs(out, experiment, m)})
     budget = "/".join(str(n) for n in lengths) if lengths else str(experiment.episodes)
     body = headline(experiment, methods, out) if compact else table(experiment, methods, out)
+    body = goal_table(experiment, methods, out) if experiment.goal else body
     text = [f"## {experiment.env_id}: {budget} training episodes per run", "", *([note, ""] if note else []), body, ""]
     prefix = "" if name == "results" else f"{name}_"
+    if experiment.goal:
+        chosen = [m for m in methods if _runs(out, experiment, m)]
+        if draw and chosen:
+            _success_curves(experiment, chosen, out, folder / f"{prefix}success.png", f"{experiment.env_id}: success")
+        text.append(f"![success per {SUCCESS_WINDOW} episodes]({prefix}success.png)")
+        (folder / f"{name}.md").write_text("\n".join(text) + "\n")
+        return "\n".join(text) + "\n"
     for figure, (title, subset, needs) in FIGURES.items():
         chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
         if len(chosen) >= (1 if subset is None else 2) and (needs is None or any(m in chosen for m in needs)):
