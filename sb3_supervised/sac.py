@@ -146,6 +146,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         learner_takes_states: bool | None = None,
         adaptive_trust: bool | None = None,
         choose_action: bool | None = None,
+        check_learner: bool | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -223,6 +224,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             learner_takes_states=learner_takes_states,
             adaptive_trust=adaptive_trust,
             choose_action=choose_action,
+            check_learner=check_learner,
         )
         if self.choose_action:
             raise ValueError(

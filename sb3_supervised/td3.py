@@ -138,6 +138,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         learner_takes_states: bool | None = None,
         adaptive_trust: bool | None = None,
         choose_action: bool | None = None,
+        check_learner: bool | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -213,6 +214,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
             learner_takes_states=learner_takes_states,
             adaptive_trust=adaptive_trust,
             choose_action=choose_action,
+            check_learner=check_learner,
         )
         if _init_setup_model:
             self._setup_model()

@@ -152,6 +152,8 @@ def test_a_learner_found_worse_gives_the_states_back():
     assert model.state_weight(obs, supervisor, th.as_tensor(LEARNER3))[0].tolist() == [0.0, 1.0, 1.0]
     released = model.learner_surely_better(obs, supervisor, th.as_tensor(LEARNER3))
     assert released.tolist() == [True, False, False]  # imitation is released where the learner acts
+    model.check_learner = False  # the keyword that turns the learner's record off
+    assert model.choice_margin == pytest.approx(-1.0)
 
 
 def test_the_schedule_keeps_the_learners_record_and_saves_it(tmp_path):

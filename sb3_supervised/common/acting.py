@@ -40,6 +40,7 @@ class ActingMixin(_MixedInto):
     learner_takes_states: bool
     adaptive_trust: bool
     choose_action: bool
+    check_learner: bool
     fallback_threshold: float | None
     _supervisor_cache: tuple[Any, np.ndarray] | None
     last_supervision_step: SupervisionStep | None
@@ -61,10 +62,10 @@ class ActingMixin(_MixedInto):
     @property
     def choice_margin(self) -> float:
         """
-        The margin of ``choose_action``: the release's, raised by ``MARGIN_RAISE`` while the episodes the learner
-        led more of returned significantly less (:mod:`sb3_supervised.common.readiness`).
+        The margin of ``choose_action``: the release's, raised by ``MARGIN_RAISE`` (``check_learner``) while the
+        episodes the learner led more of returned significantly less (:mod:`sb3_supervised.common.readiness`).
         """
-        worse = self.supervision_state.learner_record.learner_worse
+        worse = self.check_learner and self.supervision_state.learner_record.learner_worse
         return self.release_threshold + (MARGIN_RAISE if worse else 0.0)
 
     def supervise(self, raw_obs: np.ndarray) -> np.ndarray:

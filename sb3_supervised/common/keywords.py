@@ -135,6 +135,11 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "at the release's margin) or the supervisor's, never a blend; the critic target takes the better of the two (IBRL). "
         "For controllers whose half action is no action (a push, a grasp); DDPG and TD3 only",
     ),
+    "check_learner": Keyword(
+        None,
+        "under ``choose_action``, the learner must clear a margin 2 standard deviations higher while the last 20 episodes' "
+        "returns fall significantly with its share of the actions (:mod:`sb3_supervised.common.readiness`)",
+    ),
 }
 
 
@@ -176,6 +181,7 @@ class SupervisionSettings:
     learner_takes_states: bool
     adaptive_trust: bool
     choose_action: bool
+    check_learner: bool
 
 
 def supervision_docstring(indent: str = "    ") -> str:

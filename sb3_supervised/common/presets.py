@@ -54,6 +54,7 @@ MECHANISMS = (
     "learner_takes_states",
     "adaptive_trust",
     "choose_action",
+    "check_learner",
     "k_decay_every",
 )
 
@@ -79,6 +80,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "learner_takes_states": False,
         "adaptive_trust": False,
         "choose_action": False,
+        "check_learner": False,
         "k_decay_every": 4,
     },
     # chosen on LunarLander (docs/presets.md): normalised Q with Q-filtered imitation at
@@ -106,6 +108,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "learner_takes_states": False,
         "adaptive_trust": False,
         "choose_action": False,
+        "check_learner": False,
         "k_decay_every": 4,
     },
 }
@@ -139,8 +142,9 @@ PRESETS["adaptive"] = {
 
 
 # for phase-switching controllers (a push, a pick) whose half action is no action (issue "the robot arm"): the default's
-# rule with one of the two actions executed per state instead of a blend, and the better of the two in the critic target
-PRESETS["choice"] = {**PRESETS["adaptive"], "choose_action": True}
+# rule with one of the two actions executed per state instead of a blend, and the better of the two in the critic target;
+# the learner's record (common/readiness.py) gives states back while its episodes return less
+PRESETS["choice"] = {**PRESETS["adaptive"], "choose_action": True, "check_learner": True}
 
 
 def resolve_preset(preset: str, **overrides: Any) -> dict[str, Any]:

@@ -339,10 +339,27 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         _supervised(
             "choice_td3", "choice (one action per state) on TD3 + HER: scripted push", push, "choice", "SupervisedTD3"
         ),
-        # the choice at a fixed margin, whatever the supervisor's record: 1 (the trusted case) and 2 standard deviations
+        _supervised(
+            "choice_td3_m2.0", "choice, base margin 2: scripted push", push, "choice", "SupervisedTD3", release_margin=2.0
+        ),
+        # without the learner's record: at the supervisor's record's margin, and at fixed margins 1 and 2
+        _supervised(
+            "choice_td3_unchecked",
+            "choice without the learner's record: scripted push",
+            push,
+            "choice",
+            "SupervisedTD3",
+            check_learner=False,
+        ),
         *(
             _supervised(
-                f"choice_td3_m{m}", f"choice, margin {m}: scripted push", push, "choice", "SupervisedTD3", release_margin=m
+                f"choice_td3_unchecked_m{m}",
+                f"choice without the learner's record, margin {m}: scripted push",
+                push,
+                "choice",
+                "SupervisedTD3",
+                release_margin=m,
+                check_learner=False,
             )
             for m in (1.0, 2.0)
         ),
