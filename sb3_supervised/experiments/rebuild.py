@@ -33,6 +33,14 @@ BEFORE_CALIBRATION = (
 )
 
 
+PANDA_NOTE = (
+    "Seed 0 only so far. Commits: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's "
+    "record 7c70af2 (margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the "
+    "choice with it a11beb9. The learner alone: 20 episodes at k = 0 after training (residual RL: the push plus its "
+    "correction)."
+)
+
+
 REPORTS = [
     # the default (issue "one default for every supervisor"), 3 seeds each
     Report(
@@ -115,6 +123,24 @@ REPORTS = [
             "paper_weak",
             "safe_weak",
         ],
+    ),
+    # the hand-over that keeps the arm pushing (issue "the robot arm"): the default, the choice, and the peers
+    Report(
+        "panda",
+        "handover",
+        [
+            "supervisor",
+            "td3_her",
+            "jsrl",
+            "residual",
+            "adaptive_td3",
+            "choice_td3",
+            "choice_td3_m2.0",
+            "choice_td3_unchecked",
+            "choice_td3_unchecked_m1.0",
+            "choice_td3_unchecked_m2.0",
+        ],
+        note=PANDA_NOTE,
     ),
     Report(
         "panda",
