@@ -154,6 +154,11 @@ def test_a_learner_found_worse_gives_the_states_back():
     assert released.tolist() == [True, False, False]  # imitation is released where the learner acts
     model.check_learner = False  # the keyword that turns the learner's record off
     assert model.choice_margin == pytest.approx(-1.0)
+    model.check_learner = math.inf  # the supervisor alone while the learner's episodes go worse
+    assert model.state_weight(obs, supervisor, th.as_tensor(LEARNER3))[0].tolist() == [1.0, 1.0, 1.0]
+    assert not model.learner_surely_better(obs, supervisor, th.as_tensor(LEARNER3)).any()
+    with pytest.raises(ValueError, match="check_learner"):
+        _choice_model(check_learner=-1.0)
 
 
 def test_the_schedule_keeps_the_learners_record_and_saves_it(tmp_path):

@@ -40,7 +40,7 @@ class ActingMixin(_MixedInto):
     learner_takes_states: bool
     adaptive_trust: bool
     choose_action: bool
-    check_learner: bool
+    check_learner: bool | float
     fallback_threshold: float | None
     _supervisor_cache: tuple[Any, np.ndarray] | None
     last_supervision_step: SupervisionStep | None
@@ -62,11 +62,13 @@ class ActingMixin(_MixedInto):
     @property
     def choice_margin(self) -> float:
         """
-        The margin of ``choose_action``: the release's, raised by ``MARGIN_RAISE`` (``check_learner``) while the
-        episodes the learner led more of returned significantly less (:mod:`sb3_supervised.common.readiness`).
+        The margin of ``choose_action``: the release's, raised by ``check_learner`` standard deviations (True:
+        ``MARGIN_RAISE``; ``inf``: no state for the learner) while the episodes the learner led more of returned
+        significantly less (:mod:`sb3_supervised.common.readiness`).
         """
-        worse = self.check_learner and self.supervision_state.learner_record.learner_worse
-        return self.release_threshold + (MARGIN_RAISE if worse else 0.0)
+        raise_by = MARGIN_RAISE if self.check_learner is True else float(self.check_learner)
+        worse = raise_by > 0 and self.supervision_state.learner_record.learner_worse
+        return self.release_threshold + (raise_by if worse else 0.0)
 
     def supervise(self, raw_obs: np.ndarray) -> np.ndarray:
         """Scaled, clipped ``mu_s`` on a batch of raw observations; zeros when there is no supervisor (k = 0 only)."""

@@ -137,8 +137,9 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     ),
     "check_learner": Keyword(
         None,
-        "under ``choose_action``, the learner must clear a margin 2 standard deviations higher while the last 20 episodes' "
-        "returns fall significantly with its share of the actions (:mod:`sb3_supervised.common.readiness`)",
+        "under ``choose_action``, while the last 20 episodes' returns fall significantly with the learner's share of the "
+        "actions, the margin it must clear is raised by this many standard deviations of the ensemble (True: 2; "
+        "``inf``: the supervisor acts alone meanwhile; False or 0: off; :mod:`sb3_supervised.common.readiness`)",
     ),
 }
 
@@ -181,7 +182,7 @@ class SupervisionSettings:
     learner_takes_states: bool
     adaptive_trust: bool
     choose_action: bool
-    check_learner: bool
+    check_learner: bool | float
 
 
 def supervision_docstring(indent: str = "    ") -> str:
@@ -218,6 +219,9 @@ def check_supervision_values(values: dict[str, Any]) -> None:
             "choose_action=True chooses per state by the arbitration's ensemble of critics: pass arbitration=True too, "
             "or preset='choice'"
         )
+    raise_by = values["check_learner"]
+    if not (isinstance(raise_by, (bool, int, float)) and float(raise_by) >= 0):
+        raise ValueError(f"check_learner must be True, False or a float >= 0 (inf allowed), got {raise_by!r}")
     if values["pioneer_target"] not in PIONEER_TARGETS:
         raise ValueError(f"pioneer_target must be one of {PIONEER_TARGETS}, got {values['pioneer_target']!r}")
     if values["fallback_threshold"] is not None and math.isinf(values["fallback_threshold"]):

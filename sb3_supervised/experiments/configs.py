@@ -342,6 +342,23 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         _supervised(
             "choice_td3_m2.0", "choice, base margin 2: scripted push", push, "choice", "SupervisedTD3", release_margin=2.0
         ),
+        _supervised(
+            "choice_td3_hold",
+            "choice, the push alone while the learner's episodes go worse",
+            push,
+            "choice",
+            "SupervisedTD3",
+            check_learner=float("inf"),
+        ),
+        _supervised(
+            "choice_td3_hold_m2.0",
+            "choice, base margin 2, the push alone while the learner's episodes go worse",
+            push,
+            "choice",
+            "SupervisedTD3",
+            release_margin=2.0,
+            check_learner=float("inf"),
+        ),
         # without the learner's record: at the supervisor's record's margin, and at fixed margins 1 and 2
         _supervised(
             "choice_td3_unchecked",
