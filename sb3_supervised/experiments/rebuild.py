@@ -34,10 +34,10 @@ BEFORE_CALIBRATION = (
 
 
 PANDA_NOTE = (
-    "Seed 0 only so far. Commits: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's "
-    "record 7c70af2 (margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the "
-    "choice with it a11beb9. The learner alone: 20 episodes at k = 0 after training (residual RL: the push plus its "
-    "correction)."
+    "Commits: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's record 7c70af2 "
+    "(margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the choice with it "
+    "a11beb9 (seed 0) and 6ddfcea (the hold rows, and seeds 1 and 2), whose choice is the same. The learner alone: 20 "
+    "episodes at k = 0 after training (residual RL: the push plus its correction)."
 )
 
 
@@ -129,13 +129,15 @@ REPORTS = [
         "panda",
         "handover",
         [
-            "supervisor",
-            "td3_her",
+            "supervisor",  # the first six are drawn
             "jsrl",
             "residual",
             "adaptive_td3",
             "choice_td3",
+            "choice_td3_hold_m2.0",
+            "td3_her",
             "choice_td3_m2.0",
+            "choice_td3_hold",
             "choice_td3_unchecked",
             "choice_td3_unchecked_m1.0",
             "choice_td3_unchecked_m2.0",
