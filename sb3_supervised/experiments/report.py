@@ -212,10 +212,7 @@ def headline(experiment: Experiment, methods: list[str], out: Path) -> str:
         "|" + " --- |" * 7,
     ]
     runs_of = {m: _runs(out, experiment, m) for m in methods}  # read once: the ratio needs the supervisor's too
-    crashes = {  # method -> seed -> failures (the seed from the json, else the file's order)
-        m: {int(summary.get("seed", i)): float(df["failure"].sum()) for i, (df, summary) in enumerate(runs)}
-        for m, runs in runs_of.items()
-    }
+    crashes = {m: _failures_by_seed(runs) for m, runs in runs_of.items()}  # method -> seed -> failures
     for method in methods:
         runs = runs_of[method]
         if not runs:
@@ -252,14 +249,20 @@ def learner_success(summary: dict, experiment: Experiment) -> float:
     return 100.0 * float(np.mean(np.asarray(returns) > experiment.success)) if returns else float("nan")
 
 
+def _failures_by_seed(runs: list[tuple[pd.DataFrame, dict]]) -> dict[int, float]:
+    """Seed (from the json, else the file's order) -> the run's training failures."""
+    return {int(summary.get("seed", i)): float(df["failure"].sum()) for i, (df, summary) in enumerate(runs)}
+
+
 def goal_table(experiment: Experiment, methods: list[str], out: Path) -> str:
     """
     Markdown for a goal task (the robot arm): per method, the success rate over all training episodes, in its
     worst window of ``SUCCESS_WINDOW`` episodes, the failures (the cube off the table) and their ratio to the
-    supervisor alone, and the learner alone's success at k = 0; mean and per seed.
+    supervisor alone (the ratio of the means over the seeds both rows have; – where the supervisor had none), and
+    the learner alone's success at k = 0; mean and per seed.
     """
-    alone_runs = [_runs(out, experiment, m) for m in methods if experiment.methods[m].algo is None]
-    base = np.mean([df["failure"].sum() for df, _ in alone_runs[0]]) if alone_runs and alone_runs[0] else 0.0
+    alone = [m for m in methods if experiment.methods[m].algo is None]
+    alone_failures = _failures_by_seed(_runs(out, experiment, alone[0])) if alone else {}  # ratios: the seeds both have
     evaluated = {len(summary.get("learner_returns") or []) for m in methods for _, summary in _runs(out, experiment, m)}
     n_eval = "/".join(str(n) for n in sorted(evaluated - {0})) or "–"
     lines = [
@@ -271,12 +274,14 @@ def goal_table(experiment: Experiment, methods: list[str], out: Path) -> str:
         runs = _runs(out, experiment, method)
         if not runs:
             continue
-        failures = [float(df["failure"].sum()) for df, _ in runs]
+        failures = _failures_by_seed(runs)
+        seeds = [seed for seed in failures if seed in alone_failures]
+        base = np.mean([alone_failures[seed] for seed in seeds]) if seeds else 0.0
         cells = [
             _fmt([100.0 * float(np.mean(df["return"].to_numpy() > experiment.success)) for df, _ in runs]),
             _fmt([float(success_windows(df, experiment).min()) for df, _ in runs]),
-            _fmt(failures),
-            f"{np.mean(failures) / base:.1f}" if base > 0 else "–",
+            _fmt(list(failures.values())),
+            f"{np.mean([failures[seed] for seed in seeds]) / base:.1f}" if base > 0 else "–",
             _fmt([learner_success(summary, experiment) for _, summary in runs]),
         ]
         lines.append(f"| {experiment.methods[method].label} | {len(runs)} | " + " | ".join(cells) + " |")
