@@ -3,7 +3,10 @@
 Goal-conditioned Dict observations take SB3's ``MultiInputPolicy`` and ``HerReplayBuffer`` as they are; the
 supervisor gets the raw Dict observation. A training episode is a failure when the cube leaves the table
 (``info["cost"]``, set by :class:`~sb3_supervised.experiments.envs.CubeOffTable`). Success is panda-gym's
-``info["is_success"]``. Known limit (issue "The robot arm"): the hand-over of a push loses successes today.
+``info["is_success"]``. ``preset="choice"`` executes one of the two actions per state, never a blend (half a
+push is no push). Known limit (issue "The robot arm", ``docs/results/panda/handover.md``, 3 seeds): training
+success 59 % against the push's 93 %, and the learner alone pushes 47 % of the time; with
+``release_margin=2.0, check_learner=float("inf")`` (the zoo's entry) training success is 75 %, the learner 28 %.
 
     python examples/panda_push.py --episodes 600 --seed 0
 
@@ -49,6 +52,7 @@ def main(argv: list[str] | None = None) -> None:
         "MultiInputPolicy",
         env,
         supervisor="builtin:panda_push",
+        preset="choice",
         failure="cost",
         replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),

@@ -111,7 +111,12 @@ PandaPush-v3:
   policy_kwargs: "dict(net_arch=[128, 128])"
   supervisor: "builtin:panda_push"
   failure: cost
-  preset: safe
+  # one action per state, base margin 2, the push alone while the learner's episodes go worse: on TD3, 3 seeds,
+  # 75 % training success and 12 cubes off the table in 600 episodes, where the safe preset had 22 % and 13
+  # (seed 0; docs/results/panda/handover.md)
+  preset: choice
+  release_margin: 2.0
+  check_learner: .inf
   k: 1.0
   k_decay: 0.06
-  k_decay_every: 8
+  k_decay_every: 2
