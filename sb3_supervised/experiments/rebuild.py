@@ -80,7 +80,7 @@ REPORTS = [
         "default",
         ["td3", "supervisor", "adaptive_td3", "jsrl", "residual", "choice_td3"],
         compact=True,
-        note="The choice preset's row (issue \"The robot arm\") ran at commit 6ddfcea.",
+        note='The choice preset\'s row (issue "The robot arm") ran at commit 6ddfcea.',
     ),
     # the per-state arbitration before the default (README of that time: "Per-state arbitration")
     Report(
