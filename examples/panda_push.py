@@ -5,7 +5,7 @@ supervisor gets the raw Dict observation. A training episode is a failure when t
 (``info["cost"]``, set by :class:`~sb3_supervised.experiments.envs.CubeOffTable`). Success is panda-gym's
 ``info["is_success"]``. ``preset="choice"`` executes one of the two actions per state, never a blend (half a
 push is no push). Known limit (issue "The robot arm", ``docs/results/panda/handover.md``, 3 seeds): training
-success 59 % against the push's 93 %, and the learner alone pushes 47 % of the time; with
+success 59 % against the push's 93 % (the default: 28 %), and the learner alone pushes 47 % of the time; with
 ``release_margin=2.0, check_learner=float("inf")`` (the zoo's entry) training success is 75 %, the learner 28 %.
 
     python examples/panda_push.py --episodes 600 --seed 0

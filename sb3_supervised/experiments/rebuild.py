@@ -34,10 +34,10 @@ BEFORE_CALIBRATION = (
 
 
 PANDA_NOTE = (
-    "Commits: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's record 7c70af2 "
+    "Commits, seed 0: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's record 7c70af2 "
     "(margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the choice with it "
-    "a11beb9 (seed 0) and 6ddfcea (the hold rows, and seeds 1 and 2), whose choice is the same. The learner alone: 20 "
-    "episodes at k = 0 after training (residual RL: the push plus its correction)."
+    "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row). The learner "
+    "alone: 20 episodes at k = 0 after training (residual RL: the push plus its correction)."
 )
 
 
