@@ -79,6 +79,11 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
     "her": {
         "TD3 + HER (SB3)": (TD3, HER),
         "SupervisedTD3 + HER, default (adaptive)": (SupervisedTD3, {**HER, **PUSH}),
+        "SupervisedTD3 + HER, choice": (SupervisedTD3, {**HER, **PUSH, "preset": "choice"}),
+        "SupervisedTD3 + HER, choice, margin 2, hold (the zoo's)": (
+            SupervisedTD3,
+            {**HER, **PUSH, "preset": "choice", "release_margin": 2.0, "check_learner": float("inf")},
+        ),
         "SupervisedTD3 + HER, safe preset": (SupervisedTD3, {**HER, **PUSH, "preset": "safe"}),
         "SupervisedTD3 + HER, safe preset, pioneer off": (
             SupervisedTD3,

@@ -54,6 +54,6 @@ def test_her_suite_times_the_robot_arm_with_her(monkeypatch):
     seen = []
     monkeypatch.setattr(bench, "_time_per_step", lambda _a, _s, _d, _n, env_id, **kw: seen.append((env_id, kw)) or 0.1)
     bench.overhead(argparse.Namespace(steps=10, repeats=1, net=[8], plot="", markdown="", suite="her"))
-    assert [env for env, _ in seen] == ["PandaPush-v3"] * 4
+    assert [env for env, _ in seen] == ["PandaPush-v3"] * 6
     assert all(kw["replay_buffer_class"] is HerReplayBuffer for _, kw in seen)
-    assert [kw.get("supervisor") for _, kw in seen] == [None] + ["builtin:panda_push"] * 3
+    assert [kw.get("supervisor") for _, kw in seen] == [None] + ["builtin:panda_push"] * 5
