@@ -207,3 +207,19 @@ def test_set_parameters_warm_starts_from_zips_with_and_without_a_pioneer(tmp_pat
     assert state_dicts_equal(warm.critic.state_dict(), plain.critic.state_dict())
     assert state_dicts_equal(warm.pioneer.state_dict(), plain.actor.state_dict())  # the pioneer starts as the loaded actor
     warm.learn(30)  # and trains on
+
+
+def test_a_model_saved_before_a_mechanism_existed_loads_with_its_presets_value(tmp_path):
+    """The zip of an older version has no ``choose_action`` / ``check_learner``: load gives the preset's, and it trains."""
+    from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
+
+    model = SupervisedTD3("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", seed=0,
+                          **{**TINY, "preset": "adaptive", "k": 0.5})  # fmt: skip
+    model.save(tmp_path / "model")
+    data, params, variables = load_from_zip_file(tmp_path / "model.zip")
+    for name in ("choose_action", "check_learner"):
+        del data[name]
+    save_to_zip_file(tmp_path / "old.zip", data=data, params=params, pytorch_variables=variables)
+    loaded = SupervisedTD3.load(tmp_path / "old.zip", env=gym.make("Pendulum-v1"))
+    assert loaded.choose_action is False and loaded.check_learner is False and loaded.arbitration
+    loaded.learn(60)  # the per-state weight reads both while k is in (0, 1)

@@ -33,6 +33,7 @@ class HandoverMixin(_MixedInto):
     pioneer_target: str
     pioneer_buffer: PioneerBuffer
     handover_states: int
+    choose_action: bool
     k: float  # SupervisedMixin's property: the combination factor
 
     if TYPE_CHECKING:
@@ -45,7 +46,7 @@ class HandoverMixin(_MixedInto):
         ``choose_action``: one action or the other acts whatever ``k``, so a drop of ``k`` has no jump to smooth).
         """
         self.pioneer = None
-        if self.use_pioneer and not getattr(self, "choose_action", False):
+        if self.use_pioneer and not self.choose_action:
             self.pioneer = self.policy.make_actor(features_extractor=None)
             self.pioneer.load_state_dict(self.actor.state_dict())
             self.pioneer.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]
