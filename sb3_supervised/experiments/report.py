@@ -447,6 +447,23 @@ FIGURES = {
 }
 
 
+def _figures(experiment: Experiment, methods: list[str], out: Path, folder: Path, prefix: str, draw: bool) -> list[str]:
+    """Draw (with ``draw``) the return figures of ``FIGURES`` that have runs, and the share figure; their markdown links."""
+    links = []
+    for figure, (title, subset, needs) in FIGURES.items():
+        chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
+        if len(chosen) >= (1 if subset is None else 2) and (needs is None or any(m in chosen for m in needs)):
+            if draw:
+                _curves(experiment, chosen, out, folder / f"{prefix}{figure}.png", f"{experiment.env_id}: {title}")
+            links.append(f"![{title}]({prefix}{figure}.png)")
+    shared = [m for m in arbitrated(experiment, methods) if _runs(out, experiment, m)]
+    if shared:  # the arbitration decides per state: its share of the action, next to the return
+        if draw:
+            _share_curves(experiment, shared, out, folder / f"{prefix}share.png", f"{experiment.env_id}: supervisor's share")
+        links.append(f"![supervisor's share]({prefix}share.png)")
+    return links
+
+
 def write_report(
     experiment: Experiment,
     methods: list[str],
@@ -466,28 +483,19 @@ def write_report(
     folder.mkdir(parents=True, exist_ok=True)
     lengths = sorted({len(df) for m in methods for df, _ in _runs(out, experiment, m)})
     budget = "/".join(str(n) for n in lengths) if lengths else str(experiment.episodes)
-    body = headline(experiment, methods, out) if compact else table(experiment, methods, out)
-    body = goal_table(experiment, methods, out) if experiment.goal else body
+    if experiment.goal:
+        body = goal_table(experiment, methods, out)
+    else:
+        body = headline(experiment, methods, out) if compact else table(experiment, methods, out)
     text = [f"## {experiment.env_id}: {budget} training episodes per run", "", *([note, ""] if note else []), body, ""]
     prefix = "" if name == "results" else f"{name}_"
-    if experiment.goal:
+    if experiment.goal:  # a goal task: its success per window, not the return curves
         chosen = [m for m in methods if _runs(out, experiment, m)]
         if draw and chosen:
             _success_curves(experiment, chosen, out, folder / f"{prefix}success.png", f"{experiment.env_id}: success")
         text.append(f"![success per {SUCCESS_WINDOW} episodes]({prefix}success.png)")
-        (folder / f"{name}.md").write_text("\n".join(text) + "\n")
-        return "\n".join(text) + "\n"
-    for figure, (title, subset, needs) in FIGURES.items():
-        chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
-        if len(chosen) >= (1 if subset is None else 2) and (needs is None or any(m in chosen for m in needs)):
-            if draw:
-                _curves(experiment, chosen, out, folder / f"{prefix}{figure}.png", f"{experiment.env_id}: {title}")
-            text.append(f"![{title}]({prefix}{figure}.png)")
-    shared = [m for m in arbitrated(experiment, methods) if _runs(out, experiment, m)]
-    if shared:  # the arbitration decides per state: its share of the action, next to the return
-        if draw:
-            _share_curves(experiment, shared, out, folder / f"{prefix}share.png", f"{experiment.env_id}: supervisor's share")
-        text.append(f"![supervisor's share]({prefix}share.png)")
+    else:
+        text += _figures(experiment, methods, out, folder, prefix, draw)
     markdown = "\n".join(text) + "\n"
     (folder / f"{name}.md").write_text(markdown)
     return markdown
