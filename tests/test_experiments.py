@@ -224,6 +224,18 @@ def test_cube_off_the_table_is_a_cost():
     assert env.step(np.zeros(3, np.float32))[4]["cost"] == 1.0
 
 
+def test_the_pick_reads_the_cube_height_after_the_fingers_width():
+    pytest.importorskip("panda_gym")
+    from sb3_supervised.experiments.envs import make_panda_pick_and_place
+
+    env = make_panda_pick_and_place()
+    env.reset(seed=1)  # the cube at y = -0.023: observation[8], the push's index, would read it as fallen
+    assert env.step(np.zeros(4, np.float32))[4]["cost"] == 0.0
+    env.unwrapped.sim.set_base_pose("object", np.array([0.0, 0.0, -0.3]), np.array([0.0, 0.0, 0.0, 1.0]))
+    obs, _, _, _, info = env.step(np.zeros(4, np.float32))
+    assert obs["observation"][9] < 0 and info["cost"] == 1.0
+
+
 def test_arbitrated_runs_get_a_share_figure(tmp_path):
     from sb3_supervised.experiments.report import arbitrated
 

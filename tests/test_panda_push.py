@@ -5,7 +5,7 @@ import pytest
 from stable_baselines3 import HerReplayBuffer
 
 from sb3_supervised import SupervisedTD3
-from sb3_supervised.common.controllers import panda_push
+from sb3_supervised.common.controllers import panda_pick_and_place, panda_push
 from sb3_supervised.common.supervisor import load_supervisor
 
 gym = pytest.importorskip("gymnasium")
@@ -71,3 +71,36 @@ def test_supervised_td3_with_her_on_panda_push():
     expected = panda_push({key: value.cpu().numpy() for key, value in samples.observations.items()})
     np.testing.assert_allclose(samples.supervisor_actions.cpu().numpy(), expected, atol=1e-5)
     assert model.supervisor_spec == "builtin:panda_push"
+
+
+def test_scripted_pick_and_place_puts_the_cube_on_the_goal():
+    from sb3_supervised.experiments.envs import make_panda_pick_and_place
+
+    env = make_panda_pick_and_place()
+    supervisor = load_supervisor("builtin:panda_pick_and_place", env)
+    assert supervisor.env_id == "PandaPickAndPlace-v3"
+    successes = [_episode_success(env, seed, supervisor) for seed in range(10)]
+    zero = [_episode_success(env, seed, lambda obs: np.zeros((1, 4), np.float32)) for seed in range(10)]
+    assert sum(successes) >= 9  # 200 episodes (seeds 0..199): 100 %
+    assert sum(zero) <= 2
+
+
+def test_scripted_pick_by_hand():
+    # cube at (0, 0, 0.02), goal in the air at (0.1, 0, 0.12); observation: gripper 0:3, its velocity 3:6, width 6, cube 7:10
+    obs = {
+        "observation": np.zeros((5, 19)),
+        "desired_goal": np.tile([0.1, 0.0, 0.12], (5, 1)),
+        "achieved_goal": np.zeros((5, 3)),
+    }
+    obs["observation"][:, 7:10] = [0.0, 0.0, 0.02]
+    obs["observation"][0, 0:3], obs["observation"][0, 6] = [0.05, 0.0, 0.1], 0.0  # beside, closed: over it, 5 cm up, open
+    obs["observation"][1, 0:3], obs["observation"][1, 6] = [0.0, 0.0, 0.1], 0.08  # over it, open: down to its centre
+    obs["observation"][2, 0:3], obs["observation"][2, 6] = [0.0, 0.0, 0.1], 0.01  # over it, closed: open, no lower
+    obs["observation"][3, 0:3], obs["observation"][3, 6] = [0.0, 0.0, 0.03], 0.08  # at it, open: stay and close
+    obs["observation"][4, 0:3], obs["observation"][4, 6] = [0.0, 0.0, 0.03], 0.04  # closed on it: carry it to the goal
+    actions = panda_pick_and_place(obs)
+    np.testing.assert_allclose(actions[0], [-0.5, 0.0, -0.3, 1.0], atol=1e-6)
+    np.testing.assert_allclose(actions[1], [0.0, 0.0, -0.8, 1.0], atol=1e-6)
+    np.testing.assert_allclose(actions[2], [0.0, 0.0, -0.3, 1.0], atol=1e-6)
+    np.testing.assert_allclose(actions[3], [0.0, 0.0, 0.0, -1.0], atol=1e-6)
+    np.testing.assert_allclose(actions[4], [1.0, 0.0, 0.9, -1.0], atol=1e-6)

@@ -7,7 +7,7 @@ from typing import Any
 import gymnasium as gym
 from stable_baselines3 import HerReplayBuffer
 
-from sb3_supervised.experiments.envs import make_panda_push
+from sb3_supervised.experiments.envs import make_panda_pick_and_place, make_panda_push
 
 
 @dataclass(frozen=True)
@@ -327,33 +327,42 @@ EXPERIMENTS: dict[str, Experiment] = {
 }
 
 
-def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
-    """PandaPush with HER: the scripted push, the package's default preset on TD3 and SAC, and both from scratch."""
-    push = "builtin:panda_push"
+def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_push", what: str = "push") -> dict[str, Method]:
+    """
+    A panda-gym task with HER: the scripted controller ``controller`` (``what`` names it: controller, pick), the package's default
+    preset on TD3 and SAC, the choice, the peers, and TD3 / SAC from scratch.
+    """
     methods = [
-        Method("supervisor", "scripted push alone", None, push),
+        Method("supervisor", f"scripted {what} alone", None, controller),
         Method("td3_her", "TD3 + HER (no supervisor)", "TD3"),
         Method("sac_her", "SAC + HER (no supervisor)", "SAC"),
         # the package default as a user gets it: its own schedule (k every 2 episodes), not the rows' slower one
-        _supervised("adaptive_td3", "default (adaptive) on TD3 + HER: scripted push", push, "adaptive", "SupervisedTD3"),
         _supervised(
-            "choice_td3", "choice (one action per state) on TD3 + HER: scripted push", push, "choice", "SupervisedTD3"
+            "adaptive_td3", f"default (adaptive) on TD3 + HER: scripted {what}", controller, "adaptive", "SupervisedTD3"
         ),
         _supervised(
-            "choice_td3_m2.0", "choice, base margin 2: scripted push", push, "choice", "SupervisedTD3", release_margin=2.0
+            "choice_td3", f"choice (one action per state) on TD3 + HER: scripted {what}", controller, "choice", "SupervisedTD3"
+        ),
+        _supervised(
+            "choice_td3_m2.0",
+            f"choice, base margin 2: scripted {what}",
+            controller,
+            "choice",
+            "SupervisedTD3",
+            release_margin=2.0,
         ),
         _supervised(
             "choice_td3_hold",
-            "choice, the push alone while the learner's episodes go worse",
-            push,
+            f"choice, the {what} alone while the learner's episodes go worse",
+            controller,
             "choice",
             "SupervisedTD3",
             check_learner=float("inf"),
         ),
         _supervised(
             "choice_td3_hold_m2.0",
-            "choice, base margin 2, the push alone while the learner's episodes go worse",
-            push,
+            f"choice, base margin 2, the {what} alone while the learner's episodes go worse",
+            controller,
             "choice",
             "SupervisedTD3",
             release_margin=2.0,
@@ -362,8 +371,8 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         # without the learner's record: at the supervisor's record's margin, and at fixed margins 1 and 2
         _supervised(
             "choice_td3_unchecked",
-            "choice without the learner's record: scripted push",
-            push,
+            f"choice without the learner's record: scripted {what}",
+            controller,
             "choice",
             "SupervisedTD3",
             check_learner=False,
@@ -371,8 +380,8 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         *(
             _supervised(
                 f"choice_td3_unchecked_m{m}",
-                f"choice without the learner's record, margin {m}: scripted push",
-                push,
+                f"choice without the learner's record, margin {m}: scripted {what}",
+                controller,
                 "choice",
                 "SupervisedTD3",
                 release_margin=m,
@@ -380,17 +389,21 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
             )
             for m in (1.0, 2.0)
         ),
-        Method("jsrl", "JSRL (TD3 + HER): scripted push as guide", "JSRLTD3", push),
-        Method("residual", "residual RL (TD3 + HER) on the scripted push", "ResidualTD3", push),
-        _supervised("safe_td3", "safe default on TD3 + HER: scripted push", push, "safe", "SupervisedTD3", **schedule),
-        _supervised("safe_sac", "safe default on SAC + HER: scripted push", push, "safe", "SupervisedSAC", **schedule),
-        _supervised("paper_td3", "paper on TD3 + HER: scripted push", push, algo="SupervisedTD3", **schedule),
+        Method("jsrl", f"JSRL (TD3 + HER): scripted {what} as guide", "JSRLTD3", controller),
+        Method("residual", f"residual RL (TD3 + HER) on the scripted {what}", "ResidualTD3", controller),
+        _supervised(
+            "safe_td3", f"safe default on TD3 + HER: scripted {what}", controller, "safe", "SupervisedTD3", **schedule
+        ),
+        _supervised(
+            "safe_sac", f"safe default on SAC + HER: scripted {what}", controller, "safe", "SupervisedSAC", **schedule
+        ),
+        _supervised("paper_td3", f"paper on TD3 + HER: scripted {what}", controller, algo="SupervisedTD3", **schedule),
         # demonstrations first: 50 logged pushes in the HER buffer, the actor cloned on them, then the schedule
         Method(
             "safe_td3_demo",
-            "safe default on TD3 + HER, 50 logged pushes cloned first: scripted push",
+            f"safe default on TD3 + HER, 50 logged {what} episodes cloned first: scripted {what}",
             "SupervisedTD3",
-            push,
+            controller,
             {"preset": "safe", **schedule},
             demonstrations=50,
             pretrain_steps=5_000,
@@ -398,8 +411,8 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
         # a failed push is no crash, so the failure gates never hold k here: hold it on the return instead
         _supervised(
             "safe_td3_target",
-            "safe default on TD3 + HER, k held while the 10-ep mean < -25: scripted push",
-            push,
+            f"safe default on TD3 + HER, k held while the 10-ep mean < -25: scripted {what}",
+            controller,
             "safe",
             "SupervisedTD3",
             k_target_return=-25.0,
@@ -413,6 +426,15 @@ def _panda_methods(schedule: dict[str, Any]) -> dict[str, Method]:
 # settings (gamma 0.95, HER "future" with 4 goals) with a 128 x 128 net instead of 512 x 512 x 512.
 # A success ends the episode with return -(steps before it), a miss returns -50: "landed" is success.
 _PANDA = _panda_methods(dict(k_decay=0.06, k_decay_every=8))
+_PANDA_HYPERPARAMS = dict(
+    gamma=0.95,
+    buffer_size=200_000,
+    learning_starts=1_000,
+    learning_rate=1e-3,
+    noise_std=0.1,
+    replay_buffer_class=HerReplayBuffer,
+    replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+)
 EXPERIMENTS["panda"] = Experiment(
     "panda",
     "PandaPush-v3",
@@ -420,20 +442,31 @@ EXPERIMENTS["panda"] = Experiment(
     -49.5,
     -30.0,
     "cost",
-    dict(
-        gamma=0.95,
-        buffer_size=200_000,
-        learning_starts=1_000,
-        learning_rate=1e-3,
-        noise_std=0.1,
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
-    ),
+    _PANDA_HYPERPARAMS,
     _PANDA,
     {"all": list(_PANDA), "her": list(_PANDA)},
     list(_PANDA),
     net=(128, 128),
     policy="MultiInputPolicy",
     make_env=make_panda_push,
+    goal=True,
+)
+# the second arm task (issue "the robot arm": a check that the method is not tuned to one push): the scripted pick,
+# the same settings, rows and budget
+_PICK = _panda_methods(dict(k_decay=0.06, k_decay_every=8), "builtin:panda_pick_and_place", "pick")
+EXPERIMENTS["panda_pick"] = Experiment(
+    "panda_pick",
+    "PandaPickAndPlace-v3",
+    600,
+    -49.5,
+    -30.0,
+    "cost",
+    _PANDA_HYPERPARAMS,
+    _PICK,
+    {"all": list(_PICK), "her": list(_PICK)},
+    list(_PICK),
+    net=(128, 128),
+    policy="MultiInputPolicy",
+    make_env=make_panda_pick_and_place,
     goal=True,
 )
