@@ -329,7 +329,7 @@ EXPERIMENTS: dict[str, Experiment] = {
 
 def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_push", what: str = "push") -> dict[str, Method]:
     """
-    A panda-gym task with HER: the scripted controller ``controller`` (``what`` names it: controller, pick), the package's default
+    A panda-gym task with HER: the scripted controller ``controller`` (``what`` names it: push, pick), the default
     preset on TD3 and SAC, the choice, the peers, and TD3 / SAC from scratch.
     """
     methods = [
