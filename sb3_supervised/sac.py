@@ -14,7 +14,7 @@ from stable_baselines3.sac import policies as sb3_policies
 from stable_baselines3.sac.policies import SACPolicy
 from torch.nn import functional as F
 
-from sb3_supervised.common.arbitration import target_min
+from sb3_supervised.common.arbitration import chosen_target, target_min
 from sb3_supervised.common.blend import blend, supervised_actor_loss
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.keywords import document_supervision
@@ -44,7 +44,9 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
     The executed action is ``clip(k mu_s(s) + (1 - k) a)`` with ``a`` SAC's sampled (squashed) action;
     the critic target blends the supervisor with the sampled next action and keeps SAC's entropy term
     (the blend only shifts the log-density by a constant); the actor loss is SAC's through the blend
-    plus ``lambda/2 ||mu_a(s) - mu_s(s)||^2`` on SAC's deterministic action ``mu_a``. Schedule,
+    plus ``lambda/2 ||mu_a(s) - mu_s(s)||^2`` on SAC's deterministic action ``mu_a``. Under ``choose_action``
+    (``preset="choice"``) the sampled action or the supervisor's acts per state, never a blend, and the target
+    takes the better of the learner's soft value and the supervisor's value at ``s'``. Schedule,
     pioneer (fitted on the deterministic action), presets, safety counting and save/load are the
     shared ones. With ``k=0, imitation_coef=0, use_pioneer=False`` it is exactly SB3's SAC.
 
@@ -226,11 +228,6 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             choose_action=choose_action,
             check_learner=check_learner,
         )
-        if self.choose_action:
-            raise ValueError(
-                "choose_action (preset='choice') is implemented for SupervisedTD3 and SupervisedDDPG: SAC's sampled "
-                "action has no single action to choose against the supervisor's. Use SupervisedTD3, or another preset"
-            )
         if _init_setup_model:
             self._setup_model()
 
@@ -271,14 +268,22 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
 
             with th.no_grad():
                 next_actions, next_log_prob = self.actor.action_log_prob(data.next_observations)  # type: ignore[operator]
-                next_weight: float | th.Tensor = k
-                if self.arbitration and 0 < k < 1:  # the target follows what acts: the per-state blend at s'
-                    next_supervisor = data.next_supervisor_actions  # type: ignore[union-attr]
-                    next_weight = self.state_weight(data.next_observations, next_supervisor, next_actions)[0][:, None]
-                next_combined = blend(next_weight, data.next_supervisor_actions, next_actions)  # type: ignore[union-attr]
-                # y = r + γ (1 - d) (min_i Q'_i(s', k μ_s(s') + (1 - k) a') - α log π(a'|s'))
-                next_q_values = target_min(self.critic_target, data.next_observations, next_combined, self.target_subset)
-                next_q_values = next_q_values - ent_coef * next_log_prob.reshape(-1, 1)
+                next_entropy = -ent_coef * next_log_prob.reshape(-1, 1)
+                next_supervisor = data.next_supervisor_actions  # type: ignore[union-attr]
+                chooses = self.arbitration and self.choose_action and 0 < k < 1
+                if chooses:  # IBRL: the better of the learner's soft value and the supervisor's value at s'
+                    next_q_values = chosen_target(
+                        self.critic_target, data.next_observations, next_actions, next_supervisor, 0.0, self.target_subset,
+                        learner_bonus=next_entropy,
+                    )  # fmt: skip
+                else:
+                    next_weight: float | th.Tensor = k
+                    if self.arbitration and 0 < k < 1:  # the target follows what acts: the per-state blend at s'
+                        next_weight = self.state_weight(data.next_observations, next_supervisor, next_actions)[0][:, None]
+                    next_combined = blend(next_weight, next_supervisor, next_actions)
+                    # y = r + γ (1 - d) (min_i Q'_i(s', k μ_s(s') + (1 - k) a') - α log π(a'|s'))
+                    next_q_values = target_min(self.critic_target, data.next_observations, next_combined, self.target_subset)
+                    next_q_values = next_q_values + next_entropy
                 target_q_values = data.rewards + (1 - data.dones) * discounts * next_q_values
 
             current_q_values = self.critic(data.observations, data.actions)
@@ -306,7 +311,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
                 data.observations,
                 actions_pi,
                 supervisor_action,
-                k,
+                0.0 if chooses else k,  # chosen, the learner's action is all of what it executes
                 imitation_coef,
                 policy_gradient=not burn_in,
                 normalize_q=self.normalize_q and k > 0,

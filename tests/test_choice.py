@@ -37,6 +37,10 @@ def test_the_chosen_target_by_hand():
     noise = th.full((3, 2), 0.2)  # the same smoothing noise on both actions, clipped to [-1, 1]
     noisy = chosen_target(FakeEnsemble(), th.as_tensor(OBS3), th.ones(3, 2), next_supervisor, noise, None)
     np.testing.assert_allclose(noisy.numpy(), [[0.9], [-1.4], [-0.7]], rtol=1e-6)
+    # SAC's entropy bonus counts on the learner's side only: state 1 goes to the learner, -1.8 + 1 > -1
+    bonus = th.tensor([[0.1], [1.0], [0.0]])
+    soft = chosen_target(FakeEnsemble(), th.as_tensor(OBS3), next_learner, next_supervisor, 0.0, None, learner_bonus=bonus)
+    np.testing.assert_allclose(soft.numpy(), [[0.91], [-0.8], [-0.5]], rtol=1e-6)
 
 
 def _choice_model(**kwargs):
@@ -93,6 +97,40 @@ def test_train_bootstraps_on_the_better_action_and_the_actor_on_its_own(algo, mo
     assert ks == [0.0]
 
 
+def test_sac_bootstraps_on_the_better_of_its_soft_value_and_the_supervisors(monkeypatch):
+    """
+    SAC's target under the choice is ``r + γ (1 - d) chosen_target(...)`` with ``-α log π(a'|s')`` of its sampled
+    next action as the learner's bonus; the actor's Q term is on its own sampled action (blend weight 0, not k).
+    """
+    from sb3_supervised import sac as sac_module
+
+    model = SupervisedSAC("MlpPolicy", FixedLengthEnv(length=50), supervisor=half_supervisor, k=0.5, k_decay=0.0, seed=0,
+                          ensemble_size=3, ent_coef=0.5, **{**CHOICE, "learning_starts": 10_000})  # fmt: skip
+    assert model.choose_action and model.pioneer is None
+    model.learn(20)
+    calls, log_probs, targets, ks = [], [], [], []
+
+    def fake_target(critic, next_obs, next_learner, next_supervisor, noise, subset, learner_bonus=0.0):
+        calls.append((next_learner, next_supervisor, learner_bonus))
+        return th.full((len(next_learner), 1), 2.0)
+
+    sample = model.actor.action_log_prob
+    monkeypatch.setattr(model.actor, "action_log_prob", lambda obs: log_probs.append(sample(obs)) or log_probs[-1])
+    loss = sac_module.F.mse_loss
+    monkeypatch.setattr(sac_module, "chosen_target", fake_target)
+    monkeypatch.setattr(sac_module.F, "mse_loss", lambda q, y: targets.append(y) or loss(q, y))
+    actor_loss = sac_module.supervised_actor_loss
+    monkeypatch.setattr(sac_module, "supervised_actor_loss", lambda *a, **kw: ks.append(a[4]) or actor_loss(*a, **kw))
+    model.train(gradient_steps=1, batch_size=16)
+    assert len(calls) == 1 and len(log_probs) == 2  # the sampled actions at s, then at s'
+    next_actions, next_log_prob = log_probs[1]
+    np.testing.assert_allclose(calls[0][0].numpy(), next_actions.numpy())
+    np.testing.assert_allclose(calls[0][1].numpy(), 0.5)  # μ_s(s') of the half supervisor, scaled
+    np.testing.assert_allclose(calls[0][2].numpy(), -0.5 * next_log_prob.reshape(-1, 1).numpy(), rtol=1e-6)
+    np.testing.assert_allclose(targets[0].numpy(), 1.0 + model.gamma * 2.0, rtol=1e-6)
+    assert ks == [0.0]
+
+
 def test_choice_has_no_pioneer_and_survives_save_and_load(tmp_path):
     model = SupervisedTD3("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", seed=0, **CHOICE)
     assert model.pioneer is None and model.arbitration and model.choose_action
@@ -102,11 +140,9 @@ def test_choice_has_no_pioneer_and_survives_save_and_load(tmp_path):
     assert loaded.choose_action and loaded.preset == "choice" and loaded.pioneer is None
 
 
-def test_a_choice_without_its_ensemble_or_on_sac_is_refused():
+def test_a_choice_without_its_ensemble_is_refused():
     with pytest.raises(ValueError, match="arbitration=True"):
         SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, choose_action=True, **TINY)
-    with pytest.raises(ValueError, match="SupervisedTD3"):
-        SupervisedSAC("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **CHOICE)
     # on one critic the preset's choice goes with the arbitration it needs (one global k, a warning says so)
     with pytest.warns(UserWarning, match="n_critics"):
         model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor,

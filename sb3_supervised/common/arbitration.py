@@ -102,15 +102,18 @@ def chosen_target(
     next_observations: th.Tensor | dict[str, th.Tensor],
     next_learner: th.Tensor,
     next_supervisor: th.Tensor,
-    noise: th.Tensor,
+    noise: th.Tensor | float,
     subset: int | None,
+    learner_bonus: th.Tensor | float = 0.0,
 ) -> th.Tensor:
     """
     IBRL's bootstrap under ``choose_action``: ``max(min_i Q'_i(s', μ_a'(s') + ε), min_i Q'_i(s', μ_s(s') + ε))``,
     ``(batch, 1)``: the value of the better of the two actions at ``s'``, so the critic keeps the worth of the
     supervisor's action where the young learner's is worse (the push is not unlearned while the learner is bad).
+    ``learner_bonus`` is added to the learner's side only: SAC's ``-α log π(a'|s')`` of its sampled ``a'`` (the
+    supervisor's action is deterministic, it has no entropy to count).
     """
-    learner_q = target_min(critic_target, next_observations, (next_learner + noise).clamp(-1, 1), subset)
+    learner_q = target_min(critic_target, next_observations, (next_learner + noise).clamp(-1, 1), subset) + learner_bonus
     supervisor_q = target_min(critic_target, next_observations, (next_supervisor + noise).clamp(-1, 1), subset)
     return th.max(learner_q, supervisor_q)
 

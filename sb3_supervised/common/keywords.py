@@ -133,7 +133,7 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         None,
         "under the arbitration, execute per state either the learner's action (where the ensemble is sure it is better, "
         "at the release's margin) or the supervisor's, never a blend; the critic target takes the better of the two (IBRL). "
-        "For controllers whose half action is no action (a push, a grasp); DDPG and TD3 only",
+        "For controllers whose half action is no action (a push, a grasp). On SAC the learner's action is its sampled one",
     ),
     "check_learner": Keyword(
         None,
