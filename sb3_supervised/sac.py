@@ -148,6 +148,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         learner_takes_states: bool | None = None,
         adaptive_trust: bool | None = None,
         choose_action: bool | None = None,
+        pace_choice: bool | None = None,
         check_learner: bool | float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -226,6 +227,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             learner_takes_states=learner_takes_states,
             adaptive_trust=adaptive_trust,
             choose_action=choose_action,
+            pace_choice=pace_choice,
             check_learner=check_learner,
         )
         if _init_setup_model:

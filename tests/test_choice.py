@@ -28,6 +28,23 @@ def test_the_choice_by_hand_ignores_k():
         assert state_weight(k, found, "learner", takes_states=True, trust=0.5, choose=True).tolist() == [0, 1, 1, 1]
 
 
+def test_the_paced_choice_hands_a_surely_better_state_over_with_the_blends_weight():
+    """
+    ``pace_choice``: where the learner is surely better it acts with probability ``1 - k max(trust, k)`` (k = 0.5,
+    trust 0.2: 0.75; trust 1: 0.5), never elsewhere; each draw is a whole action, 0 or 1, never a blend.
+    """
+    th.manual_seed(0)
+    n = 20_000
+    found = verdict(th.cat([th.full((n,), 2.0), th.full((n,), 0.5)]), th.ones(2 * n), margin=1.0)  # sure, then unsure
+    for trust, learner_share in ((0.2, 0.75), (1.0, 0.5)):
+        weight = state_weight(0.5, found, "learner", takes_states=True, trust=trust, choose=True, pace=True)
+        assert set(weight.unique().tolist()) <= {0.0, 1.0}
+        assert (1 - weight[:n]).mean().item() == pytest.approx(learner_share, abs=0.015)
+        assert weight[n:].eq(1.0).all()
+    unpaced = state_weight(0.5, found, "learner", takes_states=True, trust=1.0, choose=True)
+    assert unpaced[:n].eq(0.0).all() and unpaced[n:].eq(1.0).all()
+
+
 def test_the_chosen_target_by_hand():
     """``max(min_i Q'_i(s', μ_a'), min_i Q'_i(s', μ_s))`` with FakeEnsemble's ``Q_i = c_i a_0``, no noise."""
     next_learner, next_supervisor = th.tensor([[0.9, 0.0]] * 3), th.tensor([[0.5, 0.0]] * 3)
@@ -67,6 +84,18 @@ def test_one_of_the_two_acts_at_the_margin_the_supervisors_record_sets():
     _, executed = model._sample_action(learning_starts=0, n_envs=3)
     np.testing.assert_allclose(executed, [[0.9, 0.0], [0.9, 0.0], [0.5, 0.5]], atol=1e-6)
     assert model.supervision_state.close_steps()["supervisor_share"] == pytest.approx(1 / 3)
+
+
+def test_the_model_paces_its_choice_by_k_and_the_supervisors_record():
+    """k = 0.25, full trust: state 0 (surely better) is the learner's 75 % of the time, states 1 and 2 never."""
+    model = _choice_model(pace_choice=True)
+    assert model.pace_choice and not _choice_model().pace_choice  # off in the choice preset
+    th.manual_seed(0)
+    obs = th.as_tensor(np.repeat(OBS3, 4000, axis=0))
+    learner = th.as_tensor(np.repeat(LEARNER3, 4000, axis=0))
+    weight = model.state_weight(obs, th.full((12_000, 2), 0.5), learner)[0].reshape(3, 4000)
+    assert (1 - weight[0]).mean().item() == pytest.approx(0.75, abs=0.02)
+    assert weight[1:].eq(1.0).all()
 
 
 @pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3])

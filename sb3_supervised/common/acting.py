@@ -40,6 +40,7 @@ class ActingMixin(_MixedInto):
     learner_takes_states: bool
     adaptive_trust: bool
     choose_action: bool
+    pace_choice: bool
     check_learner: bool | float
     fallback_threshold: float | None
     _supervisor_cache: tuple[Any, np.ndarray] | None
@@ -192,7 +193,13 @@ class ActingMixin(_MixedInto):
         found = verdict(mean, disagreement, self.choice_margin if self.choose_action else self.arbitration_margin)
         trust = self.trust if self.adaptive_trust else 0.0
         weight = state_weight(
-            self.k if k is None else k, found, self.arbitration_default, self.learner_takes_states, trust, self.choose_action
+            self.k if k is None else k,
+            found,
+            self.arbitration_default,
+            self.learner_takes_states,
+            trust,
+            self.choose_action,
+            self.pace_choice,
         )
         return weight, found
 

@@ -55,11 +55,19 @@ def verdict(mean: th.Tensor, disagreement: th.Tensor, margin: float) -> Verdict:
 
 
 def state_weight(
-    k: float, verdict: Verdict, default: str = "learner", takes_states: bool = False, trust: float = 0.0, choose: bool = False
+    k: float,
+    verdict: Verdict,
+    default: str = "learner",
+    takes_states: bool = False,
+    trust: float = 0.0,
+    choose: bool = False,
+    pace: bool = False,
 ) -> th.Tensor:
     """
     ``w(s)``, the supervisor's weight per state, ``(batch,)``. With ``choose`` (``choose_action``), one of the two acts:
-    0 where the learner is surely better, 1 elsewhere, whatever ``k`` (IBRL's choice, under a lower confidence bound).
+    0 where the learner is surely better, 1 elsewhere, whatever ``k`` (IBRL's choice, under a lower confidence bound);
+    with ``pace`` (``pace_choice``) a surely better state is the learner's only with probability ``1 - w``, ``w`` the
+    weight the blend below gives it (``k · max(trust, k)``, or ``k``), drawn per state: the blend's pace, whole actions.
     Otherwise:
 
     - ``k · max(trust, k)`` where the learner is surely better and ``takes_states``: k is no cap there (with no
@@ -69,12 +77,16 @@ def state_weight(
       is not surely better;
     - 1 elsewhere (the supervisor acts).
     """
+    paced = k * max(trust, k) if takes_states else k
     if choose:
-        return (~verdict.learner_better).float()
+        taken = verdict.learner_better
+        if pace:
+            taken = taken & (th.rand(taken.shape, device=taken.device) >= paced)
+        return (~taken).float()
     may_act = verdict.learner_better if default == "supervisor" else ~verdict.supervisor_better
     weight = th.where(may_act, th.as_tensor(k, dtype=th.float32), th.ones(()))
     if takes_states:
-        weight = th.where(verdict.learner_better, th.as_tensor(k * max(trust, k), dtype=th.float32), weight)
+        weight = th.where(verdict.learner_better, th.as_tensor(paced, dtype=th.float32), weight)
     return weight.float()
 
 

@@ -135,6 +135,13 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "at the release's margin) or the supervisor's, never a blend; the critic target takes the better of the two (IBRL). "
         "For controllers whose half action is no action (a push, a grasp). On SAC the learner's action is its sampled one",
     ),
+    "pace_choice": Keyword(
+        None,
+        "under ``choose_action``, the learner takes a state where it is surely better only with probability "
+        "``1 - k max(trust, k)`` (the default's blend weight there), else the supervisor acts: k's schedule, held while "
+        "training fails more than the supervisor did, paces how early the critics' verdicts are believed, as in the "
+        "default; False: the learner takes every such state at once",
+    ),
     "check_learner": Keyword(
         None,
         "under ``choose_action``, while the last 20 episodes' returns fall significantly with the learner's share of the "
@@ -182,6 +189,7 @@ class SupervisionSettings:
     learner_takes_states: bool
     adaptive_trust: bool
     choose_action: bool
+    pace_choice: bool
     check_learner: bool | float
 
 

@@ -54,6 +54,7 @@ MECHANISMS = (
     "learner_takes_states",
     "adaptive_trust",
     "choose_action",
+    "pace_choice",
     "check_learner",
     "k_decay_every",
 )
@@ -80,6 +81,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "learner_takes_states": False,
         "adaptive_trust": False,
         "choose_action": False,
+        "pace_choice": False,
         "check_learner": False,
         "k_decay_every": 4,
     },
@@ -108,6 +110,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "learner_takes_states": False,
         "adaptive_trust": False,
         "choose_action": False,
+        "pace_choice": False,
         "check_learner": False,
         "k_decay_every": 4,
     },

@@ -115,6 +115,15 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         ),
         # one action per state instead of a blend (issue "the robot arm"), on the tasks of the default's table
         _supervised("choice_td3", f"choice, TD3: {quality} supervisor", good, preset="choice", algo="SupervisedTD3"),
+        # the choice at the default's pace: a surely better state is the learner's with probability 1 - k max(trust, k)
+        _supervised(
+            "paced_choice_td3",
+            f"paced choice, TD3: {quality} supervisor",
+            good,
+            preset="choice",
+            algo="SupervisedTD3",
+            pace_choice=True,
+        ),
         *_arbitrated(good, quality, schedule),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
@@ -199,6 +208,14 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             Method("adaptive_weak", "default (adaptive), DDPG: weak supervisor", "SupervisedDDPG", weak),
             Method("adaptive_td3_weak", "default (adaptive), TD3: weak supervisor", "SupervisedTD3", weak),
             _supervised("choice_td3_weak", "choice, TD3: weak supervisor", weak, preset="choice", algo="SupervisedTD3"),
+            _supervised(
+                "paced_choice_td3_weak",
+                "paced choice, TD3: weak supervisor",
+                weak,
+                preset="choice",
+                algo="SupervisedTD3",
+                pace_choice=True,
+            ),
             *_arbitrated(weak, "weak", schedule, suffix="_weak"),
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
             Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
@@ -342,6 +359,14 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
         ),
         _supervised(
             "choice_td3", f"choice (one action per state) on TD3 + HER: scripted {what}", controller, "choice", "SupervisedTD3"
+        ),
+        _supervised(
+            "paced_choice_td3",
+            f"paced choice on TD3 + HER: scripted {what}",
+            controller,
+            "choice",
+            "SupervisedTD3",
+            pace_choice=True,
         ),
         _supervised(
             "choice_td3_m2.0",
