@@ -40,6 +40,18 @@ PANDA_NOTE = (
     "alone: 20 episodes at k = 0 after training (residual RL: the push plus its correction)."
 )
 
+PICK_NOTE = (
+    "Every row ran at defe096 (the pick alone: 3 seeds; the learners: seed 0). The learner alone: 20 episodes at "
+    "k = 0 after training."
+)
+
+
+CHOICE_NOTE = (
+    "The choice rows ran at 7daffbe (seeds 0 and 1 of the good heuristic, seed 0 of the weak one; the other seeds "
+    "were stopped unfinished for the paced rows), the paced choice at 0d886cc. The default's rows are the default "
+    "report's."
+)
+
 
 REPORTS = [
     # the default (issue "one default for every supervisor"), 3 seeds each
@@ -149,6 +161,30 @@ REPORTS = [
             "choice_td3_unchecked_m2.0",
         ],
         note=PANDA_NOTE,
+    ),
+    # the second arm task (issue "the robot arm"): the scripted pick, the push's rows
+    Report(
+        "panda_pick",
+        "handover",
+        ["supervisor", "adaptive_td3", "choice_td3", "choice_td3_hold_m2.0"],
+        note=PICK_NOTE,
+    ),
+    # the choice on the default's table (issue "one default for every supervisor"): is it the default?
+    Report(
+        "lunar",
+        "choice",
+        [
+            "supervisor",
+            "adaptive_td3",
+            "choice_td3",
+            "paced_choice_td3",
+            "weak_supervisor",
+            "adaptive_td3_weak",
+            "choice_td3_weak",
+            "paced_choice_td3_weak",
+        ],
+        compact=True,
+        note=CHOICE_NOTE,
     ),
     Report(
         "panda",
