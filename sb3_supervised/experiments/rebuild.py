@@ -41,8 +41,8 @@ PANDA_NOTE = (
 )
 
 PICK_NOTE = (
-    "Every row ran at defe096 (the pick alone: 3 seeds; the learners: seed 0). The learner alone: 20 episodes at "
-    "k = 0 after training."
+    "Every row ran at defe096 (the pick alone and the choice with margin 2 and the hold: 3 seeds; the default and the "
+    "choice: seed 0). The learner alone: 20 episodes at k = 0 after training."
 )
 
 
