@@ -450,7 +450,6 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
 # A robot arm with goal-conditioned Dict observations (issue: every SB3 workflow). The zoo's Panda
 # settings (gamma 0.95, HER "future" with 4 goals) with a 128 x 128 net instead of 512 x 512 x 512.
 # A success ends the episode with return -(steps before it), a miss returns -50: "landed" is success.
-_PANDA = _panda_methods(dict(k_decay=0.06, k_decay_every=8))
 _PANDA_HYPERPARAMS = dict(
     gamma=0.95,
     buffer_size=200_000,
@@ -460,38 +459,33 @@ _PANDA_HYPERPARAMS = dict(
     replay_buffer_class=HerReplayBuffer,
     replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
 )
-EXPERIMENTS["panda"] = Experiment(
-    "panda",
-    "PandaPush-v3",
-    600,
-    -49.5,
-    -30.0,
-    "cost",
-    _PANDA_HYPERPARAMS,
-    _PANDA,
-    {"all": list(_PANDA), "her": list(_PANDA)},
-    list(_PANDA),
-    net=(128, 128),
-    policy="MultiInputPolicy",
-    make_env=make_panda_push,
-    goal=True,
-)
+
+
+def _arm(name: str, env_id: str, make_env: Callable[[], gym.Env], controller: str, what: str) -> Experiment:
+    """A panda-gym task: 600 episodes, success ends an episode (return above -49.5), a cube off the table is a failure."""
+    methods = _panda_methods(dict(k_decay=0.06, k_decay_every=8), controller, what)
+    everything = list(methods)
+    return Experiment(
+        name,
+        env_id,
+        600,
+        -49.5,
+        -30.0,
+        "cost",
+        _PANDA_HYPERPARAMS,
+        methods,
+        {"all": everything, "her": everything},
+        everything,
+        net=(128, 128),
+        policy="MultiInputPolicy",
+        make_env=make_env,
+        goal=True,
+    )
+
+
+EXPERIMENTS["panda"] = _arm("panda", "PandaPush-v3", make_panda_push, "builtin:panda_push", "push")
 # the second arm task (issue "the robot arm": a check that the method is not tuned to one push): the scripted pick,
 # the same settings, rows and budget
-_PICK = _panda_methods(dict(k_decay=0.06, k_decay_every=8), "builtin:panda_pick_and_place", "pick")
-EXPERIMENTS["panda_pick"] = Experiment(
-    "panda_pick",
-    "PandaPickAndPlace-v3",
-    600,
-    -49.5,
-    -30.0,
-    "cost",
-    _PANDA_HYPERPARAMS,
-    _PICK,
-    {"all": list(_PICK), "her": list(_PICK)},
-    list(_PICK),
-    net=(128, 128),
-    policy="MultiInputPolicy",
-    make_env=make_panda_pick_and_place,
-    goal=True,
+EXPERIMENTS["panda_pick"] = _arm(
+    "panda_pick", "PandaPickAndPlace-v3", make_panda_pick_and_place, "builtin:panda_pick_and_place", "pick"
 )
