@@ -48,8 +48,8 @@ PICK_NOTE = (
 
 CHOICE_NOTE = (
     "The choice rows ran at 7daffbe (seeds 0 and 1 of the good heuristic, seed 0 of the weak one; the other seeds "
-    "were stopped unfinished for the paced rows), the paced choice at 0d886cc. The default's rows are the default "
-    "report's."
+    "were stopped unfinished for the paced rows), the paced choice at 0d886cc (the weak heuristic's seeds 1 and 2 "
+    "were stopped unfinished). The default's rows are the default report's."
 )
 
 
