@@ -187,6 +187,13 @@ REPORTS = [
         note=CHOICE_NOTE,
     ),
     Report(
+        "lunar_check",
+        "choice",
+        ["supervisor", "adaptive_td3", "paced_choice_td3", "jsrl", "residual"],
+        compact=True,
+        note="The paced choice ran at 0d886cc, seed 0 only; the other rows are the default report's.",
+    ),
+    Report(
         "panda",
         "results",
         ["supervisor", "td3_her", "sac_her", "safe_td3", "safe_sac", "paper_td3", "safe_td3_target", "safe_td3_demo"],
