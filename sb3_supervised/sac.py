@@ -272,7 +272,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
                 next_actions, next_log_prob = self.actor.action_log_prob(data.next_observations)  # type: ignore[operator]
                 next_entropy = -ent_coef * next_log_prob.reshape(-1, 1)
                 next_supervisor = data.next_supervisor_actions  # type: ignore[union-attr]
-                chooses = self.arbitration and self.choose_action and 0 < k < 1
+                chooses = self.chooses(k)
                 if chooses:  # IBRL: the better of the learner's soft value and the supervisor's value at s'
                     next_q_values = chosen_target(
                         self.critic_target, data.next_observations, next_actions, next_supervisor, 0.0, self.target_subset,

@@ -60,6 +60,10 @@ class ActingMixin(_MixedInto):
             return self.release_margin
         return 2.0 * self.trust - 1.0 if self.adaptive_trust else self.arbitration_margin
 
+    def chooses(self, k: float) -> bool:
+        """Whether one of the two actions acts per state at this ``k`` (``choose_action``; at k = 0 or 1 one acts anyway)."""
+        return self.arbitration and self.choose_action and 0 < k < 1
+
     @property
     def choice_margin(self) -> float:
         """

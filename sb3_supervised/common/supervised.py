@@ -231,7 +231,7 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
                 noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
                 next_learner = self.actor_target(data.next_observations)
                 next_supervisor = data.next_supervisor_actions  # type: ignore[union-attr]
-                chooses = self.arbitration and self.choose_action and 0 < k < 1
+                chooses = self.chooses(k)
                 if chooses:  # IBRL: the better of the two actions at s'
                     next_q_values = chosen_target(
                         self.critic_target, data.next_observations, next_learner, next_supervisor, noise, self.target_subset
