@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
+from sb3_supervised import CombinedPolicy, SupervisedDDPG, SupervisedSAC, SupervisedTD3
 from sb3_supervised.common import supervised as supervised_module
 from sb3_supervised.common.arbitration import chosen_target, state_weight, verdict
 from sb3_supervised.common.readiness import MARGIN_RAISE, READINESS_WINDOW, LearnerRecord, share_slope
@@ -43,6 +43,18 @@ def test_the_paced_choice_hands_a_surely_better_state_over_with_the_blends_weigh
         assert weight[n:].eq(1.0).all()
     unpaced = state_weight(0.5, found, "learner", takes_states=True, trust=1.0, choose=True)
     assert unpaced[:n].eq(0.0).all() and unpaced[n:].eq(1.0).all()
+
+
+def test_the_deterministic_paced_choice_hands_a_state_over_where_its_chance_is_at_least_a_half():
+    """
+    ``deterministic`` (a deployed policy): no draw; the surely better state is the learner's where ``1 - k max(trust, k)
+    >= ½`` (k = 0.5, trust 0.2: 0.75, the learner's; k = 0.8, trust 1: 0.2, the supervisor's), unsure ones never.
+    """
+    found = verdict(th.tensor([2.0, 2.0, 0.5]), th.ones(3), margin=1.0)
+    kwargs = {"takes_states": True, "choose": True, "pace": True, "deterministic": True}
+    for _ in range(20):  # the same answer every call
+        assert state_weight(0.5, found, "learner", trust=0.2, **kwargs).tolist() == [0.0, 0.0, 1.0]
+        assert state_weight(0.8, found, "learner", trust=1.0, **kwargs).tolist() == [1.0, 1.0, 1.0]
 
 
 def test_the_chosen_target_by_hand():
@@ -96,6 +108,26 @@ def test_the_model_paces_its_choice_by_k_and_the_supervisors_record():
     weight = model.state_weight(obs, th.full((12_000, 2), 0.5), learner)[0].reshape(3, 4000)
     assert (1 - weight[0]).mean().item() == pytest.approx(0.75, abs=0.02)
     assert weight[1:].eq(1.0).all()
+
+
+def test_a_deployed_paced_choice_predicts_the_same_action_every_time():
+    """
+    CombinedPolicy.predict(deterministic=True) under ``pace_choice`` at k = 0.25, full trust (the learner's chance at
+    state 0 is 0.75): state 0 gets the learner's action every call, states 1 and 2 the supervisor's;
+    ``deterministic=False`` draws, as training does, and gives state 0 to the supervisor in some calls.
+    """
+    model = _choice_model(pace_choice=True)
+    model.predict = lambda o, deterministic=False: (model.policy.unscale_action(np.repeat(LEARNER3, len(o) // 3, 0)), None)
+    policy = CombinedPolicy(model)
+    supervisor = model.policy.unscale_action(np.full((3, 2), 0.5, dtype=np.float32))
+    learner = model.policy.unscale_action(LEARNER3)
+    for _ in range(20):
+        action, _ = policy.predict(OBS3, deterministic=True)
+        np.testing.assert_allclose(action, [learner[0], supervisor[1], supervisor[2]], atol=1e-5)
+    th.manual_seed(0)
+    drawn = np.stack([policy.predict(OBS3, deterministic=False)[0][0] for _ in range(200)])
+    to_supervisor = np.isclose(drawn, supervisor[0], atol=1e-5).all(axis=1).mean()
+    assert 0.1 < to_supervisor < 0.4  # 0.25 expected
 
 
 @pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3])

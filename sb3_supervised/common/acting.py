@@ -135,12 +135,17 @@ class ActingMixin(_MixedInto):
         return self.policy.unscale_action(scaled_action), scaled_action
 
     def combine(
-        self, obs: Observations, supervisor_action: np.ndarray, learner_action: np.ndarray, k: float | None = None
+        self,
+        obs: Observations,
+        supervisor_action: np.ndarray,
+        learner_action: np.ndarray,
+        k: float | None = None,
+        deterministic: bool = False,
     ) -> tuple[np.ndarray, np.ndarray, Verdict | None]:
         """
         The noise-free combined action ``mu_c(s) = w(s) mu_s(s) + (1 - w(s)) mu_a(s)`` on a batch of (normalised)
         observations, scaled actions: ``w = k``, or per state under the arbitration. What acts in training and
-        what :class:`~sb3_supervised.CombinedPolicy` predicts.
+        what :class:`~sb3_supervised.CombinedPolicy` predicts (``deterministic``: no draw under ``pace_choice``).
 
         :return: ``(mu_c, w per state (n,), the ensemble's verdict per state, or None without the arbitration)``
         """
@@ -153,6 +158,7 @@ class ActingMixin(_MixedInto):
             th.as_tensor(supervisor_action, dtype=th.float32, device=self.device),
             th.as_tensor(learner_action, dtype=th.float32, device=self.device),  # float64 for a float64 action space
             k,
+            deterministic,
         )
         weight_np = weight.cpu().numpy()
         combined = blend(weight_np.reshape(n, *[1] * (learner_action.ndim - 1)), supervisor_action, learner_action)
@@ -190,6 +196,7 @@ class ActingMixin(_MixedInto):
         supervisor_action: th.Tensor,
         learner_action: th.Tensor,
         k: float | None = None,
+        deterministic: bool = False,
     ) -> tuple[th.Tensor, Verdict]:
         """``w(s)`` per state (:func:`~sb3_supervised.common.arbitration.state_weight`) and the ensemble's verdict."""
         mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
@@ -204,6 +211,7 @@ class ActingMixin(_MixedInto):
             trust,
             self.choose_action,
             self.pace_choice,
+            deterministic,
         )
         return weight, found
 

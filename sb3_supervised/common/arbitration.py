@@ -62,13 +62,15 @@ def state_weight(
     trust: float = 0.0,
     choose: bool = False,
     pace: bool = False,
+    deterministic: bool = False,
 ) -> th.Tensor:
     """
     ``w(s)``, the supervisor's weight per state, ``(batch,)``. With ``choose`` (``choose_action``), one of the two acts:
     0 where the learner is surely better, 1 elsewhere, whatever ``k`` (IBRL's choice, under a lower confidence bound);
     with ``pace`` (``pace_choice``) a surely better state is the learner's only with probability ``1 - w``, ``w`` the
-    weight the blend below gives it (``k · max(trust, k)``, or ``k``), drawn per state: the blend's pace, whole actions.
-    Otherwise:
+    weight the blend below gives it (``k · max(trust, k)``, or ``k``), drawn per state: the blend's pace, whole actions;
+    ``deterministic`` (a deployed :class:`~sb3_supervised.CombinedPolicy`) draws nothing and hands it over where that
+    probability is at least ½, so the same state always gets the same actor. Otherwise:
 
     - ``k · max(trust, k)`` where the learner is surely better and ``takes_states``: k is no cap there (with no
       trust left in the supervisor, ``k²``: ``trust`` of :mod:`~sb3_supervised.common.trust`), while k, the schedule's
@@ -80,7 +82,9 @@ def state_weight(
     paced = k * max(trust, k) if takes_states else k
     if choose:
         taken = verdict.learner_better
-        if pace:
+        if pace and deterministic:
+            taken = taken & (paced <= 0.5)
+        elif pace:
             taken = taken & (th.rand(taken.shape, device=taken.device) >= paced)
         return (~taken).float()
     may_act = verdict.learner_better if default == "supervisor" else ~verdict.supervisor_better

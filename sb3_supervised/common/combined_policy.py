@@ -15,6 +15,10 @@ class CombinedPolicy:
 
     :param model: a SupervisedDDPG / SupervisedTD3
     :param k: combination factor to evaluate at (default: the model's current ``k``)
+
+    ``predict(deterministic=True)`` is the learner's mean action in the blend and, under ``pace_choice``, hands a
+    surely better state to the learner where its chance in training is at least ½, with no draw;
+    ``deterministic=False`` draws who acts as training does.
     """
 
     def __init__(self, model: Any, k: float | None = None):
@@ -47,7 +51,8 @@ class CombinedPolicy:
         raw = vec_normalize.unnormalize_obs(batch) if vec_normalize is not None else batch
         learner, _ = model.predict(batch, deterministic=True)
         supervisor_action = model.supervise(raw)
-        combined = model.combine(batch, supervisor_action, model.policy.scale_action(learner), k=k)[0]
+        learner_action = model.policy.scale_action(learner)
+        combined = model.combine(batch, supervisor_action, learner_action, k=k, deterministic=deterministic)[0]
         shielded, _ = model.shield(combined, supervisor_action, k=k)
         if model.fallback_threshold is not None and k > 0:
             shielded = np.clip(shielded, -1, 1)
