@@ -107,7 +107,7 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
         learner_takes_states: bool | None = None,
         adaptive_trust: bool | None = None,
         choose_action: bool | None = None,
-        pace_choice: bool | None = None,
+        pace_choice: bool | str | None = None,
         check_learner: bool | float | None = None,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,

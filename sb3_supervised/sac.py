@@ -148,7 +148,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         learner_takes_states: bool | None = None,
         adaptive_trust: bool | None = None,
         choose_action: bool | None = None,
-        pace_choice: bool | None = None,
+        pace_choice: bool | str | None = None,
         check_learner: bool | float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,

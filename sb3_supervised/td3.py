@@ -138,7 +138,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         learner_takes_states: bool | None = None,
         adaptive_trust: bool | None = None,
         choose_action: bool | None = None,
-        pace_choice: bool | None = None,
+        pace_choice: bool | str | None = None,
         check_learner: bool | float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,

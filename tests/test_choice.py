@@ -45,6 +45,26 @@ def test_the_paced_choice_hands_a_surely_better_state_over_with_the_blends_weigh
     assert unpaced[:n].eq(0.0).all() and unpaced[n:].eq(1.0).all()
 
 
+def test_the_blend_paced_choice_draws_every_state_with_the_blends_weight():
+    """
+    ``pace_choice="blend"`` (k = 0.5, trust 0.2, default "learner"): the learner's chance is 0.75 where it is surely
+    better (1 - k max(trust, k)), 0.5 where the ensemble is unsure (1 - k), 0 where it is surely worse; whole actions.
+    Deterministic: the learner where its chance is at least ½.
+    """
+    th.manual_seed(0)
+    n = 20_000
+    found = verdict(th.cat([th.full((n,), 2.0), th.full((n,), 0.5), th.full((n,), -2.0)]), th.ones(3 * n), margin=1.0)
+    weight = state_weight(0.5, found, "learner", takes_states=True, trust=0.2, choose=True, pace="blend")
+    assert set(weight.unique().tolist()) == {0.0, 1.0}
+    shares = (1 - weight).reshape(3, n).mean(dim=1).tolist()
+    assert shares == pytest.approx([0.75, 0.5, 0.0], abs=0.015)
+    fixed = state_weight(0.5, found, "learner", takes_states=True, trust=0.2, choose=True, pace="blend", deterministic=True)
+    assert fixed.reshape(3, n)[:, 0].tolist() == [0.0, 0.0, 1.0]
+    for wrong in ("yes", 0.5):
+        with pytest.raises(ValueError, match="pace_choice must be"):
+            _choice_model(pace_choice=wrong)
+
+
 def test_the_deterministic_paced_choice_hands_a_state_over_where_its_chance_is_at_least_a_half():
     """
     ``deterministic`` (a deployed policy): no draw; the surely better state is the learner's where ``1 - k max(trust, k)

@@ -40,7 +40,7 @@ class ActingMixin(_MixedInto):
     learner_takes_states: bool
     adaptive_trust: bool
     choose_action: bool
-    pace_choice: bool
+    pace_choice: bool | str
     check_learner: bool | float
     fallback_threshold: float | None
     _supervisor_cache: tuple[Any, np.ndarray] | None

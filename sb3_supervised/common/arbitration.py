@@ -61,16 +61,11 @@ def state_weight(
     takes_states: bool = False,
     trust: float = 0.0,
     choose: bool = False,
-    pace: bool = False,
+    pace: bool | str = False,
     deterministic: bool = False,
 ) -> th.Tensor:
     """
-    ``w(s)``, the supervisor's weight per state, ``(batch,)``. With ``choose`` (``choose_action``), one of the two acts:
-    0 where the learner is surely better, 1 elsewhere, whatever ``k`` (IBRL's choice, under a lower confidence bound);
-    with ``pace`` (``pace_choice``) a surely better state is the learner's only with probability ``1 - w``, ``w`` the
-    weight the blend below gives it (``k · max(trust, k)``, or ``k``), drawn per state: the blend's pace, whole actions;
-    ``deterministic`` (a deployed :class:`~sb3_supervised.CombinedPolicy`) draws nothing and hands it over where that
-    probability is at least ½, so the same state always gets the same actor. Otherwise:
+    ``w(s)``, the supervisor's weight per state, ``(batch,)``. Without ``choose``, the blend's weight:
 
     - ``k · max(trust, k)`` where the learner is surely better and ``takes_states``: k is no cap there (with no
       trust left in the supervisor, ``k²``: ``trust`` of :mod:`~sb3_supervised.common.trust`), while k, the schedule's
@@ -78,20 +73,30 @@ def state_weight(
     - ``k`` where the learner may act: surely better, or, with ``default="learner"``, anywhere the supervisor
       is not surely better;
     - 1 elsewhere (the supervisor acts).
+
+    With ``choose`` (``choose_action``) one of the two acts, 0 or 1, never a blend. Unpaced: 0 where the learner is
+    surely better, 1 elsewhere, whatever ``k`` (IBRL's choice, under a lower confidence bound). ``pace`` (``pace_choice``)
+    draws the whole action per state with the blend's weight as the supervisor's chance: ``True`` / ``"sure"`` only where
+    the learner is surely better (the unsure states stay the supervisor's), ``"blend"`` in every state (the unsure ones
+    are the learner's with chance ``1 - k`` under ``default="learner"``). ``deterministic`` (a deployed
+    :class:`~sb3_supervised.CombinedPolicy`) draws nothing and gives the learner the states where its chance is at least ½.
     """
     paced = k * max(trust, k) if takes_states else k
-    if choose:
-        taken = verdict.learner_better
-        if pace and deterministic:
-            taken = taken & (paced <= 0.5)
-        elif pace:
-            taken = taken & (th.rand(taken.shape, device=taken.device) >= paced)
-        return (~taken).float()
     may_act = verdict.learner_better if default == "supervisor" else ~verdict.supervisor_better
     weight = th.where(may_act, th.as_tensor(k, dtype=th.float32), th.ones(()))
     if takes_states:
         weight = th.where(verdict.learner_better, th.as_tensor(paced, dtype=th.float32), weight)
-    return weight.float()
+    if not choose:
+        return weight.float()
+    if not pace:
+        return (~verdict.learner_better).float()
+    if pace == "blend":
+        chance = weight  # the supervisor's chance to act, per state
+    else:
+        chance = th.where(verdict.learner_better, th.as_tensor(paced, dtype=th.float32), th.ones(()))
+    if deterministic:
+        return (chance > 0.5).float()
+    return (th.rand(chance.shape, device=chance.device) < chance).float()
 
 
 def ensemble_q(critic: th.nn.Module, observations: th.Tensor | dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:

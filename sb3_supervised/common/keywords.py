@@ -140,7 +140,9 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "under ``choose_action``, the learner takes a state where it is surely better only with probability "
         "``1 - k max(trust, k)`` (the default's blend weight there), else the supervisor acts: k's schedule, held while "
         "training fails more than the supervisor did, paces how early the critics' verdicts are believed, as in the "
-        "default; False: the learner takes every such state at once",
+        "default; ``\"blend\"``: every state is drawn so, with the default's blend weight as the supervisor's chance (the "
+        "unsure states too, the learner's with chance ``1 - k``): the default's blend, executed as whole actions; False: the "
+        "learner takes every surely better state at once and no other",
     ),
     "check_learner": Keyword(
         None,
@@ -189,7 +191,7 @@ class SupervisionSettings:
     learner_takes_states: bool
     adaptive_trust: bool
     choose_action: bool
-    pace_choice: bool
+    pace_choice: bool | str
     check_learner: bool | float
 
 
@@ -227,6 +229,8 @@ def check_supervision_values(values: dict[str, Any]) -> None:
             "choose_action=True chooses per state by the arbitration's ensemble of critics: pass arbitration=True too, "
             "or preset='choice'"
         )
+    if values["pace_choice"] not in (True, False, "sure", "blend"):
+        raise ValueError(f"pace_choice must be True (or 'sure'), 'blend' or False, got {values['pace_choice']!r}")
     raise_by = values["check_learner"]
     if not (isinstance(raise_by, (bool, int, float)) and float(raise_by) >= 0):
         raise ValueError(f"check_learner must be True, False or a float >= 0 (inf allowed), got {raise_by!r}")

@@ -124,6 +124,15 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             algo="SupervisedTD3",
             pace_choice=True,
         ),
+        # the default's blend weight as each state's chance, unsure states too: the default as whole actions
+        _supervised(
+            "blend_choice_td3",
+            f"blend-paced choice, TD3: {quality} supervisor",
+            good,
+            preset="choice",
+            algo="SupervisedTD3",
+            pace_choice="blend",
+        ),
         *_arbitrated(good, quality, schedule),
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
@@ -215,6 +224,14 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
                 preset="choice",
                 algo="SupervisedTD3",
                 pace_choice=True,
+            ),
+            _supervised(
+                "blend_choice_td3_weak",
+                "blend-paced choice, TD3: weak supervisor",
+                weak,
+                preset="choice",
+                algo="SupervisedTD3",
+                pace_choice="blend",
             ),
             *_arbitrated(weak, "weak", schedule, suffix="_weak"),
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
@@ -367,6 +384,14 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
             "choice",
             "SupervisedTD3",
             pace_choice=True,
+        ),
+        _supervised(
+            "blend_choice_td3",
+            f"blend-paced choice on TD3 + HER: scripted {what}",
+            controller,
+            "choice",
+            "SupervisedTD3",
+            pace_choice="blend",
         ),
         _supervised(
             "choice_td3_m2.0",
