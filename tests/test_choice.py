@@ -257,6 +257,30 @@ def test_the_learner_is_found_worse_only_on_significant_evidence():
     assert len(record.shares) == READINESS_WINDOW and not record.learner_worse  # the window forgets
 
 
+def test_a_held_learner_under_the_blend_pace_gives_the_unsure_states_back():
+    """
+    ``pace_choice="blend"``, k = 0.25, full trust: the learner's chance is 0.75 at state 0 (surely better) and at
+    state 1 (unsure), 0 at state 2. While its episodes go worse (``check_learner``), state 1 is the supervisor's, as under
+    the choice: the raised margin makes states unsure, and unsure states must not go to a learner held back.
+    """
+    model = _choice_model(pace_choice="blend")
+    obs = th.as_tensor(np.repeat(OBS3, 4000, axis=0))
+    supervisor, learner = th.full((12_000, 2), 0.5), th.as_tensor(np.repeat(LEARNER3, 4000, axis=0))
+
+    def learner_shares() -> list[float]:
+        weight = model.state_weight(obs, supervisor, learner)[0].reshape(3, 4000)
+        return (1 - weight).mean(dim=1).tolist()
+
+    th.manual_seed(0)
+    assert learner_shares() == pytest.approx([0.75, 0.75, 0.0], abs=0.03)
+    for share, ret in [(0.2, -18.0), (0.9, -11.0), (0.3, -17.0), (0.8, -12.0), (0.25, -18.5), (0.85, -10.5)]:
+        model.supervision_state.learner_record.record_episode(share, ret)
+    assert model.learner_held
+    assert learner_shares() == pytest.approx([0.75, 0.0, 0.0], abs=0.03)
+    model.check_learner = math.inf  # the supervisor alone meanwhile
+    assert learner_shares() == [0.0, 0.0, 0.0]
+
+
 def test_a_learner_found_worse_gives_the_states_back():
     """State 1 (mean D 0.2, std 0.82) goes to the learner at margin -1 (no trust) but not at -1 + MARGIN_RAISE = 1."""
     model = _choice_model()

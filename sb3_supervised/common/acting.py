@@ -71,9 +71,16 @@ class ActingMixin(_MixedInto):
         ``MARGIN_RAISE``; ``inf``: no state for the learner) while the episodes the learner led more of returned
         significantly less (:mod:`sb3_supervised.common.readiness`).
         """
-        raise_by = MARGIN_RAISE if self.check_learner is True else float(self.check_learner)
-        worse = raise_by > 0 and self.supervision_state.learner_record.learner_worse
-        return self.release_threshold + (raise_by if worse else 0.0)
+        return self.release_threshold + (self._margin_raise if self.learner_held else 0.0)
+
+    @property
+    def _margin_raise(self) -> float:
+        return MARGIN_RAISE if self.check_learner is True else float(self.check_learner)
+
+    @property
+    def learner_held(self) -> bool:
+        """Whether ``check_learner`` holds the learner back now: its episodes returned significantly less."""
+        return self._margin_raise > 0 and self.supervision_state.learner_record.learner_worse
 
     def supervise(self, raw_obs: np.ndarray) -> np.ndarray:
         """Scaled, clipped ``mu_s`` on a batch of raw observations; zeros when there is no supervisor (k = 0 only)."""
@@ -203,6 +210,9 @@ class ActingMixin(_MixedInto):
         # the choice hands a state to the learner where its imitation is released: one rule for who acts and who imitates
         found = verdict(mean, disagreement, self.choice_margin if self.choose_action else self.arbitration_margin)
         trust = self.trust if self.adaptive_trust else 0.0
+        # held back, the blend-paced choice keeps the unsure states for the supervisor, as the choice does: else the
+        # raised margin would make more states unsure, and hand them to the learner
+        pace = "sure" if self.pace_choice == "blend" and self.learner_held else self.pace_choice
         weight = state_weight(
             self.k if k is None else k,
             found,
@@ -210,7 +220,7 @@ class ActingMixin(_MixedInto):
             self.learner_takes_states,
             trust,
             self.choose_action,
-            self.pace_choice,
+            pace,
             deterministic,
         )
         return weight, found
