@@ -141,7 +141,8 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "``1 - k max(trust, k)`` (the default's blend weight there), else the supervisor acts: k's schedule, held while "
         "training fails more than the supervisor did, paces how early the critics' verdicts are believed, as in the "
         "default; ``\"blend\"``: every state is drawn so, with the default's blend weight as the supervisor's chance (the "
-        "unsure states too, the learner's with chance ``1 - k``): the default's blend, executed as whole actions; False: the "
+        "unsure states too, the learner's with chance ``1 - k``, but the supervisor's while ``check_learner`` holds the "
+        "learner back): the default's blend, executed as whole actions; False: the "
         "learner takes every surely better state at once and no other",
     ),
     "check_learner": Keyword(
