@@ -42,7 +42,7 @@ PANDA_NOTE = (
 
 PICK_NOTE = (
     "Every row ran at defe096 (the pick alone and the choice with margin 2 and the hold: 3 seeds; the default and the "
-    "choice: seed 0). The learner alone: 20 episodes at k = 0 after training."
+    "choice: seed 0) but the blend-paced choice (c62a1df, seed 0). The learner alone: 20 episodes at k = 0 after training."
 )
 
 
@@ -166,7 +166,7 @@ REPORTS = [
     Report(
         "panda_pick",
         "handover",
-        ["supervisor", "adaptive_td3", "choice_td3", "choice_td3_hold_m2.0"],
+        ["supervisor", "adaptive_td3", "choice_td3", "choice_td3_hold_m2.0", "blend_choice_td3"],
         note=PICK_NOTE,
     ),
     # the choice on the default's table (issue "one default for every supervisor"): is it the default?
