@@ -48,8 +48,8 @@ PICK_NOTE = (
 
 CHOICE_NOTE = (
     "The choice rows ran at 7daffbe (seeds 0 and 1 of the good heuristic, seed 0 of the weak one; the other seeds "
-    "were stopped unfinished for the paced rows), the paced choice at 0d886cc (the weak heuristic's seeds 1 and 2 "
-    "were stopped unfinished). The default's rows are the default report's."
+    "were stopped unfinished for the paced rows), the paced choice at 0d886cc (the weak heuristic's seeds 1 and 2 at "
+    "469b2ce, the same code for it). The default's rows are the default report's."
 )
 
 
@@ -189,9 +189,12 @@ REPORTS = [
     Report(
         "lunar_check",
         "choice",
-        ["supervisor", "adaptive_td3", "paced_choice_td3", "jsrl", "residual"],
+        ["supervisor", "adaptive_td3", "paced_choice_td3", "blend_choice_td3", "jsrl", "residual"],
         compact=True,
-        note="The paced choice ran at 0d886cc, seed 0 only; the other rows are the default report's.",
+        note=(
+            "The paced choice ran at 0d886cc, the blend-paced choice at c62a1df, seed 0 only each; the other rows are the "
+            "default report's."
+        ),
     ),
     Report(
         "panda",
