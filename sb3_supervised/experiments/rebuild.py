@@ -194,8 +194,8 @@ REPORTS = [
         ["supervisor", "adaptive_td3", "paced_choice_td3", "blend_choice_td3", "jsrl", "residual"],
         compact=True,
         note=(
-            "The paced choice ran at 0d886cc, the blend-paced choice at c62a1df, seed 0 only each; the other rows are the "
-            "default report's."
+            "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it), the blend-paced choice at "
+            "c62a1df (seed 0 only); the other rows are the default report's."
         ),
     ),
     Report(
