@@ -91,9 +91,9 @@ REPORTS = [
     Report(
         "reacher",
         "default",
-        ["td3", "supervisor", "adaptive_td3", "jsrl", "residual", "choice_td3"],
+        ["td3", "supervisor", "adaptive_td3", "jsrl", "residual", "choice_td3", "paced_choice_td3"],
         compact=True,
-        note='The choice preset\'s row (issue "The robot arm") ran at commit 6ddfcea.',
+        note='The choice preset\'s row (issue "The robot arm") ran at commit 6ddfcea, the paced choice at 39adb71.',
     ),
     # the per-state arbitration before the default (README of that time: "Per-state arbitration")
     Report(
