@@ -81,6 +81,8 @@ def state_weight(
     are the learner's with chance ``1 - k`` under ``default="learner"``). ``deterministic`` (a deployed
     :class:`~sb3_supervised.CombinedPolicy`) draws nothing and gives the learner the states where its chance is at least ½.
     """
+    if choose and not pace:
+        return (~verdict.learner_better).float()
     paced = k * max(trust, k) if takes_states else k
     may_act = verdict.learner_better if default == "supervisor" else ~verdict.supervisor_better
     weight = th.where(may_act, th.as_tensor(k, dtype=th.float32), th.ones(()))
@@ -88,12 +90,8 @@ def state_weight(
         weight = th.where(verdict.learner_better, th.as_tensor(paced, dtype=th.float32), weight)
     if not choose:
         return weight.float()
-    if not pace:
-        return (~verdict.learner_better).float()
-    if pace == "blend":
-        chance = weight  # the supervisor's chance to act, per state
-    else:
-        chance = th.where(verdict.learner_better, th.as_tensor(paced, dtype=th.float32), th.ones(()))
+    # the supervisor's chance to act, per state: the blend's weight everywhere, or only where the learner is surely better
+    chance = weight if pace == "blend" else th.where(verdict.learner_better, weight, th.ones(()))
     if deterministic:
         return (chance > 0.5).float()
     return (th.rand(chance.shape, device=chance.device) < chance).float()
