@@ -41,6 +41,7 @@ class Experiment:
     goal: bool = False  # a goal task: reports count successes per window, not crashes (report.goal_table)
     # HalfCheetah never terminates; an episode below this after the first FLIP_AFTER is a flip (issue "safe and better")
     flip_below: float | None = None
+    eval_episodes: int = 20  # the learner alone after training, deterministic (the arm: 50, as issue "the robot arm" asks)
 
 
 def _supervised(
@@ -505,6 +506,7 @@ def _arm(name: str, env_id: str, make_env: Callable[[], gym.Env], controller: st
         policy="MultiInputPolicy",
         make_env=make_env,
         goal=True,
+        eval_episodes=50,
     )
 
 

@@ -33,7 +33,6 @@ ALGOS = {
     "JSRLTD3": JSRLTD3,
     "ResidualTD3": TD3,
 }
-EVAL_EPISODES = 20
 
 
 class EpisodeRecorder(SupervisionMonitor):
@@ -165,7 +164,7 @@ def learner_returns(model: Any, experiment: Experiment, method: Method, seed: in
     """The learner alone (k = 0; residual RL: its deployed controller), deterministic, on a separately seeded env."""
     env = make_env(experiment, method)
     env.reset(seed=10_000 + seed)
-    returns, _ = evaluate_policy(model, env, n_eval_episodes=EVAL_EPISODES, deterministic=True, return_episode_rewards=True)
+    returns, _ = evaluate_policy(model, env, n_eval_episodes=experiment.eval_episodes, deterministic=True, return_episode_rewards=True)
     return [float(r) for r in returns]  # type: ignore[union-attr]
 
 
