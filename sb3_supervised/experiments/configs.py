@@ -21,6 +21,7 @@ class Method:
     kwargs: dict[str, Any] = field(default_factory=dict)
     demonstrations: int = 0  # logged supervisor episodes put in the replay buffer before training (not counted)
     pretrain_steps: int = 0  # then this many steps of behaviour cloning on them (``pretrain_actor``)
+    actor_net: tuple[int, ...] | None = None  # the actor's hidden layers, if not the experiment's net (the critics keep it)
 
 
 @dataclass(frozen=True)
@@ -427,6 +428,16 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
             "choice",
             "SupervisedTD3",
             check_learner=False,
+        ),
+        # the same with a deeper actor (the critics keep 128 x 128): cloning the push alone reaches 90 % with it, 50 % with
+        # 128 x 128 (600 logged pushes, 20 000 steps, seed 0)
+        Method(
+            "choice_td3_hold_m2.0_pi256x3",
+            f"choice, base margin 2, the {what} alone while the learner's episodes go worse, actor 256x256x256",
+            "SupervisedTD3",
+            controller,
+            {"preset": "choice", "release_margin": 2.0, "check_learner": float("inf")},
+            actor_net=(256, 256, 256),
         ),
         *(
             _supervised(

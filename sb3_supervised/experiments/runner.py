@@ -137,6 +137,13 @@ def make_env(experiment: Experiment, method: Method) -> gym.Env:
     return Monitor(env)
 
 
+def _net_arch(experiment: Experiment, method: Method) -> list[int] | dict[str, list[int]]:
+    """The experiment's hidden layers for actor and critics, or the method's own actor with the experiment's critics."""
+    if method.actor_net is None:
+        return list(experiment.net)
+    return dict(pi=list(method.actor_net), qf=list(experiment.net))
+
+
 def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_log: str | None = None) -> Any:
     """The model of one run, with the experiment's hyperparameters."""
     params = dict(experiment.hyperparams)
@@ -147,7 +154,7 @@ def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_lo
     kwargs = dict(
         params,
         action_noise=noise,
-        policy_kwargs=dict(net_arch=list(experiment.net)),
+        policy_kwargs=dict(net_arch=_net_arch(experiment, method)),
         seed=seed,
         tensorboard_log=tensorboard_log,
     )
@@ -164,7 +171,8 @@ def learner_returns(model: Any, experiment: Experiment, method: Method, seed: in
     """The learner alone (k = 0; residual RL: its deployed controller), deterministic, on a separately seeded env."""
     env = make_env(experiment, method)
     env.reset(seed=10_000 + seed)
-    returns, _ = evaluate_policy(model, env, n_eval_episodes=experiment.eval_episodes, deterministic=True, return_episode_rewards=True)
+    episodes = experiment.eval_episodes
+    returns, _ = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
     return [float(r) for r in returns]  # type: ignore[union-attr]
 
 
