@@ -7,7 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sb3_supervised import SupervisedDDPG
+import torch as th
+
+from sb3_supervised import SupervisedDDPG, SupervisedTD3
 from sb3_supervised.experiments.configs import EXPERIMENTS
 from sb3_supervised.experiments.report import _fmt, run_metrics, table, write_report
 from sb3_supervised.experiments.runner import run_one
@@ -378,3 +380,54 @@ def test_goal_table_and_success_windows_by_hand(tmp_path):
     # 45 + 20 + 10 of 110 episodes succeeded: 68 %; worst window 40 %; 2 failures alone, 6 ours (3.0x); learner 2 of 4
     assert "| scripted push alone | 1 | 68 | 40 | 2 | 1.0 | – |" in markdown
     assert "| 1 | 68 | 40 | 6 | 3.0 | 50 |" in markdown
+
+
+def test_a_method_gives_the_actor_its_own_layers_and_the_critics_keep_the_experiments():
+    from sb3_supervised.experiments import runner
+    from sb3_supervised.experiments.configs import Method
+
+    lunar = EXPERIMENTS["lunar"]
+    deep = Method("deep", "deep", "SupervisedTD3", "builtin:lunar_lander", {"preset": "adaptive"}, actor_net=(32, 16, 8))
+    model = runner.make_model(lunar, deep, seed=0)
+    actor_layers = [m.out_features for m in model.actor.mu if isinstance(m, th.nn.Linear)]
+    assert actor_layers == [32, 16, 8, 2]  # LunarLanderContinuous: 2 actions
+    assert [layer.weight.shape[-1] for layer in model.critic.layers] == [64, 64, 1]  # the experiment's 64 x 64, 5 members
+    assert model.critic.layers[0].weight.shape[0] == 5
+    plain = runner.make_model(lunar, lunar.methods["adaptive_td3"], seed=0)
+    assert [m.out_features for m in plain.actor.mu if isinstance(m, th.nn.Linear)] == [64, 64, 2]
+
+
+def test_the_arm_evaluates_the_learner_alone_on_50_episodes_and_lunar_on_20(monkeypatch):
+    from sb3_supervised.experiments import runner
+
+    assert EXPERIMENTS["panda"].eval_episodes == EXPERIMENTS["panda_pick"].eval_episodes == 50
+    assert EXPERIMENTS["lunar"].eval_episodes == 20
+    asked = []
+    monkeypatch.setattr(
+        runner,
+        "evaluate_policy",
+        lambda model, env, n_eval_episodes, **kw: (asked.append(n_eval_episodes) or [0.0] * n_eval_episodes, None),
+    )
+    monkeypatch.setattr(runner, "make_env", lambda experiment, method: type("Env", (), {"reset": lambda self, seed: None})())
+    assert len(runner.learner_returns(None, EXPERIMENTS["panda"], EXPERIMENTS["panda"].methods["td3_her"], 0)) == 50
+    assert asked == [50]
+
+
+def test_clone_check_fits_the_actor_to_the_supervisor_alone(monkeypatch):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("clone_check", Path(__file__).parents[1] / "scripts" / "clone_check.py")
+    clone_check = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(clone_check)  # type: ignore[union-attr]
+    fitted = []
+    real = SupervisedTD3.pretrain_actor
+
+    def pretrain(self, steps, batch_size=None):
+        fitted.append((steps, [m.out_features for m in self.actor.mu if isinstance(m, th.nn.Linear)], self.replay_buffer.pos))
+        return real(self, steps, batch_size)
+
+    monkeypatch.setattr(SupervisedTD3, "pretrain_actor", pretrain)
+    score, loss, _ = clone_check.clone_success("lunar", (16,), demos=1, steps=3, episodes=1, seed=0)
+    ((steps, layers, logged),) = fitted
+    assert steps == 3 and layers == [16, 2] and logged > 0  # one logged heuristic episode in the buffer, then the fit
+    assert np.isfinite(score) and loss >= 0

@@ -1,0 +1,62 @@
+"""Can the actor represent the supervisor? Behaviour cloning alone, per actor net, before any hand-over.
+
+A learner that cannot copy its supervisor cannot take over from it: the hand-over ends at what the net can clone. This
+logs ``--demos`` of the supervisor's own episodes on an experiment's env (``sb3_supervised/experiments/configs.py``),
+fits the actor to them for ``--steps`` (``pretrain_actor``, no RL), and evaluates the clone alone (k = 0,
+deterministic) on ``--eval`` seeded episodes, for each ``--nets``. Prints a markdown table::
+
+    python scripts/clone_check.py panda --nets 128,128 256,256,256 --demos 600 --steps 20000 --seeds 0
+"""
+
+import argparse
+import time
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
+
+from sb3_supervised.experiments.configs import EXPERIMENTS, Method
+from sb3_supervised.experiments.runner import _base_env, make_model, supervisor_episodes
+
+
+def clone_success(experiment_name: str, net: tuple[int, ...], demos: int, steps: int, episodes: int, seed: int) -> tuple:
+    """``(success % or mean return of the clone alone, the last cloning loss, seconds)`` for one net and seed."""
+    experiment = EXPERIMENTS[experiment_name]
+    supervisor = next(m.supervisor for m in experiment.methods.values() if m.algo is None)
+    method = Method("clone", "clone", "SupervisedTD3", supervisor, {"preset": "safe"}, actor_net=net)
+    start = time.time()
+    model = make_model(experiment, method, seed)
+    transitions, _ = supervisor_episodes(_base_env(experiment), model.supervisor, demos, 20_000 + seed)
+    model.prefill_replay_buffer(**transitions)
+    loss = model.pretrain_actor(steps)
+    env = Monitor(_base_env(experiment))
+    env.reset(seed=10_000 + seed)
+    returns, _ = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
+    returns = np.asarray(returns)
+    score = 100.0 * float(np.mean(returns > experiment.success)) if experiment.goal else float(np.mean(returns))
+    return score, loss, time.time() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
+    parser.add_argument("--nets", nargs="+", default=["128,128", "256,256,256"], help="actor hidden layers, comma-separated")
+    parser.add_argument("--demos", type=int, default=600, help="logged supervisor episodes")
+    parser.add_argument("--steps", type=int, default=20_000, help="cloning gradient steps")
+    parser.add_argument("--eval", type=int, default=50, help="evaluation episodes of the clone alone")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    args = parser.parse_args()
+    th.set_num_threads(1)
+    measure = "success %" if EXPERIMENTS[args.experiment].goal else "mean return"
+    print(f"{args.experiment}: {args.demos} logged episodes, {args.steps} cloning steps, {args.eval} evaluation episodes\n")
+    print(f"| actor net | seed | clone alone, {measure} | last cloning loss | seconds |\n| --- | --- | --- | --- | --- |")
+    for net in args.nets:
+        layers = tuple(int(size) for size in net.split(","))
+        for seed in args.seeds:
+            score, loss, seconds = clone_success(args.experiment, layers, args.demos, args.steps, args.eval, seed)
+            print(f"| {'x'.join(map(str, layers))} | {seed} | {score:.1f} | {loss:.4f} | {seconds:.0f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
