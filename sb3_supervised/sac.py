@@ -146,7 +146,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         ensemble_size: int | None = None,
         target_subset: int | None = None,
         learner_takes_states: bool | None = None,
-        adaptive_trust: bool | None = None,
+        adaptive_trust: bool | str | None = None,
         choose_action: bool | None = None,
         pace_choice: bool | str | None = None,
         check_learner: bool | float | None = None,

@@ -136,7 +136,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         ensemble_size: int | None = None,
         target_subset: int | None = None,
         learner_takes_states: bool | None = None,
-        adaptive_trust: bool | None = None,
+        adaptive_trust: bool | str | None = None,
         choose_action: bool | None = None,
         pace_choice: bool | str | None = None,
         check_learner: bool | float | None = None,

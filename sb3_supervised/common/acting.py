@@ -38,7 +38,7 @@ class ActingMixin(_MixedInto):
     arbitration_margin: float
     arbitration_default: str
     learner_takes_states: bool
-    adaptive_trust: bool
+    adaptive_trust: bool | str
     choose_action: bool
     pace_choice: bool | str
     check_learner: bool | float
@@ -51,7 +51,8 @@ class ActingMixin(_MixedInto):
     @property
     def trust(self) -> float:
         """How far the supervisor's record says to trust it, in [0, 1] (:mod:`sb3_supervised.common.trust`)."""
-        return self.supervision_state.record.trust
+        record = self.supervision_state.record
+        return record.relative_trust if self.adaptive_trust == "relative" else record.trust
 
     @property
     def release_threshold(self) -> float:

@@ -43,7 +43,7 @@ class SupervisedModel(Protocol):
     k_require_no_failure: bool
     k_require_no_worse: bool
     k_critic_check: bool
-    adaptive_trust: bool
+    adaptive_trust: bool | str
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
 

@@ -127,7 +127,8 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "adaptive_trust": Keyword(
         None,
         "the release margin and the imitation floor follow the supervisor's record (its failures while it acted, and how "
-        "often the critics find it worse than the learner; :mod:`sb3_supervised.common.trust`) instead of being fixed",
+        "often the critics find it worse than the learner; :mod:`sb3_supervised.common.trust`) instead of being fixed; "
+        '``"relative"``: its failures count against the learner\'s recent ones, not against fixed rates',
     ),
     "choose_action": Keyword(
         None,
@@ -190,7 +191,7 @@ class SupervisionSettings:
     ensemble_size: int | None
     target_subset: int | None
     learner_takes_states: bool
-    adaptive_trust: bool
+    adaptive_trust: bool | str
     choose_action: bool
     pace_choice: bool | str
     check_learner: bool | float
@@ -232,6 +233,8 @@ def check_supervision_values(values: dict[str, Any]) -> None:
         )
     if values["pace_choice"] not in (True, False, "sure", "blend"):
         raise ValueError(f"pace_choice must be True (or 'sure'), 'blend' or False, got {values['pace_choice']!r}")
+    if values["adaptive_trust"] not in (True, False, "relative"):
+        raise ValueError(f"adaptive_trust must be True, False or 'relative', got {values['adaptive_trust']!r}")
     raise_by = values["check_learner"]
     if not (isinstance(raise_by, (bool, int, float)) and float(raise_by) >= 0):
         raise ValueError(f"check_learner must be True, False or a float >= 0 (inf allowed), got {raise_by!r}")

@@ -21,6 +21,13 @@ every episode the record takes two kinds of evidence, each episode counted with 
   above returns of -5 (Reacher) would otherwise read as a learner far better than the supervisor; with ``C``,
   ``V - C`` is the return measured plus the advantage the critics see of the learner over what acted.
 
+``adaptive_trust="relative"`` measures the failures against the learner's instead of against fixed rates: a supervisor
+that fails is still the better one to follow while the learner fails more. The learner's failure rate ``p_l`` is
+estimated as ``p`` is, with the learner's share ``1 - w̄``, over its recent episodes only (it learns: each episode's
+evidence is worth ``LEARNER_MEMORY`` of the one after) and a Beta prior of mean 50 %, worth 2 episodes (TD3 from
+scratch crashes in 94 % of its LunarLander episodes). The rate of no trust becomes ``max(FAILURE_BAD, p_l)``, that of full
+trust ``FAILURE_OK`` as far below it as before; with ``p_l ≤ FAILURE_BAD`` it is the fixed rule.
+
 ``trust = trust_failures · trust_returns``, in [0, 1]. The model uses it where a fixed setting would
 have to know the supervisor's quality (``preset="adaptive"``, :mod:`~sb3_supervised.common.presets`):
 the release margin of the imitation term ``2 trust - 1`` (1: keep imitating unless the learner is surely
@@ -36,6 +43,8 @@ FAILURE_OK, FAILURE_BAD = 0.05, 0.15  # failure rates of full trust and of none
 RETURN_TOLERANCE = 1.0  # in the supervisor's own spread of returns: V this far above G leaves no trust
 VALUE_MEMORY = 0.9  # per episode: the exponential averages of the learner's value bound and of the critics' error
 MIN_ACTED = 5.0  # Σ w̄ before the returns are compared
+LEARNER_PRIOR = (1.0, 1.0)  # Beta(a, b) of the learner's failure rate: mean 50 %, the weight of 2 episodes
+LEARNER_MEMORY = 0.95  # per episode: the weight of the learner's older episodes (it learns), about 20 episodes' worth
 
 
 @dataclass
@@ -49,6 +58,8 @@ class SupervisorRecord:
     learner_value: float | None = None  # V: the recent average of the critics' lower bound at the start states
     episodes: int = 0
     bias: float | None = None  # C: the recent average of the critics' value of what acted minus the return it got
+    learner_acted: float = 0.0  # Σ (1 - w̄), each older episode worth LEARNER_MEMORY of the next
+    learner_failed: float = 0.0  # the same over the failed episodes
 
     def record_episode(
         self,
@@ -69,6 +80,8 @@ class SupervisorRecord:
         """
         self.acted += share
         self.failed += share * float(failed)
+        self.learner_acted = LEARNER_MEMORY * self.learner_acted + (1.0 - share)
+        self.learner_failed = LEARNER_MEMORY * self.learner_failed + (1.0 - share) * float(failed)
         self.returns += share * discounted_return
         self.squares += share * discounted_return**2
         if learner_value is not None:
@@ -95,8 +108,20 @@ class SupervisorRecord:
         return (self.failed + a) / (self.acted + a + b)
 
     @property
+    def learner_failure_rate(self) -> float:
+        """The learner's estimated failure rate over its recent episodes while it acts (the posterior mean)."""
+        a, b = LEARNER_PRIOR
+        return (self.learner_failed + a) / (self.learner_acted + a + b)
+
+    @property
     def trust_failures(self) -> float:
         return min(1.0, max(0.0, (FAILURE_BAD - self.failure_rate) / (FAILURE_BAD - FAILURE_OK)))
+
+    @property
+    def trust_failures_relative(self) -> float:
+        """``trust_failures`` with no trust at ``max(FAILURE_BAD, p_l)``: a failing supervisor, a learner failing more."""
+        bad = max(FAILURE_BAD, self.learner_failure_rate)
+        return min(1.0, max(0.0, (bad - self.failure_rate) / (FAILURE_BAD - FAILURE_OK)))
 
     @property
     def supervisor_return(self) -> tuple[float, float]:
@@ -119,3 +144,8 @@ class SupervisorRecord:
     def trust(self) -> float:
         """In [0, 1]: 1 for a supervisor that neither fails nor is expected to be beaten by the learner."""
         return self.trust_failures * self.trust_returns
+
+    @property
+    def relative_trust(self) -> float:
+        """``trust`` with the failures measured against the learner's (``adaptive_trust="relative"``)."""
+        return self.trust_failures_relative * self.trust_returns

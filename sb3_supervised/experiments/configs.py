@@ -115,6 +115,15 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             algo="SupervisedTD3",
             k_critic_check=True,
         ),
+        # the default with the supervisor's failures counted against the learner's recent ones (common/trust.py)
+        _supervised(
+            "relative_td3",
+            f"default, TD3, trust relative to the learner's failures: {quality} supervisor",
+            good,
+            preset="adaptive",
+            algo="SupervisedTD3",
+            adaptive_trust="relative",
+        ),
         # one action per state instead of a blend (issue "the robot arm"), on the tasks of the default's table
         _supervised("choice_td3", f"choice, TD3: {quality} supervisor", good, preset="choice", algo="SupervisedTD3"),
         # the choice at the default's pace: a surely better state is the learner's with probability 1 - k max(trust, k)
@@ -218,6 +227,14 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             Method("weak_supervisor", "weak supervisor alone", None, weak),
             Method("adaptive_weak", "default (adaptive), DDPG: weak supervisor", "SupervisedDDPG", weak),
             Method("adaptive_td3_weak", "default (adaptive), TD3: weak supervisor", "SupervisedTD3", weak),
+            _supervised(
+                "relative_td3_weak",
+                "default, TD3, trust relative to the learner's failures: weak supervisor",
+                weak,
+                preset="adaptive",
+                algo="SupervisedTD3",
+                adaptive_trust="relative",
+            ),
             _supervised("choice_td3_weak", "choice, TD3: weak supervisor", weak, preset="choice", algo="SupervisedTD3"),
             _supervised(
                 "paced_choice_td3_weak",
