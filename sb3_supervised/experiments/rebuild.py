@@ -36,8 +36,9 @@ BEFORE_CALIBRATION = (
 PANDA_NOTE = (
     "Commits, seed 0: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's record 7c70af2 "
     "(margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the choice with it "
-    "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row). The learner "
-    "alone: 20 episodes at k = 0 after training (residual RL: the push plus its correction)."
+    "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
+    "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47 (seed 0). The learner alone: 20 episodes at "
+    "k = 0 after training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later."
 )
 
 PICK_NOTE = (
@@ -155,6 +156,7 @@ REPORTS = [
             "choice_td3",
             "choice_td3_hold_m2.0",
             "td3_her",
+            "choice_td3_hold_m2.0_pi256x3",
             "choice_td3_m2.0",
             "choice_td3_hold",
             "choice_td3_unchecked",
