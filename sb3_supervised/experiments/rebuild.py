@@ -126,6 +126,12 @@ REPORTS = [
     ),
     Report("reacher", "arbitration", ["arbitrated", "arbitrated_learner_fast"]),
     Report("pendulum", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_weak"]),
+    Report(
+        "pendulum",
+        "default",
+        ["supervisor", "weak_supervisor", "adaptive_td3_weak"],
+        note="The default ran at 83f7395, the supervisors alone at 8ad70dd (the same code for them).",
+    ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
     Report(
