@@ -456,15 +456,18 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
             {"preset": "choice", "release_margin": 2.0, "check_learner": float("inf")},
             actor_net=(256, 256, 256),
         ),
-        _supervised(
-            "choice_td3_hold_m2.0_il10",
-            f"choice, base margin 2, the {what} alone while the learner's episodes go worse, λ = 10",
-            controller,
-            "choice",
-            "SupervisedTD3",
-            release_margin=2.0,
-            check_learner=float("inf"),
-            imitation_coef=10.0,
+        *(
+            _supervised(
+                f"choice_td3_hold_m2.0_il{coef}",
+                f"choice, base margin 2, the {what} alone while the learner's episodes go worse, λ = {coef}",
+                controller,
+                "choice",
+                "SupervisedTD3",
+                release_margin=2.0,
+                check_learner=float("inf"),
+                imitation_coef=float(coef),
+            )
+            for coef in (10, 100)
         ),
         Method(
             "choice_td3_hold_m2.0_pi256x3_il10",
