@@ -37,15 +37,15 @@ PANDA_NOTE = (
     "Commits, seed 0: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's record 7c70af2 "
     "(margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the choice with it "
     "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
-    "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47, with it and λ = 10: 1636b5e (seed 0). The "
-    "learner alone: 20 episodes at k = 0 after training (residual RL: the push plus its correction); 50 in the runs at "
-    "803a627 and later."
+    "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seed 1 at "
+    "8ad70dd (the same code for it). The learner alone: 20 episodes at k = 0 after training (residual RL: the push plus "
+    "its correction); 50 in the runs at 803a627 and later."
 )
 
 PICK_NOTE = (
     "Every row ran at defe096 (the pick alone and the choice with margin 2 and the hold: 3 seeds; the default and the "
-    "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd, seed 0). The "
-    "learner alone: 20 episodes at k = 0 after training (50 at 8ad70dd)."
+    "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd) and λ = 100 "
+    "(793ca04), seed 0. The learner alone: 20 episodes at k = 0 after training (50 at 8ad70dd and later)."
 )
 
 
@@ -178,7 +178,15 @@ REPORTS = [
     Report(
         "panda_pick",
         "handover",
-        ["supervisor", "adaptive_td3", "choice_td3", "choice_td3_hold_m2.0", "blend_choice_td3", "choice_td3_hold_m2.0_il10"],
+        [
+            "supervisor",
+            "adaptive_td3",
+            "choice_td3",
+            "choice_td3_hold_m2.0",
+            "blend_choice_td3",
+            "choice_td3_hold_m2.0_il10",
+            "choice_td3_hold_m2.0_il100",
+        ],
         note=PICK_NOTE,
     ),
     # the choice on the default's table (issue "one default for every supervisor"): is it the default?
