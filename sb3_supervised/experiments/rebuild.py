@@ -37,7 +37,7 @@ PANDA_NOTE = (
     "Commits, seed 0: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's record 7c70af2 "
     "(margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the choice with it "
     "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
-    "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seed 1 at "
+    "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seeds 1 and 2 at "
     "8ad70dd (the same code for it). The learner alone: 20 episodes at k = 0 after training (residual RL: the push plus "
     "its correction); 50 in the runs at 803a627 and later."
 )
