@@ -6,7 +6,8 @@ supervisor gets the raw Dict observation. A training episode is a failure when t
 ``info["is_success"]``. ``preset="choice"`` executes one of the two actions per state, never a blend (half a
 push is no push). Known limit (issue "The robot arm", ``docs/results/panda/handover.md``, 3 seeds): training
 success 59 % against the push's 93 % (the default: 28 %), and the learner alone pushes 47 % of the time; with
-``release_margin=2.0, check_learner=float("inf")`` (the zoo's entry) training success is 75 %, the learner 28 %.
+``release_margin=2.0, check_learner=float("inf")`` training success is 75 %, the learner 28 %; the zoo's entry adds a
+256x256x256 actor and ``imitation_coef=10.0``: 80 %, the learner 50 % (``docs/results.md``).
 
     python examples/panda_push.py --episodes 600 --seed 0
 

@@ -108,15 +108,18 @@ PandaPush-v3:
   learning_rate: !!float 1e-3
   replay_buffer_class: HerReplayBuffer
   replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
-  policy_kwargs: "dict(net_arch=[128, 128])"
+  # a deeper actor than critics: a 128x128 actor's clone of the push succeeds 48-66 %, a 256x256x256 one's 62-90 %
+  # (docs/results/bench/clone_check.md); the 5 critics keep the cheaper net
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256, 256], qf=[128, 128]))"
   supervisor: "builtin:panda_push"
   failure: cost
-  # one action per state, base margin 2, the push alone while the learner's episodes go worse: on TD3, 3 seeds,
-  # 75 % training success and 12 cubes off the table in 600 episodes, where the safe preset had 22 % and 13
-  # (seed 0; docs/results/panda/handover.md)
+  # one action per state, base margin 2, the push alone while the learner's episodes go worse, imitation weight 10:
+  # on TD3, 3 seeds, 80 % training success, 10 cubes off the table in 600 episodes, the learner alone 50 % (with a
+  # 128x128 actor and lambda 1: 75 %, 12, 28 %; the safe preset, seed 0: 22 %, 13; docs/results/panda/handover.md)
   preset: choice
   release_margin: 2.0
   check_learner: .inf
+  imitation_coef: 10.0
   k: 1.0
   k_decay: 0.06
   k_decay_every: 2
