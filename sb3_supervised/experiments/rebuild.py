@@ -210,11 +210,12 @@ REPORTS = [
     Report(
         "lunar_check",
         "choice",
-        ["supervisor", "adaptive_td3", "paced_choice_td3", "blend_choice_td3", "jsrl", "residual"],
+        ["supervisor", "adaptive_td3", "paced_choice_td3", "blend_choice_td3", "relative_td3", "jsrl", "residual"],
         compact=True,
         note=(
             "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it), the blend-paced choice at "
-            "c62a1df (seed 0 only); the other rows are the default report's."
+            "c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0 only); the other rows are the "
+            "default report's."
         ),
     ),
     Report(
