@@ -52,8 +52,8 @@ PICK_NOTE = (
 CHOICE_NOTE = (
     "The choice rows ran at 7daffbe (seeds 0 and 1 of the good heuristic, seed 0 of the weak one; the other seeds "
     "were stopped unfinished for the paced rows), the paced choice at 0d886cc (the weak heuristic's seeds 1 and 2 at "
-    "469b2ce, the same code for it), the blend-paced choice at c62a1df (seed 0). The default's rows are the default "
-    "report's."
+    "469b2ce, the same code for it), the blend-paced choice at c62a1df (seed 0), the default with the relative trust "
+    "at 3306945 (seed 0). The default's rows are the default report's."
 )
 
 
@@ -203,6 +203,7 @@ REPORTS = [
             "choice_td3_weak",
             "paced_choice_td3_weak",
             "blend_choice_td3_weak",
+            "relative_td3_weak",
         ],
         compact=True,
         note=CHOICE_NOTE,
