@@ -113,15 +113,18 @@ class SupervisorRecord:
         a, b = LEARNER_PRIOR
         return (self.learner_failed + a) / (self.learner_acted + a + b)
 
+    def _failure_trust(self, bad: float) -> float:
+        """1 at ``p ≤ bad - (FAILURE_BAD - FAILURE_OK)``, falling linearly to 0 at ``p ≥ bad``."""
+        return min(1.0, max(0.0, (bad - self.failure_rate) / (FAILURE_BAD - FAILURE_OK)))
+
     @property
     def trust_failures(self) -> float:
-        return min(1.0, max(0.0, (FAILURE_BAD - self.failure_rate) / (FAILURE_BAD - FAILURE_OK)))
+        return self._failure_trust(FAILURE_BAD)
 
     @property
     def trust_failures_relative(self) -> float:
         """``trust_failures`` with no trust at ``max(FAILURE_BAD, p_l)``: a failing supervisor, a learner failing more."""
-        bad = max(FAILURE_BAD, self.learner_failure_rate)
-        return min(1.0, max(0.0, (bad - self.failure_rate) / (FAILURE_BAD - FAILURE_OK)))
+        return self._failure_trust(max(FAILURE_BAD, self.learner_failure_rate))
 
     @property
     def supervisor_return(self) -> tuple[float, float]:
