@@ -9,31 +9,34 @@ deterministic) on ``--eval`` seeded episodes, for each ``--nets``. Prints a mark
 """
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.monitor import Monitor
 
 from sb3_supervised.experiments.configs import EXPERIMENTS, Method
-from sb3_supervised.experiments.runner import _base_env, make_model, supervisor_episodes
+from sb3_supervised.experiments.runner import demonstrate, learner_returns, make_model
 
 
 def clone_success(experiment_name: str, net: tuple[int, ...], demos: int, steps: int, episodes: int, seed: int) -> tuple:
     """``(success % or mean return of the clone alone, the last cloning loss, seconds)`` for one net and seed."""
-    experiment = EXPERIMENTS[experiment_name]
+    experiment = dataclasses.replace(EXPERIMENTS[experiment_name], eval_episodes=episodes)
     supervisor = next(m.supervisor for m in experiment.methods.values() if m.algo is None)
-    method = Method("clone", "clone", "SupervisedTD3", supervisor, {"preset": "safe"}, actor_net=net)
+    method = Method(
+        "clone",
+        "clone",
+        "SupervisedTD3",
+        supervisor,
+        {"preset": "safe"},
+        demonstrations=demos,
+        pretrain_steps=steps,
+        actor_net=net,
+    )
     start = time.time()
     model = make_model(experiment, method, seed)
-    transitions, _ = supervisor_episodes(_base_env(experiment), model.supervisor, demos, 20_000 + seed)
-    model.prefill_replay_buffer(**transitions)
-    loss = model.pretrain_actor(steps)
-    env = Monitor(_base_env(experiment))
-    env.reset(seed=10_000 + seed)
-    returns, _ = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
-    returns = np.asarray(returns)
+    loss = demonstrate(model, experiment, method, seed)  # the runner's logged episodes and cloning, its seeds
+    returns = np.asarray(learner_returns(model, experiment, method, seed))  # the runner's evaluation of the learner alone
     score = 100.0 * float(np.mean(returns > experiment.success)) if experiment.goal else float(np.mean(returns))
     return score, loss, time.time() - start
 

@@ -6,7 +6,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
 import torch as th
 
 from sb3_supervised import SupervisedDDPG, SupervisedTD3

@@ -117,12 +117,14 @@ def _run_supervisor_alone(
     return rows
 
 
-def demonstrate(model: Any, experiment: Experiment, method: Method, seed: int) -> None:
-    """``method.demonstrations`` logged supervisor episodes in the replay buffer, then ``method.pretrain_steps`` of cloning."""
+def demonstrate(model: Any, experiment: Experiment, method: Method, seed: int) -> float | None:
+    """
+    ``method.demonstrations`` logged supervisor episodes in the replay buffer, then ``method.pretrain_steps`` of cloning;
+    returns the last cloning loss (None without cloning).
+    """
     transitions, _ = supervisor_episodes(_base_env(experiment), model.supervisor, method.demonstrations, 20_000 + seed)
     model.prefill_replay_buffer(**transitions)
-    if method.pretrain_steps:
-        model.pretrain_actor(method.pretrain_steps)
+    return model.pretrain_actor(method.pretrain_steps) if method.pretrain_steps else None
 
 
 def _base_env(experiment: Experiment) -> gym.Env:
