@@ -74,7 +74,9 @@ Reacher-v5:
 PandaPush-v3:
   n_timesteps: !!float 1e5
   policy: 'MultiInputPolicy'
-  env_wrapper: sb3_supervised.experiments.envs.CubeOffTable
+  env_wrapper:                 # repeatable episodes after the seeded first reset (panda-gym #94), then the cost
+    - sb3_supervised.experiments.envs.SeededResets
+    - sb3_supervised.experiments.envs.CubeOffTable
   gamma: 0.95
   buffer_size: 200000
   learning_starts: 1000

@@ -104,3 +104,42 @@ def test_scripted_pick_by_hand():
     np.testing.assert_allclose(actions[2], [0.0, 0.0, -0.3, 1.0], atol=1e-6)
     np.testing.assert_allclose(actions[3], [0.0, 0.0, 0.0, -1.0], atol=1e-6)
     np.testing.assert_allclose(actions[4], [1.0, 0.0, 0.9, -1.0], atol=1e-6)
+
+
+def _goals(env, episodes: int = 4) -> np.ndarray:
+    goals = [env.reset(seed=3)[0]["desired_goal"]]
+    return np.array(goals + [env.reset()[0]["desired_goal"] for _ in range(episodes - 1)])
+
+
+@pytest.mark.parametrize("make_env", ["make_panda_push", "make_panda_pick_and_place"])
+def test_seeded_arm_envs_repeat_every_episode_not_only_the_first(make_env):
+    # panda-gym re-seeds the task from the OS on each unseeded reset (its issue #94): without SeededResets the goals
+    # after the first differ between two envs seeded alike, and no arm run repeats
+    from sb3_supervised.experiments import envs
+
+    first, second = _goals(getattr(envs, make_env)()), _goals(getattr(envs, make_env)())
+    np.testing.assert_array_equal(first, second)
+    assert len({tuple(goal) for goal in first}) == len(first)  # still a new goal every episode
+
+
+def test_seeded_resets_leave_an_env_never_seeded_unseeded():
+    from sb3_supervised.experiments.envs import SeededResets
+
+    seeds = []
+
+    class Recorder(gym.Env):
+        observation_space = gym.spaces.Box(-1, 1, (1,))
+        action_space = gym.spaces.Box(-1, 1, (1,))
+
+        def reset(self, *, seed=None, options=None):
+            seeds.append(seed)
+            return np.zeros(1, np.float32), {}
+
+    env = SeededResets(Recorder())
+    env.reset()
+    env.reset()
+    env.reset(seed=7)
+    env.reset()
+    env.reset(seed=7)
+    env.reset()
+    assert seeds[:3] == [None, None, 7] and seeds[3] is not None and seeds[3] == seeds[5]  # a seed restarts the stream

@@ -128,10 +128,10 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path
         if env_id.startswith("Panda"):  # HER and the cube-off-the-table cost reach the model
             from stable_baselines3 import HerReplayBuffer
 
-            from sb3_supervised.experiments.envs import CubeOffTable
+            from sb3_supervised.experiments.envs import CubeOffTable, SeededResets
 
             assert isinstance(model.replay_buffer, HerReplayBuffer) and model.failure == "cost"
-            assert model.env.env_is_wrapped(CubeOffTable)[0]
+            assert model.env.env_is_wrapped(CubeOffTable)[0] and model.env.env_is_wrapped(SeededResets)[0]
     finally:
         model.env.close()
 

@@ -29,12 +29,38 @@ class CubeOffTable(gym.Wrapper):
         return obs, float(reward), terminated, truncated, info
 
 
-def make(env_id: str) -> gym.Env:
-    """``gym.make(env_id)``, importing panda_gym first for its ``Panda*`` ids (it registers them on import)."""
-    if env_id.startswith("Panda"):
-        import panda_gym  # noqa: F401
+class SeededResets(gym.Wrapper):
+    """
+    Repeatable episodes after one seeded reset. panda-gym's PandaPush and PandaPickAndPlace re-seed their task from
+    the OS on every reset without a seed (panda-gym issue #94), so the goals and cubes of every episode after the
+    first differ from run to run, and a seeded run does not repeat. After ``reset(seed=s)``, each unseeded reset
+    gets the next seed of a generator seeded with ``s``; an env never seeded stays unseeded.
 
-    return gym.make(env_id)
+    :param env: the env to make repeatable
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self._seeds: np.random.Generator | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        if seed is not None:
+            self._seeds = np.random.default_rng(seed)
+        elif self._seeds is not None:
+            seed = int(self._seeds.integers(2**31 - 1))
+        return self.env.reset(seed=seed, options=options)
+
+
+def make(env_id: str) -> gym.Env:
+    """
+    ``gym.make(env_id)``, importing panda_gym first for its ``Panda*`` ids (it registers them on import) and wrapping
+    them in :class:`SeededResets`.
+    """
+    if not env_id.startswith("Panda"):
+        return gym.make(env_id)
+    import panda_gym  # noqa: F401
+
+    return SeededResets(gym.make(env_id))
 
 
 def make_panda_push() -> gym.Env:
