@@ -469,13 +469,17 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
             )
             for coef in (10, 100)
         ),
-        Method(
-            "choice_td3_hold_m2.0_pi256x3_il10",
-            f"choice, base margin 2, the {what} alone while the learner's episodes go worse, actor 256x256x256, λ = 10",
-            "SupervisedTD3",
-            controller,
-            {"preset": "choice", "release_margin": 2.0, "check_learner": float("inf"), "imitation_coef": 10.0},
-            actor_net=(256, 256, 256),
+        *(
+            Method(
+                f"choice_td3_hold_m2.0_pi256x3_il{coef}",
+                f"choice, base margin 2, the {what} alone while the learner's episodes go worse, actor 256x256x256, "
+                f"λ = {coef}",
+                "SupervisedTD3",
+                controller,
+                {"preset": "choice", "release_margin": 2.0, "check_learner": float("inf"), "imitation_coef": float(coef)},
+                actor_net=(256, 256, 256),
+            )
+            for coef in (10, 100)
         ),
         *(
             _supervised(
