@@ -39,13 +39,17 @@ PANDA_NOTE = (
     "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
     "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seeds 1 and 2 at "
     "8ad70dd (the same code for it). The learner alone: 20 episodes at k = 0 after training (residual RL: the push plus "
-    "its correction); 50 in the runs at 803a627 and later."
+    "its correction); 50 in the runs at 803a627 and later. Runs before 606323e drew every episode's cube and goal "
+    "after the first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from "
+    "it on do."
 )
 
 PICK_NOTE = (
     "Every row ran at defe096 (the pick alone and the choice with margin 2 and the hold: 3 seeds; the default and the "
-    "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd) and λ = 100 "
-    "(793ca04), seed 0. The learner alone: 20 episodes at k = 0 after training (50 at 8ad70dd and later)."
+    "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd, seed 0) and "
+    "λ = 100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it). The learner alone: 20 episodes at "
+    "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
+    "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
 )
 
 
