@@ -481,6 +481,39 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
             )
             for coef in (10, 100)
         ),
+        # the same, two gradient steps per env step and the actor updated at each (SB3's gradient_steps, policy_delay):
+        # about 26 000 actor updates instead of 7 000. Cloning the saved learners of the rows above 20 000 steps more
+        # raised them from 46 to 98 % (the pick, seed 1) and from 34 to 66 % (the push, seed 0): they were under-fitted
+        *(
+            Method(
+                f"{name}_g2",
+                f"{label}, 2 gradient steps per env step, actor updated at each",
+                "SupervisedTD3",
+                controller,
+                {
+                    "preset": "choice",
+                    "release_margin": 2.0,
+                    "check_learner": float("inf"),
+                    "imitation_coef": 100.0,
+                    "gradient_steps": 2,
+                    "policy_delay": 1,
+                },
+                actor_net=actor_net,
+            )
+            for name, label, actor_net in (
+                (
+                    "choice_td3_hold_m2.0_il100",
+                    f"choice, base margin 2, the {what} alone while the learner's episodes go worse, λ = 100",
+                    None,
+                ),
+                (
+                    "choice_td3_hold_m2.0_pi256x3_il100",
+                    f"choice, base margin 2, the {what} alone while the learner's "
+                    "episodes go worse, actor 256x256x256, λ = 100",
+                    (256, 256, 256),
+                ),
+            )
+        ),
         *(
             _supervised(
                 f"choice_td3_unchecked_m{m}",
