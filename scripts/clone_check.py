@@ -6,6 +6,13 @@ fits the actor to them for ``--steps`` (``pretrain_actor``, no RL), and evaluate
 deterministic) on ``--eval`` seeded episodes, for each ``--nets``. Prints a markdown table::
 
     python scripts/clone_check.py panda --nets 128,128 256,256,256 --demos 600 --steps 20000 --seeds 0
+
+With ``--model``, the same for a learner saved by a run (``<out>/<experiment>/<method>/seed<seed>.zip``): it is
+evaluated alone as saved, then after each of ``--more`` further cloning steps (cumulative), on the run's logged episodes
+and seeds. A learner that gains much from more cloning was under-fitted by its run, not limited by its net::
+
+    python scripts/clone_check.py panda_pick --model runs/panda_pick/choice_td3_hold_m2.0_il100/seed1.zip \
+        --method choice_td3_hold_m2.0_il100 --seeds 1
 """
 
 import argparse
@@ -16,7 +23,7 @@ import numpy as np
 import torch as th
 
 from sb3_supervised.experiments.configs import EXPERIMENTS, Method
-from sb3_supervised.experiments.runner import demonstrate, learner_returns, make_model
+from sb3_supervised.experiments.runner import ALGOS, demonstrate, learner_returns, make_env, make_model
 
 
 def clone_success(experiment_name: str, net: tuple[int, ...], demos: int, steps: int, episodes: int, seed: int) -> tuple:
@@ -41,6 +48,26 @@ def clone_success(experiment_name: str, net: tuple[int, ...], demos: int, steps:
     return score, loss, time.time() - start
 
 
+def clone_more(
+    experiment_name: str, path: str, method_name: str, demos: int, more: list[int], episodes: int, seed: int
+) -> list[tuple[int, float, float]]:
+    """``[(cloning steps added, success % or mean return of the learner alone, last cloning loss)]``, from 0 steps."""
+    experiment = dataclasses.replace(EXPERIMENTS[experiment_name], eval_episodes=episodes)
+    method = dataclasses.replace(experiment.methods[method_name], demonstrations=demos, pretrain_steps=0)
+    model = ALGOS[method.algo].load(path, env=make_env(experiment, method))  # type: ignore[index]
+
+    def score() -> float:
+        returns = np.asarray(learner_returns(model, experiment, method, seed))
+        return 100.0 * float(np.mean(returns > experiment.success)) if experiment.goal else float(np.mean(returns))
+
+    rows = [(0, score(), float("nan"))]
+    demonstrate(model, experiment, method, seed)  # the runner's logged episodes of this seed, no cloning yet
+    for steps in more:
+        loss = model.pretrain_actor(steps - rows[-1][0])
+        rows.append((steps, score(), loss))
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
@@ -49,9 +76,20 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000, help="cloning gradient steps")
     parser.add_argument("--eval", type=int, default=50, help="evaluation episodes of the clone alone")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--model", help="a saved learner to clone further instead of a fresh actor (its run's seed first)")
+    parser.add_argument("--method", help="with --model: the experiment's method that saved it")
+    parser.add_argument("--more", type=int, nargs="+", default=[2_000, 7_000, 20_000], help="with --model: cloning steps")
     args = parser.parse_args()
     th.set_num_threads(1)
     measure = "success %" if EXPERIMENTS[args.experiment].goal else "mean return"
+    if args.model:
+        print(f"{args.model}: {args.eval} evaluation episodes\n")
+        print(f"| cloning steps added | learner alone, {measure} | last cloning loss |\n| --- | --- | --- |")
+        for steps, score, loss in clone_more(
+            args.experiment, args.model, args.method, args.demos, args.more, args.eval, args.seeds[0]
+        ):
+            print(f"| {steps} | {score:.1f} | {loss:.4f} |", flush=True)
+        return
     print(f"{args.experiment}: {args.demos} logged episodes, {args.steps} cloning steps, {args.eval} evaluation episodes\n")
     print(f"| actor net | seed | clone alone, {measure} | last cloning loss | seconds |\n| --- | --- | --- | --- | --- |")
     for net in args.nets:

@@ -430,3 +430,28 @@ def test_clone_check_fits_the_actor_to_the_supervisor_alone(monkeypatch):
     ((steps, layers, logged),) = fitted
     assert steps == 3 and layers == [16, 2] and logged > 0  # one logged heuristic episode in the buffer, then the fit
     assert np.isfinite(score) and loss >= 0
+
+
+def test_clone_check_clones_a_saved_learner_further_and_scores_it_after_each_stage(monkeypatch, tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("clone_check", Path(__file__).parents[1] / "scripts" / "clone_check.py")
+    clone_check = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(clone_check)  # type: ignore[union-attr]
+    from sb3_supervised.experiments import runner
+
+    experiment = EXPERIMENTS["lunar"]
+    model = runner.make_model(experiment, experiment.methods["adaptive_td3"], 0)
+    model.save(tmp_path / "learner.zip")
+    fitted = []
+    real = SupervisedTD3.pretrain_actor
+
+    def pretrain(self, steps, batch_size=None):
+        fitted.append((steps, self.replay_buffer.pos))
+        return real(self, steps, batch_size)
+
+    monkeypatch.setattr(SupervisedTD3, "pretrain_actor", pretrain)
+    rows = clone_check.clone_more("lunar", str(tmp_path / "learner.zip"), "adaptive_td3", 1, [3, 5], episodes=1, seed=0)
+    assert [steps for steps, _, _ in rows] == [0, 3, 5]
+    assert [steps for steps, _ in fitted] == [3, 2] and fitted[0][1] > 0  # cumulative stages, on the logged episode
+    assert all(np.isfinite(score) for _, score, _ in rows) and np.isnan(rows[0][2]) and rows[2][2] >= 0
