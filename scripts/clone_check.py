@@ -11,8 +11,7 @@ With ``--model``, the same for a learner saved by a run (``<out>/<experiment>/<m
 evaluated alone as saved, then after each of ``--more`` further cloning steps (cumulative), on the run's logged episodes
 and seeds. A learner that gains much from more cloning was under-fitted by its run, not limited by its net::
 
-    python scripts/clone_check.py panda_pick --model runs/panda_pick/choice_td3_hold_m2.0_il100/seed1.zip \
-        --method choice_td3_hold_m2.0_il100 --seeds 1
+    python scripts/clone_check.py panda_pick --method choice_td3_hold_m2.0_il100 --seeds 1 --model seed1.zip
 """
 
 import argparse
