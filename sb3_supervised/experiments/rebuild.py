@@ -38,10 +38,10 @@ PANDA_NOTE = (
     "(margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the choice with it "
     "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
     "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seeds 1 and 2 at "
-    "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds). The learner alone: 20 episodes at k = 0 after training (residual RL: the push plus "
-    "its correction); 50 in the runs at 803a627 and later. Runs before 606323e drew every episode's cube and goal "
-    "after the first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from "
-    "it on do."
+    "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds). The learner alone: 20 episodes at k = 0 after "
+    "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
+    "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
+    "do not repeat exactly; runs from it on do."
 )
 
 PICK_NOTE = (
