@@ -481,13 +481,13 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
             )
             for coef in (10, 100)
         ),
-        # the same, two gradient steps per env step and the actor updated at each (SB3's gradient_steps, policy_delay):
-        # about 26 000 actor updates instead of 7 000. Cloning the saved learners of the rows above 20 000 steps more
-        # raised them from 46 to 98 % (the pick, seed 1) and from 34 to 66 % (the push, seed 0): they were under-fitted
+        # the same, 2 or 4 gradient steps per env step and the actor updated at each (SB3's gradient_steps, policy_delay):
+        # about 26 000 or 52 000 actor updates instead of 7 000. Cloning the saved learners of the rows above 20 000
+        # steps more raised them from 46 to 98 % (the pick, seed 1) and from 34 to 66 % (the push, seed 0): under-fitted
         *(
             Method(
-                f"{name}_g2",
-                f"{label}, 2 gradient steps per env step, actor updated at each",
+                f"{name}_g{steps}",
+                f"{label}, {steps} gradient steps per env step, actor updated at each",
                 "SupervisedTD3",
                 controller,
                 {
@@ -495,11 +495,12 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
                     "release_margin": 2.0,
                     "check_learner": float("inf"),
                     "imitation_coef": 100.0,
-                    "gradient_steps": 2,
+                    "gradient_steps": steps,
                     "policy_delay": 1,
                 },
                 actor_net=actor_net,
             )
+            for steps in (2, 4)
             for name, label, actor_net in (
                 (
                     "choice_td3_hold_m2.0_il100",
