@@ -47,7 +47,8 @@ PANDA_NOTE = (
 PICK_NOTE = (
     "Every row ran at defe096 (the pick alone and the choice with margin 2 and the hold: 3 seeds; the default and the "
     "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd, seed 0) and "
-    "λ = 100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it). The learner alone: 20 episodes at "
+    "λ = 100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it), with 2 gradient steps per env step "
+    "at cae5fd5. The learner alone: 20 episodes at "
     "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
     "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
 )
@@ -191,6 +192,7 @@ REPORTS = [
             "blend_choice_td3",
             "choice_td3_hold_m2.0_il10",
             "choice_td3_hold_m2.0_il100",
+            "choice_td3_hold_m2.0_il100_g2",
         ],
         note=PICK_NOTE,
     ),
