@@ -38,7 +38,8 @@ PANDA_NOTE = (
     "(margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the choice with it "
     "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
     "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seeds 1 and 2 at "
-    "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds). The learner alone: 20 episodes at k = 0 after "
+    "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds), and 2 gradient steps per env step: cae5fd5 "
+    "(seeds 0 and 2). The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
     "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
     "do not repeat exactly; runs from it on do."
@@ -48,7 +49,7 @@ PICK_NOTE = (
     "Every row ran at defe096 (the pick alone and the choice with margin 2 and the hold: 3 seeds; the default and the "
     "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd, seed 0) and "
     "λ = 100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it), with 2 gradient steps per env step "
-    "at cae5fd5. The learner alone: 20 episodes at "
+    "at cae5fd5, with 4: 915b300 (seed 0). The learner alone: 20 episodes at "
     "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
     "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
 )
@@ -137,7 +138,8 @@ REPORTS = [
         "pendulum",
         "default",
         ["supervisor", "weak_supervisor", "adaptive_td3_weak"],
-        note="The default ran at 83f7395, the supervisors alone at 8ad70dd (the same code for them).",
+        note="The default ran at 83f7395 (seed 0) and a9b7758 (seed 1), the supervisors alone at 8ad70dd (the same code "
+        "for them).",
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
@@ -172,6 +174,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_pi256x3",
             "choice_td3_hold_m2.0_pi256x3_il10",
             "choice_td3_hold_m2.0_pi256x3_il100",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2",
             "choice_td3_m2.0",
             "choice_td3_hold",
             "choice_td3_unchecked",
@@ -193,6 +196,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_il10",
             "choice_td3_hold_m2.0_il100",
             "choice_td3_hold_m2.0_il100_g2",
+            "choice_td3_hold_m2.0_il100_g4",
         ],
         note=PICK_NOTE,
     ),
