@@ -115,13 +115,16 @@ PandaPush-v3:
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256, 256], qf=[128, 128]))"
   supervisor: "builtin:panda_push"
   failure: cost
-  # one action per state, base margin 2, the push alone while the learner's episodes go worse, imitation weight 10:
-  # on TD3, 3 seeds, 80 % training success, 10 cubes off the table in 600 episodes, the learner alone 50 % (with a
-  # 128x128 actor and lambda 1: 75 %, 12, 28 %; the safe preset, seed 0: 22 %, 13; docs/results/panda/handover.md)
+  # one action per state, base margin 2, the push alone while the learner's episodes go worse, imitation weight 100,
+  # 2 gradient steps per env step: on TD3 with policy_delay 1 (add `-params policy_delay:1` to supervised_td3; DDPG
+  # updates its actor at every step already), 3 seeds, 88 % training success, 4 cubes off the table in 600 episodes,
+  # the learner alone 66 % (one gradient step, lambda 10: 80 %, 10, 50 %; the safe preset, seed 0: 22 %, 13;
+  # docs/results/panda/handover.md). The learner with one step was under-fitted; the second costs about 2x per step
   preset: choice
   release_margin: 2.0
   check_learner: .inf
-  imitation_coef: 10.0
+  imitation_coef: 100.0
+  gradient_steps: 2
   k: 1.0
   k_decay: 0.06
   k_decay_every: 2
