@@ -7,7 +7,8 @@ supervisor gets the raw Dict observation. A training episode is a failure when t
 push is no push). Known limit (issue "The robot arm", ``docs/results/panda/handover.md``, 3 seeds): training
 success 59 % against the push's 93 % (the default: 28 %), and the learner alone pushes 47 % of the time; with
 ``release_margin=2.0, check_learner=float("inf")`` training success is 75 %, the learner 28 %; the zoo's entry adds a
-256x256x256 actor and ``imitation_coef=10.0``: 80 %, the learner 50 % (``docs/results.md``).
+256x256x256 actor, ``imitation_coef=100.0`` and 2 gradient steps per env step (TD3 with ``policy_delay=1``): 88 %, the
+learner 66 % (``docs/results.md``).
 
     python examples/panda_push.py --episodes 600 --seed 0
 
