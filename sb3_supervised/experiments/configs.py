@@ -1,5 +1,6 @@
 """The experiments: environment, budget, hyperparameters and the methods compared on it."""
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -481,40 +482,6 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
             )
             for coef in (10, 100)
         ),
-        # the same, 2 or 4 gradient steps per env step and the actor updated at each (SB3's gradient_steps, policy_delay):
-        # about 26 000 or 52 000 actor updates instead of 7 000. Cloning the saved learners of the rows above 20 000
-        # steps more raised them from 46 to 98 % (the pick, seed 1) and from 34 to 66 % (the push, seed 0): under-fitted
-        *(
-            Method(
-                f"{name}_g{steps}",
-                f"{label}, {steps} gradient steps per env step, actor updated at each",
-                "SupervisedTD3",
-                controller,
-                {
-                    "preset": "choice",
-                    "release_margin": 2.0,
-                    "check_learner": float("inf"),
-                    "imitation_coef": 100.0,
-                    "gradient_steps": steps,
-                    "policy_delay": 1,
-                },
-                actor_net=actor_net,
-            )
-            for steps in (2, 4)
-            for name, label, actor_net in (
-                (
-                    "choice_td3_hold_m2.0_il100",
-                    f"choice, base margin 2, the {what} alone while the learner's episodes go worse, λ = 100",
-                    None,
-                ),
-                (
-                    "choice_td3_hold_m2.0_pi256x3_il100",
-                    f"choice, base margin 2, the {what} alone while the learner's "
-                    "episodes go worse, actor 256x256x256, λ = 100",
-                    (256, 256, 256),
-                ),
-            )
-        ),
         *(
             _supervised(
                 f"choice_td3_unchecked_m{m}",
@@ -556,6 +523,20 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
             k_target_return=-25.0,
             **schedule,
         ),
+    ]
+    # the λ = 100 holds with 2 or 4 gradient steps per env step and the actor updated at each (SB3's gradient_steps,
+    # policy_delay): about 26 000 or 52 000 actor updates instead of 7 000. Cloning the saved learners of the λ = 100
+    # rows 20 000 steps more raised them from 46 to 98 % (the pick, seed 1) and from 34 to 66 % (the push, seed 0)
+    by_name = {method.name: method for method in methods}
+    methods += [
+        dataclasses.replace(
+            by_name[base],
+            name=f"{base}_g{steps}",
+            label=f"{by_name[base].label}, {steps} gradient steps per env step, actor updated at each",
+            kwargs={**by_name[base].kwargs, "gradient_steps": steps, "policy_delay": 1},
+        )
+        for steps in (2, 4)
+        for base in ("choice_td3_hold_m2.0_il100", "choice_td3_hold_m2.0_pi256x3_il100")
     ]
     return {method.name: method for method in methods}
 
