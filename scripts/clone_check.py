@@ -17,12 +17,19 @@ and seeds. A learner that gains much from more cloning was under-fitted by its r
 import argparse
 import dataclasses
 import time
+from typing import Any
 
 import numpy as np
 import torch as th
 
-from sb3_supervised.experiments.configs import EXPERIMENTS, Method
+from sb3_supervised.experiments.configs import EXPERIMENTS, Experiment, Method
 from sb3_supervised.experiments.runner import ALGOS, demonstrate, learner_returns, make_env, make_model
+
+
+def alone(model: Any, experiment: Experiment, method: Method, seed: int) -> float:
+    """The learner alone through the runner's evaluation: its success % on a goal task, else its mean return."""
+    returns = np.asarray(learner_returns(model, experiment, method, seed))
+    return 100.0 * float(np.mean(returns > experiment.success)) if experiment.goal else float(np.mean(returns))
 
 
 def clone_success(experiment_name: str, net: tuple[int, ...], demos: int, steps: int, episodes: int, seed: int) -> tuple:
@@ -42,9 +49,7 @@ def clone_success(experiment_name: str, net: tuple[int, ...], demos: int, steps:
     start = time.time()
     model = make_model(experiment, method, seed)
     loss = demonstrate(model, experiment, method, seed)  # the runner's logged episodes and cloning, its seeds
-    returns = np.asarray(learner_returns(model, experiment, method, seed))  # the runner's evaluation of the learner alone
-    score = 100.0 * float(np.mean(returns > experiment.success)) if experiment.goal else float(np.mean(returns))
-    return score, loss, time.time() - start
+    return alone(model, experiment, method, seed), loss, time.time() - start
 
 
 def clone_more(
@@ -54,16 +59,11 @@ def clone_more(
     experiment = dataclasses.replace(EXPERIMENTS[experiment_name], eval_episodes=episodes)
     method = dataclasses.replace(experiment.methods[method_name], demonstrations=demos, pretrain_steps=0)
     model = ALGOS[method.algo].load(path, env=make_env(experiment, method))  # type: ignore[index]
-
-    def score() -> float:
-        returns = np.asarray(learner_returns(model, experiment, method, seed))
-        return 100.0 * float(np.mean(returns > experiment.success)) if experiment.goal else float(np.mean(returns))
-
-    rows = [(0, score(), float("nan"))]
+    rows = [(0, alone(model, experiment, method, seed), float("nan"))]
     demonstrate(model, experiment, method, seed)  # the runner's logged episodes of this seed, no cloning yet
     for steps in more:
         loss = model.pretrain_actor(steps - rows[-1][0])
-        rows.append((steps, score(), loss))
+        rows.append((steps, alone(model, experiment, method, seed), loss))
     return rows
 
 

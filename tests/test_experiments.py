@@ -412,12 +412,18 @@ def test_the_arm_evaluates_the_learner_alone_on_50_episodes_and_lunar_on_20(monk
     assert asked == [50]
 
 
-def test_clone_check_fits_the_actor_to_the_supervisor_alone(monkeypatch):
+def _clone_check():
+    """``scripts/clone_check.py`` as a module (scripts/ is no package)."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("clone_check", Path(__file__).parents[1] / "scripts" / "clone_check.py")
     clone_check = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
     spec.loader.exec_module(clone_check)  # type: ignore[union-attr]
+    return clone_check
+
+
+def test_clone_check_fits_the_actor_to_the_supervisor_alone(monkeypatch):
+    clone_check = _clone_check()
     fitted = []
     real = SupervisedTD3.pretrain_actor
 
@@ -433,11 +439,7 @@ def test_clone_check_fits_the_actor_to_the_supervisor_alone(monkeypatch):
 
 
 def test_clone_check_clones_a_saved_learner_further_and_scores_it_after_each_stage(monkeypatch, tmp_path):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("clone_check", Path(__file__).parents[1] / "scripts" / "clone_check.py")
-    clone_check = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
-    spec.loader.exec_module(clone_check)  # type: ignore[union-attr]
+    clone_check = _clone_check()
     from sb3_supervised.experiments import runner
 
     experiment = EXPERIMENTS["lunar"]
