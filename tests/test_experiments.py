@@ -381,6 +381,24 @@ def test_goal_table_and_success_windows_by_hand(tmp_path):
     assert "| 1 | 68 | 40 | 6 | 3.0 | 50 |" in markdown
 
 
+def test_goal_report_draws_the_methods_it_is_told(tmp_path, monkeypatch):
+    """A goal task's success figure draws ``drawn`` (with runs) when given, else the rows; the table keeps every row."""
+    from sb3_supervised.experiments import report
+
+    experiment = EXPERIMENTS["panda"]
+    for method in ("supervisor", "jsrl", "choice_td3"):
+        (tmp_path / "panda" / method).mkdir(parents=True)
+        _run([-10.0] * 50, [0.5] * 50).to_csv(tmp_path / "panda" / method / "seed0.csv", index=False)
+    drawn_calls: list[list[str]] = []
+    monkeypatch.setattr(report, "_success_curves", lambda _e, methods, *_: drawn_calls.append(methods))
+    rows = ["supervisor", "jsrl", "choice_td3"]
+    markdown = report.write_report(experiment, rows, tmp_path, name="handover", drawn=("choice_td3", "residual", "supervisor"))
+    assert drawn_calls == [["choice_td3", "supervisor"]]  # residual has no run
+    assert markdown.count("| 1 | 100 |") == 3
+    report.write_report(experiment, rows, tmp_path, name="handover")
+    assert drawn_calls[-1] == rows
+
+
 def test_a_method_gives_the_actor_its_own_layers_and_the_critics_keep_the_experiments():
     from sb3_supervised.experiments import runner
     from sb3_supervised.experiments.configs import Method

@@ -25,6 +25,7 @@ class Report(NamedTuple):
     methods: list[str]
     compact: bool = False  # the headline table (report.headline) instead of the full one
     note: str = ""  # printed under the title: which code measured which rows
+    drawn: tuple[str, ...] = ()  # the goal tasks' success figure: these methods (default: the first six)
 
 
 BEFORE_CALIBRATION = (
@@ -164,7 +165,7 @@ REPORTS = [
         "panda",
         "handover",
         [
-            "supervisor",  # the first six are drawn
+            "supervisor",
             "jsrl",
             "residual",
             "adaptive_td3",
@@ -182,6 +183,15 @@ REPORTS = [
             "choice_td3_unchecked_m2.0",
         ],
         note=PANDA_NOTE,
+        # the push alone, the peers, plain RL and the λ = 100 holds with the deep actor: where the rows stand now
+        drawn=(
+            "supervisor",
+            "jsrl",
+            "residual",
+            "td3_her",
+            "choice_td3_hold_m2.0_pi256x3_il100",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2",
+        ),
     ),
     # the second arm task (issue "the robot arm"): the scripted pick, the push's rows
     Report(
@@ -199,6 +209,14 @@ REPORTS = [
             "choice_td3_hold_m2.0_il100_g4",
         ],
         note=PICK_NOTE,
+        drawn=(
+            "supervisor",
+            "adaptive_td3",
+            "choice_td3_hold_m2.0",
+            "choice_td3_hold_m2.0_il100",
+            "choice_td3_hold_m2.0_il100_g2",
+            "choice_td3_hold_m2.0_il100_g4",
+        ),
     ),
     # the choice on the default's table (issue "one default for every supervisor"): is it the default?
     Report(
@@ -249,7 +267,14 @@ def rebuild(out: Path, reports: list[Report] = REPORTS, draw: bool = True, with_
         written.append(out / OVERVIEW)
     for report in reports:
         write_report(
-            EXPERIMENTS[report.experiment], report.methods, out, report.name, report.compact, draw=draw, note=report.note
+            EXPERIMENTS[report.experiment],
+            report.methods,
+            out,
+            report.name,
+            report.compact,
+            draw=draw,
+            note=report.note,
+            drawn=report.drawn,
         )
         written.append(out / report.experiment / f"{report.name}.md")
     return written

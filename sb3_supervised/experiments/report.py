@@ -1,6 +1,7 @@
 """Tables and figures from the per-episode CSVs of the experiments runner."""
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -320,10 +321,9 @@ def _success_curves(experiment: Experiment, methods: list[str], out: Path, path:
     ax.set_ylim(0, 100)
     k_axis.set_ylabel("k (dotted)")
     k_axis.set_ylim(0, 1.05)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.13))  # below the axes: the arm's labels are long
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -472,12 +472,14 @@ def write_report(
     compact: bool = False,
     draw: bool = True,
     note: str = "",
+    drawn: Sequence[str] = (),
 ) -> str:
     """Write ``<out>/<experiment>/<name>.md`` and its figures (prefixed ``<name>_`` unless ``results``); return it.
 
     ``compact``: the :func:`headline` table instead of the full one; ``draw=False``: the markdown only (it links
     the figures all the same); ``note``: a paragraph under the title (which code measured which rows). A goal task
-    (``experiment.goal``: the robot arm) gets :func:`goal_table` and the success per window instead.
+    (``experiment.goal``: the robot arm) gets :func:`goal_table` and the success per window instead, of the
+    methods ``drawn`` (default: the first ``LINES_PER_PANEL`` of ``methods``).
     """
     folder = out / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
@@ -490,7 +492,7 @@ def write_report(
     text = [f"## {experiment.env_id}: {budget} training episodes per run", "", *([note, ""] if note else []), body, ""]
     prefix = "" if name == "results" else f"{name}_"
     if experiment.goal:  # a goal task: its success per window, not the return curves
-        chosen = [m for m in methods if _runs(out, experiment, m)]
+        chosen = [m for m in (drawn or methods) if _runs(out, experiment, m)]
         if draw and chosen:
             _success_curves(experiment, chosen, out, folder / f"{prefix}success.png", f"{experiment.env_id}: success")
         text.append(f"![success per {SUCCESS_WINDOW} episodes]({prefix}success.png)")
