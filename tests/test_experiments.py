@@ -284,6 +284,46 @@ def test_demonstrations_are_logged_supervisor_episodes_in_the_buffer_before_trai
     assert calls == ["demo"] and len(pd.read_csv(tmp_path / "lunar" / "demo" / "seed0.csv")) == 1
 
 
+def test_the_supervisor_alone_with_the_trainings_noise(monkeypatch):
+    """``noise_std``: the action in the box scaled to [-1, 1] gets N(0, std) and is clipped, as NormalActionNoise acts."""
+    import gymnasium as gym
+
+    from sb3_supervised.experiments import runner
+
+    class Recorder(gym.Env):
+        observation_space = gym.spaces.Box(-1.0, 1.0, (1,))
+        action_space = gym.spaces.Box(np.array([0.0, -4.0], dtype=np.float32), np.array([2.0, 4.0], dtype=np.float32))
+
+        def reset(self, seed=None, options=None):
+            super().reset(seed=seed)
+            self.t = 0
+            return np.zeros(1, dtype=np.float32), {}
+
+        def step(self, action):
+            self.actions.append(np.array(action))
+            self.t += 1
+            return np.zeros(1, dtype=np.float32), 0.0, False, self.t == 1000, {}
+
+    env = Recorder()
+    env.actions = []
+    near_edge = lambda obs: np.tile([1.0, 3.6], (len(obs), 1))  # scaled: (0, 0.9)  # noqa: E731
+    runner.supervisor_episodes(env, near_edge, 1, seed=0)
+    np.testing.assert_array_equal(np.array(env.actions), np.tile([1.0, 3.6], (1000, 1)))  # no noise by default
+    env.actions = []
+    runner.supervisor_episodes(env, near_edge, 1, seed=0, noise_std=0.1)
+    scaled = (np.array(env.actions) - [1.0, 0.0]) / [1.0, 4.0]
+    assert scaled.min() >= -1.0 and scaled.max() == 1.0  # clipped: 0.9 + noise passes 1 in about 16 % of steps
+    assert np.mean(scaled[:, 1] == 1.0) == pytest.approx(0.16, abs=0.04)
+    assert np.std(scaled[:, 0]) == pytest.approx(0.1, rel=0.1) and np.mean(scaled[:, 0]) == pytest.approx(0.0, abs=0.02)
+    # the arm's row with the training's noise: the supervisor alone with the experiment's noise_std; the plain row none
+    called = []
+    original = runner.supervisor_episodes
+    monkeypatch.setattr(runner, "supervisor_episodes", lambda *args: called.append(args[4]) or original(*args))
+    for name in ("supervisor_noise", "supervisor"):
+        runner._run_supervisor_alone(EXPERIMENTS["panda"], EXPERIMENTS["panda"].methods[name], 0, 1, None)
+    assert called == [EXPERIMENTS["panda"].hyperparams["noise_std"], 0.0] and called[0] > 0
+
+
 def test_headline_table_by_hand(tmp_path):
     """Failures, their ratio to the same supervisor alone, the learner, the last 20, the share kept low after half."""
     from sb3_supervised.experiments.report import headline

@@ -388,6 +388,8 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     """
     methods = [
         Method("supervisor", f"scripted {what} alone", None, controller),
+        # the training's exploration noise on the controller's every action: what the noise alone costs a hand-over
+        Method("supervisor_noise", f"scripted {what} alone, with the training's noise", None, controller, {"noise": True}),
         Method("td3_her", "TD3 + HER (no supervisor)", "TD3"),
         Method("sac_her", "SAC + HER (no supervisor)", "SAC"),
         # the package default as a user gets it: its own schedule (k every 2 episodes), not the rows' slower one

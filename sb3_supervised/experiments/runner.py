@@ -56,20 +56,29 @@ class EpisodeRecorder(SupervisionMonitor):
         return len(self.rows) < self.episodes
 
 
-def supervisor_episodes(env: gym.Env, supervisor: Any, episodes: int, seed: int) -> tuple[dict[str, Any], list[dict]]:
+def supervisor_episodes(
+    env: gym.Env, supervisor: Any, episodes: int, seed: int, noise_std: float = 0.0
+) -> tuple[dict[str, Any], list[dict]]:
     """
     The supervisor alone for ``episodes`` episodes (the env reset with ``seed`` once, then unseeded).
 
+    :param noise_std: Gaussian noise of this standard deviation on each action in the box scaled to [-1, 1], then
+        clipped, as the training's ``NormalActionNoise`` acts (drawn from a generator seeded with ``seed``)
     :return: the transitions as ``prefill_replay_buffer`` takes them (raw observations, env-unit actions),
         and per episode its return, length, summed cost, and whether it terminated, with its last info
     """
     steps: list[tuple] = []
     summaries = []
     obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    low, high = env.action_space.low, env.action_space.high  # type: ignore[attr-defined]
     for _ in range(episodes):
         ret, cost, length, done = 0.0, 0.0, 0, False
         while not done:
             action = supervisor(stack([obs]))[0]
+            if noise_std > 0:
+                scaled = 2.0 * (action - low) / (high - low) - 1.0 + noise_std * rng.standard_normal(action.shape)
+                action = low + 0.5 * (np.clip(scaled, -1.0, 1.0) + 1.0) * (high - low)
             next_obs, reward, terminated, truncated, info = env.step(action)
             steps.append((obs, action, float(reward), next_obs, terminated, truncated))
             ret, length, done, obs = ret + float(reward), length + 1, terminated or truncated, next_obs
@@ -95,7 +104,8 @@ def _run_supervisor_alone(
     supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)  # type: ignore[arg-type]
     failure = resolve_failure(experiment.failure, experiment.env_id)
     rows, timesteps = [], 0
-    for episode, summary in enumerate(supervisor_episodes(env, supervisor, episodes, seed)[1], start=1):
+    noise_std = experiment.hyperparams["noise_std"] if method.kwargs.get("noise") else 0.0
+    for episode, summary in enumerate(supervisor_episodes(env, supervisor, episodes, seed, noise_std)[1], start=1):
         timesteps += summary["length"]
         info = {**summary["info"], "episode_cost": summary["cost"]} if "cost" in summary["info"] else summary["info"]
         rows.append(
