@@ -140,6 +140,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         choose_action: bool | None = None,
         pace_choice: bool | str | None = None,
         check_learner: bool | float | None = None,
+        explore_supervisor: bool = True,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -217,6 +218,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
             choose_action=choose_action,
             pace_choice=pace_choice,
             check_learner=check_learner,
+            explore_supervisor=explore_supervisor,
         )
         if _init_setup_model:
             self._setup_model()

@@ -42,6 +42,7 @@ class ActingMixin(_MixedInto):
     choose_action: bool
     pace_choice: bool | str
     check_learner: bool | float
+    explore_supervisor: bool
     fallback_threshold: float | None
     _supervisor_cache: tuple[Any, np.ndarray] | None
     last_supervision_step: SupervisionStep | None
@@ -134,13 +135,19 @@ class ActingMixin(_MixedInto):
             )
         else:
             self.supervision_state.record_steps(weight.tolist())
-        scaled_action = combined if action_noise is None else combined + action_noise()
+        scaled_action = combined if action_noise is None else combined + self._exploration(action_noise(), weight)
         scaled_action, departs = self.shield(scaled_action, supervisor_action)
         self.supervision_state.fallbacks += int(departs.sum())
         if action_noise is not None or self.fallback_threshold is not None:
             scaled_action = np.clip(scaled_action, -1, 1)
         self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined, scaled_action)
         return self.policy.unscale_action(scaled_action), scaled_action
+
+    def _exploration(self, noise: np.ndarray, weight: np.ndarray) -> np.ndarray:
+        """The noise added to ``mu_c(s)``: all of it, or (``explore_supervisor=False``) the learner's share ``1 - w(s)``."""
+        if self.explore_supervisor:
+            return noise
+        return (1.0 - weight).reshape(-1, *[1] * len(self.action_space.shape)) * noise  # type: ignore[arg-type]
 
     def combine(
         self,

@@ -152,6 +152,13 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "actions, the margin it must clear is raised by this many standard deviations of the ensemble (True: 2; "
         "``inf``: the supervisor acts alone meanwhile; False or 0: off; :mod:`sb3_supervised.common.readiness`)",
     ),
+    "explore_supervisor": Keyword(
+        True,
+        "the exploration noise (``action_noise``) perturbs the whole executed action, the supervisor's share too (the "
+        "paper); False: it is scaled by the learner's share ``1 - w(s)``, so where the supervisor acts alone its action "
+        "runs unperturbed (a scripted arm shaken by the noise drops the cube: the push alone with the training's noise "
+        "drops it 8 times in 1800 episodes, without it once)",
+    ),
 }
 
 
@@ -195,6 +202,7 @@ class SupervisionSettings:
     choose_action: bool
     pace_choice: bool | str
     check_learner: bool | float
+    explore_supervisor: bool
 
 
 def supervision_docstring(indent: str = "    ") -> str:

@@ -540,6 +540,18 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
         for steps in (2, 4)
         for base in ("choice_td3_hold_m2.0_il100", "choice_td3_hold_m2.0_pi256x3_il100")
     ]
+    # the push alone with the training's noise drops the cube 8 times in 1800 episodes (without: once), and most of the
+    # holds' cubes fell in episodes the push led 90 % or more: the same rows with the noise on the learner's share only
+    by_name = {method.name: method for method in methods}
+    methods += [
+        dataclasses.replace(
+            by_name[base],
+            name=f"{base}_learner_noise",
+            label=f"{by_name[base].label}, the noise on the learner's share only",
+            kwargs={**by_name[base].kwargs, "explore_supervisor": False},
+        )
+        for base in ("choice_td3_hold_m2.0_il100_g2", "choice_td3_hold_m2.0_pi256x3_il100_g2")
+    ]
     return {method.name: method for method in methods}
 
 
