@@ -40,7 +40,7 @@ PANDA_NOTE = (
     "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
     "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seeds 1 and 2 at "
     "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds), and 2 gradient steps per env step: cae5fd5 "
-    "(3 seeds). The learner alone: 20 episodes at k = 0 after "
+    "(3 seeds). The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
     "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
     "do not repeat exactly; runs from it on do."
@@ -50,7 +50,8 @@ PICK_NOTE = (
     "Every row ran at defe096 (the pick alone and the choice with margin 2 and the hold: 3 seeds; the default and the "
     "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd, seed 0) and "
     "λ = 100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it), with 2 gradient steps per env step "
-    "at cae5fd5, with 4: 915b300 (seed 0). The learner alone: 20 episodes at "
+    "at cae5fd5, with 4: seed 0 at 915b300, seeds 1 and 2 at fd9253e (the same code for it). The pick alone with the "
+    "training's noise: 18caed7. The learner alone: 20 episodes at "
     "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
     "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
 )
@@ -166,6 +167,7 @@ REPORTS = [
         "handover",
         [
             "supervisor",
+            "supervisor_noise",
             "jsrl",
             "residual",
             "adaptive_td3",
@@ -186,9 +188,9 @@ REPORTS = [
         # the push alone, the peers, plain RL and the λ = 100 holds with the deep actor: where the rows stand now
         drawn=(
             "supervisor",
+            "supervisor_noise",
             "jsrl",
             "residual",
-            "td3_her",
             "choice_td3_hold_m2.0_pi256x3_il100",
             "choice_td3_hold_m2.0_pi256x3_il100_g2",
         ),
@@ -199,6 +201,7 @@ REPORTS = [
         "handover",
         [
             "supervisor",
+            "supervisor_noise",
             "adaptive_td3",
             "choice_td3",
             "choice_td3_hold_m2.0",
