@@ -20,17 +20,16 @@ def test_warm_up_executes_the_supervisor_at_k_one():
     np.testing.assert_array_equal(model.replay_buffer.actions[:50, 0], 0.5)  # never a uniform random action
 
 
+def _held_blend(k: float, **kwargs) -> SupervisedDDPG:
+    """SupervisedDDPG with the half supervisor at a fixed ``k`` (no decay), on the tiny settings."""
+    return SupervisedDDPG(
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=k, k_decay=0.0, seed=0, **{**TINY, **kwargs}
+    )
+
+
 def test_executed_action_is_the_blend():
     k = 0.3
-    model = SupervisedDDPG(
-        "MlpPolicy",
-        FixedLengthEnv(),
-        supervisor=half_supervisor,
-        k=k,
-        k_decay=0.0,
-        seed=0,
-        **{**TINY, "learning_starts": 1000},
-    )
+    model = _held_blend(k, learning_starts=1000)
     model.learn(20)
     rb = model.replay_buffer
     learner = model.policy.scale_action(model.predict(rb.observations[:20, 0], deterministic=True)[0])
@@ -136,16 +135,7 @@ class _ConstantNoise(ActionNoise):
 def test_exploration_noise_on_the_blend_or_on_the_learners_share_only(explore_supervisor):
     """The paper: ``k mu_s + (1 - k) mu_a + eps``. ``explore_supervisor=False``: ``k mu_s + (1 - k) (mu_a + eps)``."""
     k, eps = 0.3, np.array([0.2, -0.1], dtype=np.float32)
-    model = SupervisedDDPG(
-        "MlpPolicy",
-        FixedLengthEnv(),
-        supervisor=half_supervisor,
-        k=k,
-        k_decay=0.0,
-        seed=0,
-        explore_supervisor=explore_supervisor,
-        **TINY,
-    )
+    model = _held_blend(k, explore_supervisor=explore_supervisor)
     model._last_obs = model.env.reset()
     _, executed = model._sample_action(learning_starts=0, action_noise=_ConstantNoise(eps), n_envs=1)
     learner = model.policy.scale_action(model.predict(model._last_obs, deterministic=True)[0])

@@ -381,6 +381,13 @@ EXPERIMENTS: dict[str, Experiment] = {
 }
 
 
+def _variant(method: Method, suffix: str, what: str, **kwargs: Any) -> Method:
+    """``method`` with more keywords, named ``<its name>_<suffix>`` and labelled ``<its label>, <what>``."""
+    return dataclasses.replace(
+        method, name=f"{method.name}_{suffix}", label=f"{method.label}, {what}", kwargs={**method.kwargs, **kwargs}
+    )
+
+
 def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_push", what: str = "push") -> dict[str, Method]:
     """
     A panda-gym task with HER: the scripted controller ``controller`` (``what`` names it: push, pick), the default
@@ -531,11 +538,12 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     # rows 20 000 steps more raised them from 46 to 98 % (the pick, seed 1) and from 34 to 66 % (the push, seed 0)
     by_name = {method.name: method for method in methods}
     methods += [
-        dataclasses.replace(
+        _variant(
             by_name[base],
-            name=f"{base}_g{steps}",
-            label=f"{by_name[base].label}, {steps} gradient steps per env step, actor updated at each",
-            kwargs={**by_name[base].kwargs, "gradient_steps": steps, "policy_delay": 1},
+            f"g{steps}",
+            f"{steps} gradient steps per env step, actor updated at each",
+            gradient_steps=steps,
+            policy_delay=1,
         )
         for steps in (2, 4)
         for base in ("choice_td3_hold_m2.0_il100", "choice_td3_hold_m2.0_pi256x3_il100")
@@ -544,12 +552,7 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     # holds' cubes fell in episodes the push led 90 % or more: the same rows with the noise on the learner's share only
     by_name = {method.name: method for method in methods}
     methods += [
-        dataclasses.replace(
-            by_name[base],
-            name=f"{base}_learner_noise",
-            label=f"{by_name[base].label}, the noise on the learner's share only",
-            kwargs={**by_name[base].kwargs, "explore_supervisor": False},
-        )
+        _variant(by_name[base], "learner_noise", "the noise on the learner's share only", explore_supervisor=False)
         for base in ("choice_td3_hold_m2.0_il100_g2", "choice_td3_hold_m2.0_pi256x3_il100_g2")
     ]
     return {method.name: method for method in methods}
