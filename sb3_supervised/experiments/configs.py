@@ -553,7 +553,11 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     by_name = {method.name: method for method in methods}
     methods += [
         _variant(by_name[base], "learner_noise", "the noise on the learner's share only", explore_supervisor=False)
-        for base in ("choice_td3_hold_m2.0_il100_g2", "choice_td3_hold_m2.0_pi256x3_il100_g2")
+        for base in (
+            "choice_td3_hold_m2.0_il100_g2",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2",
+            "choice_td3_hold_m2.0_pi256x3_il100_g4",
+        )
     ]
     return {method.name: method for method in methods}
 
