@@ -548,8 +548,8 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
         for steps in (2, 4)
         for base in ("choice_td3_hold_m2.0_il100", "choice_td3_hold_m2.0_pi256x3_il100")
     ]
-    # the push alone with the training's noise drops the cube 8 times in 1800 episodes (without: once), and most of the
-    # holds' cubes fell in episodes the push led 90 % or more: the same rows with the noise on the learner's share only
+    # the push alone with the training's noise drops the cube 8 times in 1800 episodes (without: once), and 10 of the 13
+    # cubes of the push's 2-step hold fell in episodes the push led 90 % or more: the rows with the learner's noise only
     by_name = {method.name: method for method in methods}
     methods += [
         _variant(by_name[base], "learner_noise", "the noise on the learner's share only", explore_supervisor=False)
