@@ -190,7 +190,7 @@ REPORTS = [
             "choice_td3_unchecked_m2.0",
         ],
         note=PANDA_NOTE,
-        # the push alone, the peers, plain RL and the λ = 100 holds with the deep actor: where the rows stand now
+        # the push alone (with and without the training's noise), the peers and the deep actor's λ = 100 holds
         drawn=(
             "supervisor",
             "supervisor_noise",
