@@ -23,6 +23,7 @@ class Method:
     demonstrations: int = 0  # logged supervisor episodes put in the replay buffer before training (not counted)
     pretrain_steps: int = 0  # then this many steps of behaviour cloning on them (``pretrain_actor``)
     actor_net: tuple[int, ...] | None = None  # the actor's hidden layers, if not the experiment's net (the critics keep it)
+    noisy: bool = False  # a supervisor alone (algo=None) with the training's exploration noise on its every action
 
 
 @dataclass(frozen=True)
@@ -396,7 +397,7 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     methods = [
         Method("supervisor", f"scripted {what} alone", None, controller),
         # the training's exploration noise on the controller's every action: what the noise alone costs a hand-over
-        Method("supervisor_noise", f"scripted {what} alone, with the training's noise", None, controller, {"noise": True}),
+        Method("supervisor_noise", f"scripted {what} alone, with the training's noise", None, controller, noisy=True),
         Method("td3_her", "TD3 + HER (no supervisor)", "TD3"),
         Method("sac_her", "SAC + HER (no supervisor)", "SAC"),
         # the package default as a user gets it: its own schedule (k every 2 episodes), not the rows' slower one

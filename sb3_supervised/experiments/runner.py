@@ -104,7 +104,7 @@ def _run_supervisor_alone(
     supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)  # type: ignore[arg-type]
     failure = resolve_failure(experiment.failure, experiment.env_id)
     rows, timesteps = [], 0
-    noise_std = experiment.hyperparams["noise_std"] if method.kwargs.get("noise") else 0.0
+    noise_std = experiment.hyperparams["noise_std"] if method.noisy else 0.0
     for episode, summary in enumerate(supervisor_episodes(env, supervisor, episodes, seed, noise_std)[1], start=1):
         timesteps += summary["length"]
         info = {**summary["info"], "episode_cost": summary["cost"]} if "cost" in summary["info"] else summary["info"]
