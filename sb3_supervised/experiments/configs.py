@@ -560,6 +560,11 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
             "choice_td3_hold_m2.0_pi256x3_il100_g4",
         )
     ]
+    # the learner alone stays under the clone of the same run (more cloning of a saved learner lifts it): the imitation is
+    # released where the ensemble is sure the learner is better (release_confident); this row imitates in every state
+    methods.append(
+        _variant(by_name["choice_td3_hold_m2.0_il100_g2"], "imitate_all", "imitation in every state", release_confident=False)
+    )
     return {method.name: method for method in methods}
 
 
