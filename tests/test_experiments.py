@@ -265,7 +265,7 @@ def test_demonstrations_are_logged_supervisor_episodes_in_the_buffer_before_trai
         "demo", "demo", "SupervisedTD3", "builtin:lunar_lander", {"preset": "safe"}, demonstrations=2, pretrain_steps=5
     )
     model = runner.make_model(lunar, method, seed=0)
-    env = runner._base_env(lunar)
+    env = runner.base_env(lunar)
     transitions, episodes = runner.supervisor_episodes(env, model.supervisor, 2, seed=20_000)
     n = sum(episode["length"] for episode in episodes)
     assert len(transitions["rewards"]) == n and transitions["terminated"][-1] | transitions["truncated"][-1]
@@ -470,18 +470,18 @@ def test_the_arm_evaluates_the_learner_alone_on_50_episodes_and_lunar_on_20(monk
     assert asked == [50]
 
 
-def _clone_check():
-    """``scripts/clone_check.py`` as a module (scripts/ is no package)."""
+def _script(name: str = "clone_check"):
+    """``scripts/<name>.py`` as a module (scripts/ is no package)."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("clone_check", Path(__file__).parents[1] / "scripts" / "clone_check.py")
-    clone_check = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
-    spec.loader.exec_module(clone_check)  # type: ignore[union-attr]
-    return clone_check
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module
 
 
 def test_clone_check_fits_the_actor_to_the_supervisor_alone(monkeypatch):
-    clone_check = _clone_check()
+    clone_check = _script()
     fitted = []
     real = SupervisedTD3.pretrain_actor
 
@@ -497,7 +497,7 @@ def test_clone_check_fits_the_actor_to_the_supervisor_alone(monkeypatch):
 
 
 def test_clone_check_clones_a_saved_learner_further_and_scores_it_after_each_stage(monkeypatch, tmp_path):
-    clone_check = _clone_check()
+    clone_check = _script()
     from sb3_supervised.experiments import runner
 
     experiment = EXPERIMENTS["lunar"]
@@ -515,3 +515,39 @@ def test_clone_check_clones_a_saved_learner_further_and_scores_it_after_each_sta
     assert [steps for steps, _, _ in rows] == [0, 3, 5]
     assert [steps for steps, _ in fitted] == [3, 2] and fitted[0][1] > 0  # cumulative stages, on the logged episode
     assert all(np.isfinite(score) for _, score, _ in rows) and np.isnan(rows[0][2]) and rows[2][2] >= 0
+
+
+def test_imitation_check_measures_the_two_pulls_on_the_supervisors_states(tmp_path):
+    """``scripts/imitation_check.py``: per state, |μ_a - μ_s|, λ w |μ_a - μ_s|, and |∂(Q_1 / mean|Q|)/∂μ_a| by differences."""
+    check = _script("imitation_check")
+    from sb3_supervised.experiments import runner
+
+    experiment = EXPERIMENTS["lunar"]
+    model = runner.make_model(experiment, experiment.methods["adaptive_td3"], 0)
+    model.k = 0.5  # the blend: Q_1(s, 0.5 μ_s + 0.5 μ_a), λ = max(k, the floor 1) = 1
+    model.save(tmp_path / "learner.zip")
+    found = check.pulls("lunar", "adaptive_td3", str(tmp_path / "learner.zip"), episodes=1, seed=3)
+    assert found["k"] == 0.5 and found["imitation_lambda"] == 1.0
+
+    transitions, _ = runner.supervisor_episodes(runner.base_env(experiment), model.supervisor, 1, 3)
+    learner = model.policy.scale_action(model.predict(transitions["observations"], deterministic=True)[0])
+    supervisor = model.policy.scale_action(transitions["actions"])
+    distance = np.linalg.norm(learner - supervisor, axis=1)
+    np.testing.assert_allclose(found["distance"], distance, atol=1e-5)
+    kept = ~found["released"]
+    np.testing.assert_allclose(found["imitation"], np.where(kept, distance, 0.0), atol=1e-5)
+
+    obs = th.as_tensor(transitions["observations"], dtype=th.float32)
+    mu_s, mu_a = th.as_tensor(supervisor, dtype=th.float32), th.as_tensor(learner, dtype=th.float32)
+    with th.no_grad():
+        scale = model.critic.q1_forward(obs, 0.5 * mu_s + 0.5 * mu_a).abs().mean()
+        eps, rows = 1e-3, []
+        for j in range(2):  # central differences in each action dimension of the learner's action
+            step = th.zeros(2)
+            step[j] = eps
+            up = model.critic.q1_forward(obs, 0.5 * mu_s + 0.5 * (mu_a + step))
+            down = model.critic.q1_forward(obs, 0.5 * mu_s + 0.5 * (mu_a - step))
+            rows.append(((up - down) / (2 * eps) / scale).squeeze(-1))
+    differences = th.stack(rows, dim=1).norm(dim=1).numpy()
+    close = np.isclose(found["policy"], differences, rtol=2e-2, atol=1e-4)
+    assert close.mean() > 0.95 and differences.max() > 0.1  # a few states sit on a ReLU's kink within eps

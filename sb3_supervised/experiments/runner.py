@@ -100,7 +100,7 @@ def supervisor_episodes(
 def _run_supervisor_alone(
     experiment: Experiment, method: Method, seed: int, episodes: int, progress: Any
 ) -> list[dict[str, Any]]:
-    env = _base_env(experiment)
+    env = base_env(experiment)
     supervisor = load_supervisor(method.supervisor, env.observation_space, env.action_space)  # type: ignore[arg-type]
     failure = resolve_failure(experiment.failure, experiment.env_id)
     rows, timesteps = [], 0
@@ -132,18 +132,19 @@ def demonstrate(model: Any, experiment: Experiment, method: Method, seed: int) -
     ``method.demonstrations`` logged supervisor episodes in the replay buffer, then ``method.pretrain_steps`` of cloning;
     returns the last cloning loss (None without cloning).
     """
-    transitions, _ = supervisor_episodes(_base_env(experiment), model.supervisor, method.demonstrations, 20_000 + seed)
+    transitions, _ = supervisor_episodes(base_env(experiment), model.supervisor, method.demonstrations, 20_000 + seed)
     model.prefill_replay_buffer(**transitions)
     return model.pretrain_actor(method.pretrain_steps) if method.pretrain_steps else None
 
 
-def _base_env(experiment: Experiment) -> gym.Env:
+def base_env(experiment: Experiment) -> gym.Env:
+    """The experiment's env as the supervisor alone runs it: no method's wrapper, no Monitor."""
     return experiment.make_env() if experiment.make_env is not None else gym.make(experiment.env_id)
 
 
 def make_env(experiment: Experiment, method: Method) -> gym.Env:
     """The experiment's env, with residual RL's wrapper for ``ResidualTD3``, in a Monitor (the env's own returns)."""
-    env = _base_env(experiment)
+    env = base_env(experiment)
     if method.algo == "ResidualTD3":
         env = ResidualWrapper(env, method.supervisor)  # type: ignore[arg-type]
     return Monitor(env)
