@@ -151,6 +151,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         pace_choice: bool | str | None = None,
         check_learner: bool | float | None = None,
         explore_supervisor: bool = True,
+        imitation_steps: int = 0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -231,6 +232,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             pace_choice=pace_choice,
             check_learner=check_learner,
             explore_supervisor=explore_supervisor,
+            imitation_steps=imitation_steps,
         )
         if _init_setup_model:
             self._setup_model()
@@ -334,6 +336,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
 
+        self._imitation_after_train(gradient_steps, batch_size)
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/ent_coef", np.mean(ent_coefs))

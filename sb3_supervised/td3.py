@@ -141,6 +141,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         pace_choice: bool | str | None = None,
         check_learner: bool | float | None = None,
         explore_supervisor: bool = True,
+        imitation_steps: int = 0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -219,6 +220,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
             pace_choice=pace_choice,
             check_learner=check_learner,
             explore_supervisor=explore_supervisor,
+            imitation_steps=imitation_steps,
         )
         if _init_setup_model:
             self._setup_model()

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_supervised import SupervisedDDPG
+from stable_baselines3.common.logger import configure
+
+from sb3_supervised import SupervisedDDPG, SupervisedSAC
 from sb3_supervised.common.demonstrations import episode_columns
 
 from .helpers import TINY, FixedLengthEnv
@@ -76,6 +78,39 @@ def test_pretrain_actor_clones_the_supervisor():
     assert error() < 0.2 * before and loss < 0.01
     for name, value in model.actor.state_dict().items():
         assert (value == model.actor_target.state_dict()[name]).all()
+
+
+@pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedSAC])
+def test_imitation_steps_fit_the_actor_alone_after_each_train_while_k_is_above_0(algo):
+    """``imitation_steps=n``: n cloning steps of the actor alone per gradient step (critic untouched), only at k > 0."""
+    model = algo("MlpPolicy", FixedLengthEnv(), supervisor=CountingSupervisor(), seed=0, learning_rate=3e-3, **TINY)
+    model.imitation_steps = 100
+    model.set_logger(configure(None, []))
+    model.prefill_replay_buffer(**logged_episodes(episodes=8))
+    obs = logged_episodes(episodes=1)["observations"]
+    target = np.clip(0.3 * obs[:, :1] - 1.0, -2, 2).repeat(2, axis=1)
+    steps = {"actor": 0, "critic": 0}
+    for name in steps:
+        optimizer = getattr(model, name).optimizer
+        optimizer.step = (lambda step, key: lambda *a, **kw: (steps.__setitem__(key, steps[key] + 1), step(*a, **kw))[1])(
+            optimizer.step, name
+        )
+
+    def error() -> float:
+        return float(np.abs(model.predict(obs, deterministic=True)[0] - target).mean())
+
+    before = error()
+    model.train(gradient_steps=2, batch_size=16)
+    assert steps == {"actor": 2 + 2 * 100, "critic": 2}  # the paper's update at each gradient step, then 200 cloning steps
+    assert error() < 0.3 * before  # toward mu_s (the paper's preset imitates with lambda = k = 1 only twice)
+    model.k = 0.0
+    model.train(gradient_steps=2, batch_size=16)
+    assert steps == {"actor": 204, "critic": 4}  # k = 0: plain DDPG / SAC
+
+
+def test_imitation_steps_must_be_a_count():
+    with pytest.raises(ValueError, match=r"imitation_steps must be an int >= 0"):
+        SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=CountingSupervisor(), imitation_steps=-1, **TINY)
 
 
 def test_prefill_refuses_episodes_that_cannot_fill_the_env_columns_evenly():

@@ -63,6 +63,9 @@ class DemonstrationsMixin(_MixedInto):
 
         def _actor_targets(self) -> list[th.nn.Module]: ...  # HandoverMixin's
 
+        imitation_steps: int  # SupervisionSettings'
+        k: float
+
     def prefill_replay_buffer(
         self,
         observations: Observations,
@@ -108,14 +111,25 @@ class DemonstrationsMixin(_MixedInto):
         stored in the replay buffer, ``min 1/2 mean ||mu_a(s) - mu_s(s)||^2``. Returns the last loss.
         """
         self.policy.set_training_mode(True)
+        loss = self._fit_imitation(gradient_steps, batch_size or self.batch_size)
+        self.policy.set_training_mode(False)
+        for target in self._actor_targets():
+            target.load_state_dict(self.actor.state_dict())
+        return loss
+
+    def _imitation_after_train(self, gradient_steps: int, batch_size: int) -> None:
+        """``imitation_steps`` per gradient step of ``train()`` on the actor alone, while the supervisor is in the loop."""
+        if self.imitation_steps and self.k > 0:
+            loss = self._fit_imitation(self.imitation_steps * gradient_steps, batch_size)
+            self.logger.record("train/imitation_fit_loss", loss)
+
+    def _fit_imitation(self, gradient_steps: int, batch_size: int) -> float:
+        """``gradient_steps`` of the actor alone on ``1/2 mean ||mu_a(s) - mu_s(s)||^2`` on sampled batches; the last loss."""
         loss = th.zeros(())
         for _ in range(gradient_steps):
-            data = self.replay_buffer.sample(batch_size or self.batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             loss = imitation_loss(mean_action(self.actor, data.observations), data.supervisor_actions)  # type: ignore[union-attr]
             self.actor.optimizer.zero_grad()
             loss.backward()
             self.actor.optimizer.step()
-        self.policy.set_training_mode(False)
-        for target in self._actor_targets():
-            target.load_state_dict(self.actor.state_dict())
         return float(loss.item())

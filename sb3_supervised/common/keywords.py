@@ -159,6 +159,12 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "runs unperturbed (a scripted arm shaken by the noise drops the cube: the push alone with the training's noise "
         "drops it 8 times in 1800 episodes, without it once)",
     ),
+    "imitation_steps": Keyword(
+        0,
+        "behaviour-cloning steps of the actor alone (``1/2 ||mu_a(s) - mu_s(s)||^2`` on a sampled batch, no critic pass) "
+        "per gradient step while ``k > 0``: a cheaper fit for a learner that has not fitted its imitation term (the "
+        "arm's learners stay under a clone of their supervisor, ``scripts/imitation_check.py``); 0: none",
+    ),
 }
 
 
@@ -203,6 +209,7 @@ class SupervisionSettings:
     pace_choice: bool | str
     check_learner: bool | float
     explore_supervisor: bool
+    imitation_steps: int
 
 
 def supervision_docstring(indent: str = "    ") -> str:
@@ -228,6 +235,9 @@ def check_supervision_values(values: dict[str, Any]) -> None:
     for name in ("k_decay_every", "k_target_window", "pioneer_batch_size", "pioneer_buffer_size", "handover_states"):
         if int(values[name]) < 1:
             raise ValueError(f"{name} must be >= 1, got {values[name]}")
+    steps = values["imitation_steps"]
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        raise ValueError(f"imitation_steps must be an int >= 0 (behaviour-cloning steps per gradient step), got {steps!r}")
     coef = values["imitation_coef"]
     if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
         raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")
