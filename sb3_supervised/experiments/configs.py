@@ -565,6 +565,14 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     methods.append(
         _variant(by_name["choice_td3_hold_m2.0_il100_g2"], "imitate_all", "imitation in every state", release_confident=False)
     )
+    # the imitation term pulls 18-23x harder than the policy term on the saved learners, which still sit off the push
+    # (docs/results/bench/imitation_check.md): under-fitted. Cloning steps of the actor alone (imitation_steps) per
+    # gradient step are the cheaper fit
+    by_name = {method.name: method for method in methods}
+    methods += [
+        _variant(by_name[base], f"fit{steps}", f"{steps} cloning steps per gradient step", imitation_steps=steps)
+        for base, steps in (("choice_td3_hold_m2.0_il100_g2", 2), ("choice_td3_hold_m2.0_pi256x3_il100_g2_learner_noise", 4))
+    ]
     return {method.name: method for method in methods}
 
 
