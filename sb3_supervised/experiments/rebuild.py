@@ -53,7 +53,7 @@ PICK_NOTE = (
     "λ = 100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it), with 2 gradient steps per env step "
     "at cae5fd5, with 4: seed 0 at 915b300, seeds 1 and 2 at fd9253e (the same code for it). The pick alone with the "
     "training's noise: 18caed7. The 2-gradient-step hold with the noise on the learner's share only: 7ce81cb (seed 0), "
-    "450f110 (seeds 1 and 2). "
+    "450f110 (seeds 1 and 2); with imitation in every state: 00543dc (seed 0). "
     "The learner alone: 20 episodes at "
     "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
     "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
@@ -216,6 +216,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_il100_g2",
             "choice_td3_hold_m2.0_il100_g4",
             "choice_td3_hold_m2.0_il100_g2_learner_noise",
+            "choice_td3_hold_m2.0_il100_g2_imitate_all",
         ],
         note=PICK_NOTE,
         drawn=(
