@@ -40,7 +40,8 @@ PANDA_NOTE = (
     "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
     "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seeds 1 and 2 at "
     "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds), and 2 gradient steps per env step: cae5fd5 "
-    "(3 seeds), 4 gradient steps: fd9253e (seed 0), and the noise on the learner's share only: 450f110 (seeds 0 and 1). "
+    "(3 seeds), 4 gradient steps: fd9253e (seed 0), c1e802f (seed 2), and the noise on the learner's share only: 450f110 "
+    "(seeds 0 and 1), c1e802f (seed 2). "
     "The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
     "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
@@ -53,7 +54,8 @@ PICK_NOTE = (
     "λ = 100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it), with 2 gradient steps per env step "
     "at cae5fd5, with 4: seed 0 at 915b300, seeds 1 and 2 at fd9253e (the same code for it). The pick alone with the "
     "training's noise: 18caed7. The 2-gradient-step hold with the noise on the learner's share only: 7ce81cb (seed 0), "
-    "450f110 (seeds 1 and 2); with imitation in every state: 00543dc (seed 0). "
+    "450f110 (seeds 1 and 2); with imitation in every state: 00543dc (seed 0); with 2 cloning steps of the actor alone "
+    "per gradient step (imitation_steps=2): a4a91ff (seed 0). "
     "The learner alone: 20 episodes at "
     "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
     "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
@@ -218,6 +220,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_il100_g4",
             "choice_td3_hold_m2.0_il100_g2_learner_noise",
             "choice_td3_hold_m2.0_il100_g2_imitate_all",
+            "choice_td3_hold_m2.0_il100_g2_fit2",
         ],
         note=PICK_NOTE,
         drawn=(
@@ -226,7 +229,7 @@ REPORTS = [
             "choice_td3_hold_m2.0",
             "choice_td3_hold_m2.0_il100_g2",
             "choice_td3_hold_m2.0_il100_g4",
-            "choice_td3_hold_m2.0_il100_g2_learner_noise",
+            "choice_td3_hold_m2.0_il100_g2_fit2",
         ),
     ),
     # the choice on the default's table (issue "one default for every supervisor"): is it the default?
@@ -256,8 +259,8 @@ REPORTS = [
         compact=True,
         note=(
             "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it), the blend-paced choice at "
-            "c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0 only); the other rows are the "
-            "default report's."
+            "c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0) and 00543dc (seed 1); the other "
+            "rows are the default report's."
         ),
     ),
     Report(
