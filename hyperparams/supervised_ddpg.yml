@@ -119,7 +119,8 @@ PandaPush-v3:
   # 2 gradient steps per env step: on TD3 with policy_delay 1 (add `-params policy_delay:1` to supervised_td3; DDPG
   # updates its actor at every step already), 3 seeds, 88 % training success, 4 cubes off the table in 600 episodes,
   # the learner alone 66 % (one gradient step, lambda 10: 80 %, 10, 50 %; the safe preset, seed 0: 22 %, 13;
-  # docs/results/panda/handover.md). The learner with one step was under-fitted; the second costs about 2x per step
+  # docs/results/panda/handover.md). The learner with one step was under-fitted; the second costs about 2x per step.
+  # 4 steps (3 seeds): 88 %, 3 cubes, the learner 71 %, worst windows no better: not better on every measure at 2x
   preset: choice
   release_margin: 2.0
   check_learner: .inf

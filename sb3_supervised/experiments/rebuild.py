@@ -40,7 +40,7 @@ PANDA_NOTE = (
     "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
     "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seeds 1 and 2 at "
     "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds), and 2 gradient steps per env step: cae5fd5 "
-    "(3 seeds), 4 gradient steps: fd9253e (seed 0), c1e802f (seed 2), and the noise on the learner's share only: 450f110 "
+    "(3 seeds), 4 gradient steps: fd9253e (seed 0), c1e802f (seeds 1 and 2), and the noise on the learner's share only: 450f110 "
     "(seeds 0 and 1), c1e802f (seed 2). "
     "The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
