@@ -55,7 +55,7 @@ PICK_NOTE = (
     "at cae5fd5, with 4: seed 0 at 915b300, seeds 1 and 2 at fd9253e (the same code for it). The pick alone with the "
     "training's noise: 18caed7. The 2-gradient-step hold with the noise on the learner's share only: 7ce81cb (seed 0), "
     "450f110 (seeds 1 and 2); with imitation in every state: 00543dc (seed 0); with 2 cloning steps of the actor alone "
-    "per gradient step (imitation_steps=2): a4a91ff (seed 0). "
+    "per gradient step (imitation_steps=2): a4a91ff (3 seeds). "
     "The learner alone: 20 episodes at "
     "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
     "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
