@@ -66,8 +66,8 @@ CHOICE_NOTE = (
     "The choice rows ran at 7daffbe (seeds 0 and 1 of the good heuristic, seed 0 of the weak one; the other seeds "
     "were stopped unfinished for the paced rows), the paced choice at 0d886cc (the weak heuristic's seeds 1 and 2 at "
     "469b2ce, the same code for it), the blend-paced choice at c62a1df (seed 0), the default with the relative trust "
-    "at 3306945 (the weak heuristic, seed 0) and 00543dc (the good heuristic, seed 0). The default's rows are the default "
-    "report's."
+    "at 3306945 (the weak heuristic, seed 0), 00543dc (the good heuristic, seed 0) and a4a91ff (the weak heuristic, "
+    "seed 1). The default's rows are the default report's."
 )
 
 
