@@ -303,7 +303,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             # L = (α log π(a|s) - min_i Q_i(s, k μ_s(s) + (1 - k) a)) / c + λ · ½ w(s) ||μ_a(s) - μ_s(s)||²
             supervisor_action = data.supervisor_actions  # type: ignore[union-attr]
             burn_in = k > 0 and self._n_updates + gradient_step < self.critic_burn_in
-            release = self.release_confident and 0 < k < 1
+            release = self.releases(k)
             mean_actions = None
             if imitation_coef != 0.0 or burn_in or release:
                 mean_actions = self.actor(data.observations, deterministic=True)

@@ -35,7 +35,7 @@ def pulls(experiment_name: str, method_name: str, path: str, episodes: int, seed
     with th.no_grad():
         learner_action = model.actor(obs)
         released = th.zeros(len(learner_action), dtype=th.bool)
-        if model.release_confident and 0 < k < 1:
+        if model.releases(k):
             released = model.learner_surely_better(obs, supervisor_action, learner_action)
     action = learner_action.clone().requires_grad_(True)
     q_values = model.critic.q1_forward(obs, blend(0.0 if model.chooses(k) else k, supervisor_action, action))

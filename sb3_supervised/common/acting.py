@@ -47,6 +47,7 @@ class ActingMixin(_MixedInto):
     _supervisor_cache: tuple[Any, np.ndarray] | None
     last_supervision_step: SupervisionStep | None
     release_margin: float | None
+    release_confident: bool
     k: float  # SupervisedMixin's property: the combination factor
 
     @property
@@ -65,6 +66,10 @@ class ActingMixin(_MixedInto):
     def chooses(self, k: float) -> bool:
         """Whether one of the two actions acts per state at this ``k`` (``choose_action``; at k = 0 or 1 one acts anyway)."""
         return self.arbitration and self.choose_action and 0 < k < 1
+
+    def releases(self, k: float) -> bool:
+        """Whether the actor loss drops the imitation where the learner is surely better at ``k`` (``release_confident``)."""
+        return self.release_confident and 0 < k < 1
 
     @property
     def choice_margin(self) -> float:

@@ -256,7 +256,7 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
             if self._n_updates % self.policy_delay == 0:
                 learner_actions = self.actor(data.observations)
                 release = None
-                if self.release_confident and 0 < k < 1:  # imitation kept where the ensemble is unsure
+                if self.releases(k):  # imitation kept where the ensemble is unsure
                     trusted = self.learner_surely_better(
                         data.observations,
                         data.supervisor_actions,  # type: ignore[union-attr]
