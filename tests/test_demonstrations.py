@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
-from stable_baselines3.common.vec_env import DummyVecEnv
-
 from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC
 from sb3_supervised.common.demonstrations import episode_columns
@@ -90,11 +89,19 @@ def test_imitation_steps_fit_the_actor_alone_after_each_train_while_k_is_above_0
     obs = logged_episodes(episodes=1)["observations"]
     target = np.clip(0.3 * obs[:, :1] - 1.0, -2, 2).repeat(2, axis=1)
     steps = {"actor": 0, "critic": 0}
-    for name in steps:
+
+    def count(name: str) -> None:
         optimizer = getattr(model, name).optimizer
-        optimizer.step = (lambda step, key: lambda *a, **kw: (steps.__setitem__(key, steps[key] + 1), step(*a, **kw))[1])(
-            optimizer.step, name
-        )
+        step = optimizer.step
+
+        def counted(*args, **kwargs):
+            steps[name] += 1
+            return step(*args, **kwargs)
+
+        optimizer.step = counted
+
+    for name in steps:
+        count(name)
 
     def error() -> float:
         return float(np.abs(model.predict(obs, deterministic=True)[0] - target).mean())
