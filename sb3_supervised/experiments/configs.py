@@ -571,7 +571,7 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     by_name = {method.name: method for method in methods}
     methods += [
         _variant(by_name[base], f"fit{steps}", f"{steps} cloning steps per gradient step", imitation_steps=steps)
-        for base, steps in (("choice_td3_hold_m2.0_il100_g2", 2), ("choice_td3_hold_m2.0_pi256x3_il100_g2_learner_noise", 4))
+        for base, steps in (("choice_td3_hold_m2.0_il100_g2", 2), ("choice_td3_hold_m2.0_pi256x3_il100_g2", 4))
     ]
     return {method.name: method for method in methods}
 
