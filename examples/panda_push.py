@@ -3,12 +3,12 @@
 Goal-conditioned Dict observations take SB3's ``MultiInputPolicy`` and ``HerReplayBuffer`` as they are; the
 supervisor gets the raw Dict observation. A training episode is a failure when the cube leaves the table
 (``info["cost"]``, set by :class:`~sb3_supervised.experiments.envs.CubeOffTable`). Success is panda-gym's
-``info["is_success"]``. ``preset="choice"`` executes one of the two actions per state, never a blend (half a
-push is no push). Known limit (issue "The robot arm", ``docs/results/panda/handover.md``, 3 seeds): training
-success 59 % against the push's 93 % (the default: 28 %), and the learner alone pushes 47 % of the time; with
-``release_margin=2.0, check_learner=float("inf")`` training success is 75 %, the learner 28 %; the zoo's entry adds a
-256x256x256 actor, ``imitation_coef=100.0`` and 2 gradient steps per env step (TD3 with ``policy_delay=1``): 88 %, the
-learner 66 % (``docs/results.md``).
+``info["is_success"]``. The settings are the zoo's PandaPush-v3 entry (``hyperparams/supervised_ddpg.yml``):
+``preset="choice"`` executes one of the two actions per state, never a blend (half a push is no push); base margin 2,
+the push alone while the learner's episodes go worse (``check_learner=inf``), a 256x256x256 actor, imitation weight
+100 and 2 gradient steps per env step with the actor updated at each. Measured (``docs/results/panda/handover.md``,
+3 seeds, 600 episodes): training success 88 % against the push's 93 %, worst 50-episode window 70-78 % (target 80 %),
+4 cubes off the table per run, the learner alone 58-80 % (target 90 %). The plain ``preset="choice"``: 59 %, learner 47 %.
 
     python examples/panda_push.py --episodes 600 --seed 0
 
@@ -46,6 +46,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=600, help="training episodes (at most 50 steps each)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--learning-starts", type=int, default=1_000, help="env steps before the first gradient step")
     parser.add_argument("--log", default="runs/panda_push", help="folder of supervision.csv")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
@@ -55,13 +56,18 @@ def main(argv: list[str] | None = None) -> None:
         env,
         supervisor="builtin:panda_push",
         preset="choice",
+        imitation_coef=100.0,
+        release_margin=2.0,
+        check_learner=float("inf"),
         failure="cost",
         replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
         action_noise=NormalActionNoise(np.zeros(3), 0.1 * np.ones(3)),
         gamma=0.95,
-        learning_starts=1_000,
-        policy_kwargs=dict(net_arch=[128, 128]),
+        learning_starts=args.learning_starts,
+        gradient_steps=2,
+        policy_delay=1,
+        policy_kwargs=dict(net_arch=dict(pi=[256, 256, 256], qf=[128, 128])),
         seed=args.seed,
     )
     monitor, successes = SupervisionMonitor(args.log), Successes(args.episodes)

@@ -50,5 +50,8 @@ def test_the_lunar_lander_example(capsys):
 
 def test_the_panda_push_example(capsys, tmp_path):
     pytest.importorskip("panda_gym")
-    _load("panda_push").main(["--episodes", "2", "--log", str(tmp_path)])
-    assert re.search(r"2 training episodes: \d pushes succeeded", capsys.readouterr().out)
+    # 4 episodes of at most 50 steps, training from step 60 (HER samples whole episodes only): the zoo entry trains
+    _load("panda_push").main(["--episodes", "4", "--learning-starts", "60", "--log", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert re.search(r"4 training episodes: \d pushes succeeded", out)
+    assert re.search(r"final k 0\.\d{3}", out)
