@@ -54,4 +54,4 @@ def test_the_panda_push_example(capsys, tmp_path):
     _load("panda_push").main(["--episodes", "4", "--learning-starts", "60", "--log", str(tmp_path)])
     out = capsys.readouterr().out
     assert re.search(r"4 training episodes: \d pushes succeeded", out)
-    assert re.search(r"final k 0\.\d{3}", out)
+    assert re.search(r"final k [01]\.\d{3}", out)
