@@ -175,9 +175,8 @@ def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_lo
         kwargs.update(guide=method.supervisor, horizon=env.spec.max_episode_steps if env.spec else 1000)  # type: ignore[union-attr]
     elif method.supervisor is not None and method.algo != "ResidualTD3":
         kwargs.update(supervisor=method.supervisor, failure=experiment.failure)
-    return ALGOS[method.algo](  # type: ignore[index]
-        experiment.policy, env, **kwargs, **method.kwargs
-    )
+    # a method's own keywords override the experiment's (a row's learning_starts)
+    return ALGOS[method.algo](experiment.policy, env, **{**kwargs, **method.kwargs})  # type: ignore[index]
 
 
 def learner_returns(model: Any, experiment: Experiment, method: Method, seed: int) -> list[float]:
