@@ -145,7 +145,7 @@ class SupervisedReplayBuffer(ReplayBuffer):
             self.supervisor_actions[batch_inds, env_indices, :],
             self.next_supervisor_actions[batch_inds, env_indices, :],
         )
-        return SupervisedReplayBufferSamples(*tuple(map(self.to_torch, data)))
+        return SupervisedReplayBufferSamples(*(self.to_torch(array) for array in data))  # type: ignore[arg-type]  # arrays here: not a Dict buffer
 
 
 class SupervisedNStepReplayBuffer(SupervisedReplayBuffer, NStepReplayBuffer):
