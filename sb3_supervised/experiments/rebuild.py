@@ -42,7 +42,7 @@ PANDA_NOTE = (
     "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds), and 2 gradient steps per env step: cae5fd5 "
     "(3 seeds), 4 gradient steps: fd9253e (seed 0), c1e802f (seeds 1 and 2), and the noise on the learner's share only: "
     "450f110 (seeds 0 and 1), c1e802f (seed 2); the 2-step hold with 4 cloning steps of the actor alone per gradient "
-    "step (imitation_steps=4): 5ce2f63 (3 seeds). "
+    "step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 seeds). "
     "The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
     "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
@@ -68,7 +68,8 @@ CHOICE_NOTE = (
     "were stopped unfinished for the paced rows), the paced choice at 0d886cc (the weak heuristic's seeds 1 and 2 at "
     "469b2ce, the same code for it), the blend-paced choice at c62a1df (seed 0), the default with the relative trust "
     "at 3306945 (the weak heuristic, seed 0), 00543dc (the good heuristic, seed 0), a4a91ff (the weak heuristic, "
-    "seed 1) and 5ce2f63 (the weak heuristic, seed 2). The default's rows are the default report's."
+    "seed 1), 5ce2f63 (the weak heuristic's seed 2, the good one's seed 1) and 4123560 (the good heuristic, seed 2). "
+    "The default's rows are the default report's."
 )
 
 
@@ -188,6 +189,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_pi256x3_il100_g4",
             "choice_td3_hold_m2.0_pi256x3_il100_g4_learner_noise",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100",
             "choice_td3_m2.0",
             "choice_td3_hold",
             "choice_td3_unchecked",
@@ -202,7 +204,7 @@ REPORTS = [
             "jsrl",
             "residual",
             "choice_td3_hold_m2.0_pi256x3_il100_g2",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100",
         ),
     ),
     # the second arm task (issue "the robot arm"): the scripted pick, the push's rows
@@ -261,8 +263,8 @@ REPORTS = [
         compact=True,
         note=(
             "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it), the blend-paced choice at "
-            "c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0) and 00543dc (seed 1); the other "
-            "rows are the default report's."
+            "c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0), 00543dc (seed 1) and "
+            "5ce2f63 (seed 2); the other rows are the default report's."
         ),
     ),
     Report(
