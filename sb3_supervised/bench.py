@@ -84,6 +84,11 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
             SupervisedTD3,
             {**HER, **PUSH, "preset": "choice", "release_margin": 2.0, "check_learner": float("inf")},
         ),
+        # the cost of imitation_steps: 4 cloning steps of the actor alone per gradient step, against the row above
+        "SupervisedTD3 + HER, choice, margin 2, hold, 4 cloning steps per gradient step": (
+            SupervisedTD3,
+            {**HER, **PUSH, "preset": "choice", "release_margin": 2.0, "check_learner": float("inf"), "imitation_steps": 4},
+        ),
         "SupervisedTD3 + HER, safe preset": (SupervisedTD3, {**HER, **PUSH, "preset": "safe"}),
         "SupervisedTD3 + HER, safe preset, pioneer off": (
             SupervisedTD3,
