@@ -6,9 +6,11 @@ supervisor gets the raw Dict observation. A training episode is a failure when t
 ``info["is_success"]``. The settings are the zoo's PandaPush-v3 entry (``hyperparams/supervised_ddpg.yml``):
 ``preset="choice"`` executes one of the two actions per state, never a blend (half a push is no push); base margin 2,
 the push alone while the learner's episodes go worse (``check_learner=inf``), a 256x256x256 actor, imitation weight
-100 and 2 gradient steps per env step with the actor updated at each. Measured (``docs/results/panda/handover.md``,
-3 seeds, 600 episodes): training success 88 % against the push's 93 %, worst 50-episode window 70-78 % (target 80 %),
-4 cubes off the table per run, the learner alone 58-80 % (target 90 %). The plain ``preset="choice"``: 59 %, learner 47 %.
+100, 2 gradient steps per env step with the actor updated at each, 4 cloning steps of the actor alone per gradient
+step (``imitation_steps``) and training from step 100. Measured (``docs/results/panda/handover.md``, 3 seeds, 600
+episodes): training success 89 % against the push's 93 %, worst 50-episode window 78, 82, 70 % (target 80 %), 4, 2, 5
+cubes off the table per run (the push alone: 0-1), the learner alone 74, 74, 64 % (target 90 %). The plain
+``preset="choice"``: 59 %, learner 47 %.
 
     python examples/panda_push.py --episodes 600 --seed 0
 
@@ -46,7 +48,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=600, help="training episodes (at most 50 steps each)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--learning-starts", type=int, default=1_000, help="env steps before the first gradient step")
+    parser.add_argument("--learning-starts", type=int, default=100, help="env steps before the first gradient step")
     parser.add_argument("--log", default="runs/panda_push", help="folder of supervision.csv")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
@@ -59,6 +61,7 @@ def main(argv: list[str] | None = None) -> None:
         imitation_coef=100.0,
         release_margin=2.0,
         check_learner=float("inf"),
+        imitation_steps=4,
         failure="cost",
         replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
