@@ -577,9 +577,10 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     # episodes before learning_starts (1 000 steps) and the learner takes its first states with about 100 steps of
     # training. HER needs learning_starts above the 50-step episode: 100 trains from about the 5th episode
     by_name = {method.name: method for method in methods}
-    methods.append(
-        _variant(by_name["choice_td3_hold_m2.0_pi256x3_il100_g2_fit4"], "ls100", "learning from step 100", learning_starts=100)
-    )
+    methods += [
+        _variant(by_name[base], "ls100", "learning from step 100", learning_starts=100)
+        for base in ("choice_td3_hold_m2.0_pi256x3_il100_g2_fit4", "choice_td3_hold_m2.0_pi256x3_il100_g2")
+    ]
     return {method.name: method for method in methods}
 
 
