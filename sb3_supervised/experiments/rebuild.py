@@ -42,7 +42,8 @@ PANDA_NOTE = (
     "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds), and 2 gradient steps per env step: cae5fd5 "
     "(3 seeds), 4 gradient steps: fd9253e (seed 0), c1e802f (seeds 1 and 2), and the noise on the learner's share only: "
     "450f110 (seeds 0 and 1), c1e802f (seed 2); the 2-step hold with 4 cloning steps of the actor alone per gradient "
-    "step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 seeds). "
+    "step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 seeds); the 2-step hold "
+    "with learning_starts=100 alone: 256899a (3 seeds). "
     "The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
     "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
@@ -190,6 +191,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_pi256x3_il100_g4_learner_noise",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_ls100",
             "choice_td3_m2.0",
             "choice_td3_hold",
             "choice_td3_unchecked",
