@@ -47,6 +47,8 @@ HER = {
     "replay_buffer_class": HerReplayBuffer,
     "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"},
 }
+# the choice with base margin 2 and the hold (the push alone while the learner's episodes go worse), as the zoo's entry
+HOLD = {**HER, **PUSH, "preset": "choice", "release_margin": 2.0, "check_learner": float("inf")}
 # suite -> variant label -> (algorithm, keywords); the first row is the baseline the ratios divide by
 SUITES: dict[str, dict[str, tuple[type, dict]]] = {
     # the default (preset "adaptive": 5 critics for the decision, DDPG's actor update) against SB3's DDPG (at most 1.25x)
@@ -80,14 +82,11 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
         "TD3 + HER (SB3)": (TD3, HER),
         "SupervisedTD3 + HER, default (adaptive)": (SupervisedTD3, {**HER, **PUSH}),
         "SupervisedTD3 + HER, choice": (SupervisedTD3, {**HER, **PUSH, "preset": "choice"}),
-        "SupervisedTD3 + HER, choice, margin 2, hold (the zoo's)": (
-            SupervisedTD3,
-            {**HER, **PUSH, "preset": "choice", "release_margin": 2.0, "check_learner": float("inf")},
-        ),
+        "SupervisedTD3 + HER, choice, margin 2, hold (the zoo's)": (SupervisedTD3, HOLD),
         # the cost of imitation_steps: 4 cloning steps of the actor alone per gradient step, against the row above
         "SupervisedTD3 + HER, choice, margin 2, hold, 4 cloning steps per gradient step": (
             SupervisedTD3,
-            {**HER, **PUSH, "preset": "choice", "release_margin": 2.0, "check_learner": float("inf"), "imitation_steps": 4},
+            {**HOLD, "imitation_steps": 4},
         ),
         "SupervisedTD3 + HER, safe preset": (SupervisedTD3, {**HER, **PUSH, "preset": "safe"}),
         "SupervisedTD3 + HER, safe preset, pioneer off": (

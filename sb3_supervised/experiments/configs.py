@@ -573,9 +573,9 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
         _variant(by_name[base], f"fit{steps}", f"{steps} cloning steps per gradient step", imitation_steps=steps)
         for base, steps in (("choice_td3_hold_m2.0_il100_g2", 2), ("choice_td3_hold_m2.0_pi256x3_il100_g2", 4))
     ]
-    # the push's worst window is episodes 51-100 on every seed of the 2-step rows: k falls from 1 to 0.25 in the 45
-    # episodes before learning_starts (1 000 steps) and the learner takes its first states with about 100 steps of
-    # training. HER needs learning_starts above the 50-step episode: 100 trains from about the 5th episode
+    # the push's worst window is one of episodes 1-100 on every seed of the 2-step rows: k falls from 1 to 0.21-0.33 in
+    # the 37-51 episodes before learning_starts (1 000 steps) and the learner takes its first states almost untrained.
+    # HER needs learning_starts above the 50-step episode: 100 trains from about the 5th episode
     by_name = {method.name: method for method in methods}
     methods += [
         _variant(by_name[base], "ls100", "learning from step 100", learning_starts=100)
