@@ -19,6 +19,7 @@ Writes one row per episode to ``runs/panda_push/supervision.csv`` (``python -m s
 
 import argparse
 
+import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3 import HerReplayBuffer
@@ -44,16 +45,9 @@ class Successes(BaseCallback):
         return len(self.successes) < self.episodes
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--episodes", type=int, default=600, help="training episodes (at most 50 steps each)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--learning-starts", type=int, default=100, help="env steps before the first gradient step")
-    parser.add_argument("--log", default="runs/panda_push", help="folder of supervision.csv")
-    args = parser.parse_args(argv)
-    th.set_num_threads(1)
-    env = make_panda_push()
-    model = SupervisedTD3(
+def make_model(env: gym.Env, seed: int = 0, learning_starts: int = 100) -> SupervisedTD3:
+    """The zoo's PandaPush-v3 entry on ``SupervisedTD3`` (``tests/test_examples.py`` keeps the two equal)."""
+    return SupervisedTD3(
         "MultiInputPolicy",
         env,
         supervisor="builtin:panda_push",
@@ -63,21 +57,33 @@ def main(argv: list[str] | None = None) -> None:
         check_learner=float("inf"),
         imitation_steps=4,
         failure="cost",
+        buffer_size=200_000,
         replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
         action_noise=NormalActionNoise(np.zeros(3), 0.1 * np.ones(3)),
         gamma=0.95,
-        learning_starts=args.learning_starts,
+        learning_starts=learning_starts,
         gradient_steps=2,
         policy_delay=1,
         policy_kwargs=dict(net_arch=dict(pi=[256, 256, 256], qf=[128, 128])),
-        seed=args.seed,
+        seed=seed,
     )
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--episodes", type=int, default=600, help="training episodes (at most 50 steps each)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--learning-starts", type=int, default=100, help="env steps before the first gradient step")
+    parser.add_argument("--log", default="runs/panda_push", help="folder of supervision.csv")
+    args = parser.parse_args(argv)
+    th.set_num_threads(1)
+    model = make_model(make_panda_push(), args.seed, args.learning_starts)
     monitor, successes = SupervisionMonitor(args.log), Successes(args.episodes)
     model.learn(50 * args.episodes, callback=[monitor, successes])
     done, off_table = successes.successes, model.supervision_state.failures
     print(f"{len(done)} training episodes: {sum(done)} pushes succeeded, cube off the table in {off_table}")
-    print(f"final k {model.k:.3f}; success in the last 50: {np.mean(done[-50:]):.0%}")
+    print(f"final k {model.k:.3f}, {model._n_updates} gradient steps; success in the last 50: {np.mean(done[-50:]):.0%}")
 
 
 if __name__ == "__main__":

@@ -54,4 +54,52 @@ def test_the_panda_push_example(capsys, tmp_path):
     _load("panda_push").main(["--episodes", "4", "--learning-starts", "60", "--log", str(tmp_path)])
     out = capsys.readouterr().out
     assert re.search(r"4 training episodes: \d pushes succeeded", out)
-    assert re.search(r"final k [01]\.\d{3}", out)
+    updates = re.search(r"final k [01]\.\d{3}, (\d+) gradient steps", out)
+    assert updates and int(updates.group(1)) > 0, out  # the 4 episodes reach past learning_starts
+
+
+# SB3 settings the zoo entry and the example both set; the supervision keywords are compared all
+SB3_SETTINGS = ("gamma", "learning_starts", "batch_size", "buffer_size", "gradient_steps", "policy_delay")
+
+
+def test_the_panda_push_example_is_the_zoos_entry(tmp_path):
+    """The example trains with ``hyperparams/supervised_ddpg.yml``'s PandaPush-v3 (on supervised_td3, policy_delay 1)."""
+    pytest.importorskip("panda_gym")
+    pytest.importorskip("rl_zoo3")
+    import argparse
+
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
+    from sb3_supervised.experiments.envs import CubeOffTable, SeededResets, make_panda_push
+    from sb3_supervised.zoo import HYPERPARAMS_DIR, register
+
+    register()
+    manager = ExperimentManager(
+        argparse.Namespace(),
+        "supervised_td3",
+        "PandaPush-v3",
+        str(tmp_path / "logs"),
+        n_timesteps=10,
+        eval_freq=-1,
+        hyperparams={"policy_delay": 1},  # what the yml's comment says to add for TD3
+        config=str(HYPERPARAMS_DIR / "supervised_ddpg.yml"),
+        device="cpu",
+        verbose=0,
+    )
+    zoo, _ = manager.setup_experiment()
+    env = make_panda_push()
+    example = _load("panda_push").make_model(env)
+    try:
+        for name in (*SUPERVISION_KEYWORDS, *SB3_SETTINGS, "policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs"):
+            if name != "supervisor":
+                assert getattr(example, name) == getattr(zoo, name), name
+        assert example.supervisor_spec == zoo.supervisor_spec
+        assert example.lr_schedule(1.0) == zoo.lr_schedule(1.0) == example.lr_schedule(0.0)  # the zoo's may be a schedule
+        np.testing.assert_array_equal(example.action_noise._sigma, zoo.action_noise._sigma)
+        assert type(example.action_noise) is type(zoo.action_noise)
+        for wrapper in (CubeOffTable, SeededResets):
+            assert zoo.env.env_is_wrapped(wrapper)[0] and example.env.env_is_wrapped(wrapper)[0]
+    finally:
+        zoo.env.close()
+        env.close()

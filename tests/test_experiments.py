@@ -454,6 +454,20 @@ def test_a_method_gives_the_actor_its_own_layers_and_the_critics_keep_the_experi
     assert [m.out_features for m in plain.actor.mu if isinstance(m, th.nn.Linear)] == [64, 64, 2]
 
 
+def test_a_methods_keywords_override_the_experiments_hyperparameters():
+    from sb3_supervised.experiments import runner
+
+    panda = EXPERIMENTS["panda"]
+    assert panda.hyperparams["learning_starts"] == 1_000
+    row = panda.methods["choice_td3_hold_m2.0_pi256x3_il100_g2_ls100"]
+    model = runner.make_model(panda, row, seed=0)
+    try:
+        assert model.learning_starts == 100 and model.gradient_steps == 2  # the row's, over the experiment's 1 000 and 1
+        assert model.gamma == panda.hyperparams["gamma"] == 0.95  # what the row does not set stays the experiment's
+    finally:
+        model.env.close()
+
+
 def test_the_arm_evaluates_the_learner_alone_on_50_episodes_and_lunar_on_20(monkeypatch):
     from sb3_supervised.experiments import runner
 
