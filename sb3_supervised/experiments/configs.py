@@ -585,16 +585,15 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     # surely-better state from its first gradient steps, and episodes 51-100 are the worst window on 2 seeds of 3. Paced,
     # a surely-better state is the learner's with chance 1 - k max(trust, k): at k_decay 0.02, k is 0.6 at episode 50
     by_name = {method.name: method for method in methods}
-    methods += [
+    methods.append(
         _variant(
             by_name["choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100"],
-            f"paced_k{decay}",
-            f"paced choice, k_decay {decay}",
+            "paced_k0.02",
+            "paced choice, k_decay 0.02",
             pace_choice=True,
-            k_decay=decay,
+            k_decay=0.02,
         )
-        for decay in (0.02, 0.06)
-    ]
+    )
     return {method.name: method for method in methods}
 
 
