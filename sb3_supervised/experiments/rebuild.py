@@ -43,7 +43,7 @@ PANDA_NOTE = (
     "(3 seeds), 4 gradient steps: fd9253e (seed 0), c1e802f (seeds 1 and 2), and the noise on the learner's share only: "
     "450f110 (seeds 0 and 1), c1e802f (seed 2); the 2-step hold with 4 cloning steps of the actor alone per gradient "
     "step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 seeds); the 2-step hold "
-    "with learning_starts=100 alone: 256899a (3 seeds). "
+    "with learning_starts=100 alone: 256899a (3 seeds); with both and the paced choice at k_decay 0.02: f32872c (3 seeds). "
     "The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
     "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
@@ -192,6 +192,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_ls100",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
             "choice_td3_m2.0",
             "choice_td3_hold",
             "choice_td3_unchecked",
@@ -199,14 +200,14 @@ REPORTS = [
             "choice_td3_unchecked_m2.0",
         ],
         note=PANDA_NOTE,
-        # the push alone (with and without the training's noise), the peers and the deep actor's λ = 100 holds
+        # the push alone (with and without the training's noise), the peers, the zoo's entry and it paced
         drawn=(
             "supervisor",
             "supervisor_noise",
             "jsrl",
             "residual",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
         ),
     ),
     # the second arm task (issue "the robot arm"): the scripted pick, the push's rows
