@@ -7,10 +7,11 @@ supervisor gets the raw Dict observation. A training episode is a failure when t
 ``preset="choice"`` executes one of the two actions per state, never a blend (half a push is no push); base margin 2,
 the push alone while the learner's episodes go worse (``check_learner=inf``), a 256x256x256 actor, imitation weight
 100, 2 gradient steps per env step with the actor updated at each, 4 cloning steps of the actor alone per gradient
-step (``imitation_steps``) and training from step 100. Measured (``docs/results/panda/handover.md``, 3 seeds, 600
-episodes): training success 89 % against the push's 93 %, worst 50-episode window 78, 82, 70 % (target 80 %), 4, 2, 5
-cubes off the table per run (the push alone: 0-1), the learner alone 74, 74, 64 % (target 90 %). The plain
-``preset="choice"``: 59 %, learner 47 %.
+step (``imitation_steps``), training from step 100, and the choice paced by a slower k (``pace_choice=True``,
+``k_decay=0.02``). Measured (``docs/results/panda/handover.md``, 3 seeds, 600 episodes): training success 90, 89, 89 %
+against the push's 93 %, worst 50-episode window 86, 82, 80 % (target 80 %: met), 4, 3, 2 cubes off the table per run
+(the push alone: 0-1; missed), the learner alone 72, 64, 64 % (target 90 %: missed). The plain ``preset="choice"``:
+59 %, learner 47 %.
 
     python examples/panda_push.py --episodes 600 --seed 0
 
@@ -56,6 +57,8 @@ def make_model(env: gym.Env, seed: int = 0, learning_starts: int = 100) -> Super
         release_margin=2.0,
         check_learner=float("inf"),
         imitation_steps=4,
+        pace_choice=True,
+        k_decay=0.02,
         failure="cost",
         buffer_size=200_000,
         replay_buffer_class=HerReplayBuffer,

@@ -103,8 +103,9 @@ PandaPush-v3:
     - sb3_supervised.experiments.envs.CubeOffTable
   gamma: 0.95
   buffer_size: 200000
-  # not the zoo's 1000: k falls to 0.21-0.33 in the ~45 episodes of a 1000-step warm-up and the learner takes its first
-  # states untrained (the push's worst window was episodes 1-100 on every seed); HER needs more than the 50-step episode
+  # not the zoo's 1000: at k_decay 0.06, k fell to 0.21-0.33 in the ~45 episodes of a 1000-step warm-up and the learner
+  # took its first states untrained (the push's worst window was in episodes 1-100 on every seed); HER needs more than
+  # the 50-step episode
   learning_starts: 100
   batch_size: 256
   noise_type: 'normal'
@@ -118,22 +119,22 @@ PandaPush-v3:
   supervisor: "builtin:panda_push"
   failure: cost
   # one action per state, base margin 2, the push alone while the learner's episodes go worse, imitation weight 100,
-  # 2 gradient steps per env step: on TD3 with policy_delay 1 (add `-params policy_delay:1` to supervised_td3; DDPG
-  # updates its actor at every step already), 3 seeds, 88 % training success, 4 cubes off the table in 600 episodes,
-  # the learner alone 66 % (one gradient step, lambda 10: 80 %, 10, 50 %; the safe preset, seed 0: 22 %, 13;
-  # docs/results/panda/handover.md). The learner with one step was under-fitted; the second costs about 2x per step.
-  # 4 steps (3 seeds): 88 %, 3 cubes, the learner 71 %, worst windows no better: not better on every measure at 2x.
-  # With 4 cloning steps of the actor alone per gradient step and learning_starts 100 (3 seeds, the row
-  # choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100): 89 % success, worst windows 78, 82, 70 % (78, 74, 70),
-  # 4, 2, 5 cubes (6, 4, 3), the learner 74, 74, 64 % (58, 80, 60): better on all four 3-seed means, by small
-  # margins. At one gradient step the cloning steps take the hold from 1.92x TD3 + HER's time per env step to 3.58x
-  # (a quiet machine, docs/results/bench/bench_her_quiet.md)
+  # 2 gradient steps per env step (on TD3 with policy_delay 1: add `-params policy_delay:1` to supervised_td3; DDPG
+  # updates its actor at every step already), 4 cloning steps of the actor alone per gradient step, and the choice paced
+  # by a slower k (a surely-better state is the learner's with chance 1 - k max(trust, k); k is 0.6 at episode 50).
+  # 3 seeds (docs/results/panda/handover.md, the row choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02):
+  # 90, 89, 89 % training success, worst 50-episode windows 86, 82, 80 %, 4, 3, 2 cubes off the table in 600 episodes,
+  # the learner alone 72, 64, 64 %. Unpaced (the entry before): 89, 89, 88 %; 78, 82, 70 %; 4, 2, 5; 74, 74, 64 %:
+  # unpaced, k moves nothing, and the learner takes every surely-better state from its first gradient steps.
+  # The 2 gradient steps cost about 2x per env step, the cloning steps take the hold from 1.92x TD3 + HER's time to
+  # 3.58x (a quiet machine, docs/results/bench/bench_her_quiet.md)
   preset: choice
   release_margin: 2.0
   check_learner: .inf
   imitation_coef: 100.0
   gradient_steps: 2
   imitation_steps: 4
+  pace_choice: true
   k: 1.0
-  k_decay: 0.06
+  k_decay: 0.02
   k_decay_every: 2
