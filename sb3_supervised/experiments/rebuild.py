@@ -57,7 +57,7 @@ PICK_NOTE = (
     "at cae5fd5, with 4: seed 0 at 915b300, seeds 1 and 2 at fd9253e (the same code for it). The pick alone with the "
     "training's noise: 18caed7. The 2-gradient-step hold with the noise on the learner's share only: 7ce81cb (seed 0), "
     "450f110 (seeds 1 and 2); with imitation in every state: 00543dc (seed 0); with 2 cloning steps of the actor alone "
-    "per gradient step (imitation_steps=2): a4a91ff (3 seeds). "
+    "per gradient step (imitation_steps=2): a4a91ff (3 seeds); the push's zoo entry (paced): fa0c34f (3 seeds). "
     "The learner alone: 20 episodes at "
     "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
     "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
@@ -228,6 +228,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_il100_g2_learner_noise",
             "choice_td3_hold_m2.0_il100_g2_imitate_all",
             "choice_td3_hold_m2.0_il100_g2_fit2",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
         ],
         note=PICK_NOTE,
         drawn=(
@@ -235,8 +236,8 @@ REPORTS = [
             "adaptive_td3",
             "choice_td3_hold_m2.0",
             "choice_td3_hold_m2.0_il100_g2",
-            "choice_td3_hold_m2.0_il100_g4",
             "choice_td3_hold_m2.0_il100_g2_fit2",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
         ),
     ),
     # the choice on the default's table (issue "one default for every supervisor"): is it the default?
