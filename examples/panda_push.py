@@ -8,10 +8,10 @@ supervisor gets the raw Dict observation. A training episode is a failure when t
 the push alone while the learner's episodes go worse (``check_learner=inf``), a 256x256x256 actor, imitation weight
 100, 2 gradient steps per env step with the actor updated at each, 4 cloning steps of the actor alone per gradient
 step (``imitation_steps``), training from step 100, and the choice paced by a slower k (``pace_choice=True``,
-``k_decay=0.02``). Measured (``docs/results/panda/handover.md``, 3 seeds, 600 episodes): training success 90, 89, 89 %
-against the push's 93 %, worst 50-episode window 86, 82, 80 % (target 80 %: met), 4, 3, 2 cubes off the table per run
-(the push alone: 0-1; missed), the learner alone 72, 64, 64 % (target 90 %: missed). The plain ``preset="choice"``:
-59 %, learner 47 %.
+``k_decay=0.02``). Measured (``docs/results/panda/handover.md``, 6 seeds, 600 episodes): training success 88-90 %
+against the push's 93 %, worst 50-episode window 86, 82, 80, 84, 80, 78 % (target 80 %: met on 5 seeds of 6), 2-4
+cubes off the table per run (the push alone: 0-1; missed), the learner alone 44-76 % (target 90 %: missed). The plain
+``preset="choice"``: 59 %, learner 47 %.
 
     python examples/panda_push.py --episodes 600 --seed 0
 

@@ -122,9 +122,10 @@ PandaPush-v3:
   # 2 gradient steps per env step (on TD3 with policy_delay 1: add `-params policy_delay:1` to supervised_td3; DDPG
   # updates its actor at every step already), 4 cloning steps of the actor alone per gradient step, and the choice paced
   # by a slower k (a surely-better state is the learner's with chance 1 - k max(trust, k); k is 0.6 at episode 50).
-  # 3 seeds (docs/results/panda/handover.md, the row choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02):
+  # Seeds 0-2 (docs/results/panda/handover.md, the row choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02):
   # 90, 89, 89 % training success, worst 50-episode windows 86, 82, 80 %, 4, 3, 2 cubes off the table in 600 episodes,
-  # the learner alone 72, 64, 64 %. Unpaced (the entry before): 89, 89, 88 %; 78, 82, 70 %; 4, 2, 5; 74, 74, 64 %:
+  # the learner alone 72, 64, 64 % (seeds 3-5: 89, 90, 88; 84, 80, 78; 4, 2, 3; 76, 44, 76).
+  # Unpaced (the entry before, seeds 0-2): 89, 89, 88 %; 78, 82, 70 %; 4, 2, 5; 74, 74, 64 %:
   # unpaced, k moves nothing, and the learner takes every surely-better state from its first gradient steps.
   # The 2 gradient steps cost about 2x per env step, the cloning steps take the hold from 1.92x TD3 + HER's time to
   # 3.58x (a quiet machine, docs/results/bench/bench_her_quiet.md)
