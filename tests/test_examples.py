@@ -66,28 +66,11 @@ def test_the_panda_push_example_is_the_zoos_entry(tmp_path):
     """The example trains with ``hyperparams/supervised_ddpg.yml``'s PandaPush-v3 (on supervised_td3, policy_delay 1)."""
     pytest.importorskip("panda_gym")
     pytest.importorskip("rl_zoo3")
-    import argparse
-
-    from rl_zoo3.exp_manager import ExperimentManager
-
     from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
     from sb3_supervised.experiments.envs import CubeOffTable, SeededResets, make_panda_push
-    from sb3_supervised.zoo import HYPERPARAMS_DIR, register
+    from tests.test_zoo import zoo_model
 
-    register()
-    manager = ExperimentManager(
-        argparse.Namespace(),
-        "supervised_td3",
-        "PandaPush-v3",
-        str(tmp_path / "logs"),
-        n_timesteps=10,
-        eval_freq=-1,
-        hyperparams={"policy_delay": 1},  # what the yml's comment says to add for TD3
-        config=str(HYPERPARAMS_DIR / "supervised_ddpg.yml"),
-        device="cpu",
-        verbose=0,
-    )
-    zoo, _ = manager.setup_experiment()
+    zoo, _ = zoo_model("supervised_td3", "PandaPush-v3", tmp_path, {"policy_delay": 1})  # the yml's comment: on TD3, add it
     env = make_panda_push()
     example = _load("panda_push").make_model(env)
     try:

@@ -66,6 +66,27 @@ ENTRIES = {
 ZOO_KEYS = {"n_timesteps", "noise_type", "noise_std", "normalize", "n_envs", "env_wrapper", "frame_stack", "callback"}
 
 
+def zoo_model(algo: str, env_id: str, folder: Path, hyperparams: dict):
+    """The model rl_zoo3's own preprocessing (schedules, noise, wrappers, policy_kwargs) builds from this yml's entry."""
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    register()
+    manager = ExperimentManager(
+        argparse.Namespace(),
+        algo,
+        env_id,
+        str(folder / "logs"),
+        n_timesteps=10,
+        eval_freq=-1,
+        hyperparams=hyperparams,
+        config=str(HYPERPARAMS_FILE),
+        device="cpu",
+        verbose=0,
+    )
+    model, saved = manager.setup_experiment()
+    return model, saved
+
+
 def load_hyperparams() -> dict:
     with open(HYPERPARAMS_FILE) as file:
         return yaml.safe_load(file)
@@ -99,27 +120,13 @@ def test_hyperparams_entry(env_id):
 )
 def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path):
     """The zoo's own preprocessing (schedules, noise, policy_kwargs) turns each entry into a SupervisedDDPG."""
-    from rl_zoo3.exp_manager import ExperimentManager
     from rl_zoo3.utils import ALGOS
 
     if env_id.startswith("Panda"):
         pytest.importorskip("panda_gym")  # registers PandaPush-v3 (the zoo's --gym-packages panda_gym)
     name = ENTRIES[env_id].split(":", 1)[1]
     assert name in BUILTIN_SUPERVISORS or name in BUILTIN_MODELS, f"builtin:{name} is not a built-in supervisor"
-    register()
-    manager = ExperimentManager(
-        argparse.Namespace(),
-        algo,
-        env_id,
-        str(tmp_path / "logs"),
-        n_timesteps=10,
-        eval_freq=-1,
-        hyperparams={"buffer_size": 100, "pioneer_buffer_size": 100},
-        config=str(HYPERPARAMS_FILE),
-        device="cpu",
-        verbose=0,
-    )
-    model, saved = manager.setup_experiment()
+    model, saved = zoo_model(algo, env_id, tmp_path, {"buffer_size": 100, "pioneer_buffer_size": 100})
     try:
         assert type(model) is ALGOS[algo]
         assert model.supervisor_spec == ENTRIES[env_id] and model.supervisor is not None
