@@ -126,7 +126,7 @@ PandaPush-v3:
   # 90, 89, 89 % training success, worst 50-episode windows 86, 82, 80 %, 4, 3, 2 cubes off the table in 600 episodes,
   # the learner alone 72, 64, 64 % (seeds 3-5: 89, 90, 88; 84, 80, 78; 4, 2, 3; 76, 44, 76).
   # Unpaced (the entry before, seeds 0-2): 89, 89, 88 %; 78, 82, 70 %; 4, 2, 5; 74, 74, 64 %:
-  # unpaced, k moves nothing, and the learner takes every surely-better state from its first gradient steps.
+  # unpaced, k moves almost nothing, and the learner takes every surely-better state from its first gradient steps.
   # The 2 gradient steps cost about 2x per env step, the cloning steps take the hold from 1.92x TD3 + HER's time to
   # 3.58x (a quiet machine, docs/results/bench/bench_her_quiet.md)
   preset: choice

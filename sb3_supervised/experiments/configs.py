@@ -581,9 +581,9 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
         _variant(by_name[base], "ls100", "learning from step 100", learning_starts=100)
         for base in ("choice_td3_hold_m2.0_pi256x3_il100_g2_fit4", "choice_td3_hold_m2.0_pi256x3_il100_g2")
     ]
-    # unpaced, k moves nothing in these rows (lambda is fixed, and the choice runs at any 0 < k < 1): the learner takes every
-    # surely-better state from its first gradient steps, and episodes 51-100 are the worst window on 2 seeds of 3. Paced,
-    # a surely-better state is the learner's with chance 1 - k max(trust, k): at k_decay 0.02, k is 0.6 at episode 50
+    # unpaced, k moves almost nothing in these rows (lambda is fixed, the choice runs at any 0 < k < 1): the learner takes
+    # every surely-better state from its first gradient steps, and episodes 51-100 are the worst window on 2 seeds of 3.
+    # Paced, a surely-better state is the learner's with chance 1 - k max(trust, k): at k_decay 0.02, k is 0.6 at episode 50
     by_name = {method.name: method for method in methods}
     methods.append(
         _variant(
