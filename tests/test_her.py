@@ -6,7 +6,7 @@ import pytest
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import DDPG, SAC, TD3, HerReplayBuffer
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
 from sb3_supervised.common.buffers import SupervisedHerReplayBuffer
@@ -67,6 +67,35 @@ def test_relabelled_samples_get_the_supervisor_at_the_relabelled_goal(algo, tmp_
     loaded.load_replay_buffer(tmp_path / "buffer")
     assert loaded.replay_buffer.pos == 80
     loaded.learn(16, reset_num_timesteps=False)
+
+
+@pytest.mark.parametrize("n_envs, normalize", [(1, False), (2, True)])
+def test_a_cloning_batch_is_the_samples_states_and_supervisor_actions_at_half_the_supervisor_calls(n_envs, normalize):
+    """``imitation_steps`` and ``pretrain_actor`` read a cut sample: the same draws, the supervisor at ``s`` only."""
+    env = DummyVecEnv([PointGoalEnv] * n_envs)
+    env = VecNormalize(env, norm_reward=False) if normalize else env
+    rows: list[int] = []
+
+    def counted(obs: dict) -> np.ndarray:
+        rows.append(len(obs["desired_goal"]))
+        return to_goal(obs)
+
+    model = SupervisedTD3("MultiInputPolicy", env, supervisor=counted, seed=0, **SMALL, **HER)
+    model.learn(80)
+    buffer, vec_normalize = model.replay_buffer, model._vec_normalize_env
+    assert (vec_normalize is not None) == normalize
+    np.random.seed(3)
+    full = buffer.sample(64, env=vec_normalize)
+    after_full = np.random.random()
+    np.random.seed(3)
+    rows.clear()
+    observations, supervisor_actions = buffer.sample_imitation(64, env=vec_normalize)
+    assert rows == [64]  # the full sample calls the supervisor on 128 rows: s and s'
+    assert np.random.random() == after_full  # the same draws: a run with cloning steps repeats as before
+    assert observations.keys() == full.observations.keys()
+    for key, value in full.observations.items():
+        assert th.equal(observations[key], value), key
+    assert th.equal(supervisor_actions, full.supervisor_actions)
 
 
 @pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3), (SupervisedSAC, SAC)])

@@ -99,16 +99,28 @@ class SupervisedReplayBuffer(ReplayBuffer):
             self.set_supervisor_actions(supervisor_actions[i], next_supervisor_actions[i])
             self.add(take(obs, i), take(next_obs, i), *(column[i] for column in args[2:]))  # type: ignore[arg-type]
 
-    def _supervise_pair(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Scaled ``mu_s`` at raw ``obs`` and ``next_obs`` (any leading shape), in one supervisor call."""
+    def _supervise_rows(self, obs: Any) -> np.ndarray:
+        """Scaled ``mu_s`` at raw ``obs`` (any leading shape), one row per state, in one supervisor call."""
         if self.supervise is None:
             raise RuntimeError(
                 "SupervisedReplayBuffer.add() from outside the algorithm needs the model's supervisor: use the "
                 "replay_buffer of a model that has one (model.replay_buffer.add / extend, or model.prefill_replay_buffer)"
             )
+        return self.supervise(flatten_rows(obs, self.observation_space))  # type: ignore[arg-type]
+
+    def _supervise_pair(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled ``mu_s`` at raw ``obs`` and ``next_obs`` (any leading shape), in one supervisor call."""
         both = concatenate([flatten_rows(obs, self.observation_space), flatten_rows(next_obs, self.observation_space)])
-        actions = self.supervise(both)  # type: ignore[arg-type]
+        actions = self._supervise_rows(both)
         return actions[: len(actions) // 2], actions[len(actions) // 2 :]
+
+    def sample_imitation(self, batch_size: int, env: VecNormalize | None = None) -> tuple[Any, th.Tensor]:
+        """
+        ``(observations, scaled mu_s at them)`` of a sampled batch: all that a cloning step reads
+        (``pretrain_actor``, ``imitation_steps``). The same random draws as :meth:`sample`.
+        """
+        data = self.sample(batch_size, env)
+        return data.observations, data.supervisor_actions  # type: ignore[attr-defined]
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(super().__getstate__())  # type: ignore[call-overload, misc]  # HER's drops its env too
@@ -241,6 +253,30 @@ class SupervisedHerReplayBuffer(SupervisedReplayBuffer, HerReplayBuffer):  # typ
             supervisor_actions=self.to_torch(supervisor_actions),
             next_supervisor_actions=self.to_torch(next_supervisor_actions),
         )
+
+    def sample_imitation(self, batch_size: int, env: VecNormalize | None = None) -> tuple[Any, th.Tensor]:
+        """
+        HER's :meth:`sample` cut to what a cloning step reads: the same random draws (the same transitions and
+        relabelled goals), but no next observations, no rewards and the supervisor at ``s`` only (half its calls):
+        sampling was about half of a cloning step's time on PandaPush.
+        """
+        is_valid = self.ep_length > 0
+        if not np.any(is_valid):
+            return super().sample_imitation(batch_size, env)  # SB3's error: no episode has ended yet
+        sampled = np.random.choice(np.flatnonzero(is_valid), size=batch_size, replace=True)  # as HerReplayBuffer.sample
+        batch_indices, env_indices = np.unravel_index(sampled, is_valid.shape)
+        nb_virtual = int(self.her_ratio * batch_size)
+        virtual_batch, real_batch = np.split(batch_indices, [nb_virtual])
+        virtual_env, real_env = np.split(env_indices, [nb_virtual])
+        real = {key: obs[real_batch, real_env, :] for key, obs in self.observations.items()}
+        virtual = {key: obs[virtual_batch, virtual_env, :] for key, obs in self.observations.items()}
+        virtual["desired_goal"] = self._sample_goals(virtual_batch, virtual_env)
+        real, virtual = self._normalize_obs(real, env), self._normalize_obs(virtual, env)  # type: ignore[assignment]
+        observations = {key: th.cat((self.to_torch(real[key]), self.to_torch(virtual[key]))) for key in virtual}
+        raw = {key: value.cpu().numpy() for key, value in observations.items()}
+        if env is not None:  # the supervisor acts on raw observations
+            raw = env.unnormalize_obs(raw)  # type: ignore[assignment]
+        return observations, self.to_torch(self._supervise_rows(raw))
 
 
 def supervised_buffer(

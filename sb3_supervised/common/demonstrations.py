@@ -127,8 +127,8 @@ class DemonstrationsMixin(_MixedInto):
         """``gradient_steps`` of the actor alone on ``1/2 mean ||mu_a(s) - mu_s(s)||^2`` on sampled batches; the last loss."""
         loss = th.zeros(())
         for _ in range(gradient_steps):
-            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            loss = imitation_loss(mean_action(self.actor, data.observations), data.supervisor_actions)  # type: ignore[union-attr]
+            observations, supervisor_actions = self.replay_buffer.sample_imitation(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            loss = imitation_loss(mean_action(self.actor, observations), supervisor_actions)
             self.actor.optimizer.zero_grad()
             loss.backward()
             self.actor.optimizer.step()
