@@ -95,7 +95,7 @@ Reacher-v5:
 # A robot arm (panda-gym, `pip install -e ".[panda]"`; the zoo needs `--gym-packages panda_gym`):
 # goal-conditioned Dict observations with HER, as the zoo's TD3 PandaPush entry, on smaller nets.
 # A failure is the cube leaving the table (CubeOffTable reports it as info["cost"]).
-PandaPush-v3:
+PandaPush-v3: &panda-push
   n_timesteps: !!float 1e5
   policy: 'MultiInputPolicy'
   env_wrapper:                 # repeatable episodes after the seeded first reset (panda-gym #94), then the cost
@@ -139,3 +139,11 @@ PandaPush-v3:
   k: 1.0
   k_decay: 0.02
   k_decay_every: 2
+
+# The second arm task (panda-gym's PandaPickAndPlace-v3, the gripper free): the push's settings with the scripted pick.
+# Seeds 0-2 (docs/results/panda_pick/handover.md, the same row as the push's): 99, 99, 98 % training success, worst
+# 50-episode windows 96, 96, 94 %, 1, 1, 3 cubes off the table in 600 episodes (the pick alone: 0), the learner alone
+# 92, 90, 34 % of 50 (seed 2's learner reaches 90 % after 2 000 more cloning steps: it is under-fitted, not unable).
+PandaPickAndPlace-v3:
+  <<: *panda-push
+  supervisor: "builtin:panda_pick_and_place"

@@ -70,8 +70,9 @@ Reacher-v5:
   k_decay: 0.03
   k_decay_every: 20
 
-# A robot arm (panda-gym; the zoo needs `--gym-packages panda_gym`), as supervised_ddpg.yml's entry
-PandaPush-v3:
+# A robot arm (panda-gym; the zoo needs `--gym-packages panda_gym`): the default's settings, not supervised_ddpg.yml's
+# choice (measured on TD3 only: on SAC no arm run has been made)
+PandaPush-v3: &panda-push
   n_timesteps: !!float 1e5
   policy: 'MultiInputPolicy'
   env_wrapper:                 # repeatable episodes after the seeded first reset (panda-gym #94), then the cost
@@ -90,3 +91,8 @@ PandaPush-v3:
   k: 1.0
   k_decay: 0.06
   k_decay_every: 8
+
+# The second arm task, the same settings with the scripted pick
+PandaPickAndPlace-v3:
+  <<: *panda-push
+  supervisor: "builtin:panda_pick_and_place"

@@ -61,6 +61,7 @@ ENTRIES = {
     "HalfCheetah-v5": "builtin:half_cheetah_weak",
     "Reacher-v5": "builtin:reacher",
     "PandaPush-v3": "builtin:panda_push",
+    "PandaPickAndPlace-v3": "builtin:panda_pick_and_place",
 }
 # Keys the zoo consumes itself before building the model
 ZOO_KEYS = {"n_timesteps", "noise_type", "noise_std", "normalize", "n_envs", "env_wrapper", "frame_stack", "callback"}
@@ -141,6 +142,12 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path
             assert model.env.env_is_wrapped(CubeOffTable)[0] and model.env.env_is_wrapped(SeededResets)[0]
     finally:
         model.env.close()
+
+
+def test_the_pick_entry_is_the_push_entry_with_the_scripted_pick():
+    """The pick's figures in the yml are the push's row run on the pick: every other setting must stay the push's."""
+    entries = load_hyperparams()
+    assert entries["PandaPickAndPlace-v3"] == {**entries["PandaPush-v3"], "supervisor": "builtin:panda_pick_and_place"}
 
 
 # -- train, load, enjoy ---------------------------------------------------------------------------
