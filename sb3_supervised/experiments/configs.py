@@ -597,6 +597,15 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     return {method.name: method for method in methods}
 
 
+# InvertedPendulum's weak PD falls in every episode alone, and the default held k at 1 for its first 25 episodes (25 falls
+# in 25, both seeds): its no-worse gate tests the window's falls against the supervisor's record, whose 5 % prior (worth
+# 10 episodes) lags behind them. What the gate costs there, as a row
+_PENDULUM = EXPERIMENTS["pendulum"].methods
+_PENDULUM["adaptive_td3_weak_no_gate"] = _variant(
+    _PENDULUM["adaptive_td3_weak"], "no_gate", "without the no-worse gate", k_require_no_worse=False
+)
+
+
 # A robot arm with goal-conditioned Dict observations (issue: every SB3 workflow). The zoo's Panda
 # settings (gamma 0.95, HER "future" with 4 goals) with a 128 x 128 net instead of 512 x 512 x 512.
 # A success ends the episode with return -(steps before it), a miss returns -50: "landed" is success.
