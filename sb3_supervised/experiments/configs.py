@@ -598,12 +598,17 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
 
 
 # InvertedPendulum's weak PD falls in every episode alone, and the default held k at 1 for its first 25 episodes (25 falls
-# in 25, both seeds): its no-worse gate tests the window's falls against the supervisor's record, whose 5 % prior (worth
-# 10 episodes) lags behind them. What the gate costs there, as a row
-_PENDULUM = EXPERIMENTS["pendulum"].methods
-_PENDULUM["adaptive_td3_weak_no_gate"] = _variant(
-    _PENDULUM["adaptive_td3_weak"], "no_gate", "without the no-worse gate", k_require_no_worse=False
-)
+# in 25, every seed): its no-worse gate tests the window's falls against the supervisor's record, whose 5 % prior (worth
+# 10 episodes) lags behind them. What the gate costs with each supervisor that fails often, as a row
+for _name, _base in (
+    ("pendulum", "adaptive_td3_weak"),
+    ("lunar", "adaptive_td3_weak"),
+    ("lunar_net", "adaptive_td3_weak"),
+    ("lunar_check", "adaptive_td3"),
+):
+    EXPERIMENTS[_name].methods[f"{_base}_no_gate"] = _variant(
+        EXPERIMENTS[_name].methods[_base], "no_gate", "without the no-worse gate", k_require_no_worse=False
+    )
 
 
 # A robot arm with goal-conditioned Dict observations (issue: every SB3 workflow). The zoo's Panda
