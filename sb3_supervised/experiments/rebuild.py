@@ -149,9 +149,9 @@ REPORTS = [
     Report(
         "pendulum",
         "default",
-        ["supervisor", "weak_supervisor", "adaptive_td3_weak"],
-        note="The default with the weak PD ran at 83f7395 (seed 0), a9b7758 (seed 1) and 0c141dc (seed 2), the supervisors "
-        "alone at 8ad70dd (the same code for them).",
+        ["supervisor", "weak_supervisor", "adaptive_td3", "adaptive_td3_weak"],
+        note="The default with the weak PD ran at 83f7395 (seed 0), a9b7758 (seed 1) and 0c141dc (seed 2), with the LQR at "
+        "0c141dc (seeds 0 and 1), the supervisors alone at 8ad70dd (the same code for them).",
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
