@@ -71,7 +71,8 @@ CHOICE_NOTE = (
     "469b2ce, the same code for it), the blend-paced choice at c62a1df (seed 0), the default with the relative trust "
     "at 3306945 (the weak heuristic, seed 0), 00543dc (the good heuristic, seed 0), a4a91ff (the weak heuristic, "
     "seed 1), 5ce2f63 (the weak heuristic's seed 2, the good one's seed 1) and 4123560 (the good heuristic, seed 2). "
-    "The default's rows are the default report's."
+    "The default without the no-worse gate: 3d43e11 (the weak heuristic, seed 0). The default's rows are the default "
+    "report's."
 )
 
 
@@ -149,9 +150,10 @@ REPORTS = [
     Report(
         "pendulum",
         "default",
-        ["supervisor", "weak_supervisor", "adaptive_td3", "adaptive_td3_weak"],
+        ["supervisor", "weak_supervisor", "adaptive_td3", "adaptive_td3_weak", "adaptive_td3_weak_no_gate"],
         note="The default with the weak PD ran at 83f7395 (seed 0), a9b7758 (seed 1) and 0c141dc (seed 2), with the LQR at "
-        "0c141dc (seeds 0 and 1), the supervisors alone at 8ad70dd (the same code for them).",
+        "0c141dc (seeds 0 and 1), without the no-worse gate at 6b92946 (seeds 0 and 1), the supervisors alone at 8ad70dd "
+        "(the same code for them).",
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
@@ -257,6 +259,7 @@ REPORTS = [
             "paced_choice_td3_weak",
             "blend_choice_td3_weak",
             "relative_td3_weak",
+            "adaptive_td3_weak_no_gate",
         ],
         compact=True,
         note=CHOICE_NOTE,
