@@ -99,9 +99,10 @@ REPORTS = [
     Report(
         "lunar_net",
         "default",
-        ["weak_supervisor", "adaptive_td3_weak", "jsrl_weak", "residual_weak"],
+        ["weak_supervisor", "adaptive_td3_weak", "jsrl_weak", "residual_weak", "adaptive_td3_weak_no_gate"],
         compact=True,
-        note="The default's row ran at commit 53b9a6d, whose default is today's.",
+        note="The default's row ran at commit 53b9a6d, whose default is today's; the default without the no-worse gate at "
+        "3d43e11 (seed 0).",
     ),
     Report(
         "lunar_check",
@@ -267,12 +268,22 @@ REPORTS = [
     Report(
         "lunar_check",
         "choice",
-        ["supervisor", "adaptive_td3", "paced_choice_td3", "blend_choice_td3", "relative_td3", "jsrl", "residual"],
+        [
+            "supervisor",
+            "adaptive_td3",
+            "paced_choice_td3",
+            "blend_choice_td3",
+            "relative_td3",
+            "jsrl",
+            "residual",
+            "adaptive_td3_no_gate",
+        ],
         compact=True,
         note=(
             "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it), the blend-paced choice at "
             "c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0), 00543dc (seed 1) and "
-            "5ce2f63 (seed 2); the other rows are the default report's."
+            "5ce2f63 (seed 2), the default without the no-worse gate at 3d43e11 (seed 0); the other rows are the default "
+            "report's."
         ),
     ),
     Report(
