@@ -272,11 +272,9 @@ class SupervisedHerReplayBuffer(SupervisedReplayBuffer, HerReplayBuffer):  # typ
         virtual = {key: obs[virtual_batch, virtual_env, :] for key, obs in self.observations.items()}
         virtual["desired_goal"] = self._sample_goals(virtual_batch, virtual_env)
         real, virtual = self._normalize_obs(real, env), self._normalize_obs(virtual, env)  # type: ignore[assignment]
-        observations = {key: th.cat((self.to_torch(real[key]), self.to_torch(virtual[key]))) for key in virtual}
-        raw = {key: value.cpu().numpy() for key, value in observations.items()}
-        if env is not None:  # the supervisor acts on raw observations
-            raw = env.unnormalize_obs(raw)  # type: ignore[assignment]
-        return observations, self.to_torch(self._supervise_rows(raw))
+        observations = {key: np.concatenate((real[key], virtual[key])) for key in virtual}
+        raw = env.unnormalize_obs(observations) if env is not None else observations  # the supervisor acts on raw ones
+        return {key: self.to_torch(value) for key, value in observations.items()}, self.to_torch(self._supervise_rows(raw))
 
 
 def supervised_buffer(
