@@ -224,3 +224,31 @@ def test_the_model_reads_the_relative_trust_when_asked(tmp_path):
     model.save(tmp_path / "model")
     loaded = SupervisedDDPG.load(tmp_path / "model", supervisor=half_supervisor)
     assert loaded.adaptive_trust == "relative" and loaded.trust == 1.0
+
+
+def test_the_no_worse_gate_tests_against_the_rate_observed_once_the_supervisor_has_acted_enough():
+    """Before MIN_ACTED the posterior mean; after, the observed rate where it is higher (a failing one's own rate)."""
+    failing = SupervisorRecord()
+    for n in range(1, 8):
+        failing.record_episode(share=1.0, failed=True, discounted_return=0.0, learner_value=None)
+        posterior = (n + 0.5) / (n + 10)
+        assert failing.failure_rate == pytest.approx(posterior)
+        assert failing.gate_failure_rate == pytest.approx(posterior if n < MIN_ACTED else 1.0)
+    good = SupervisorRecord(acted=40.0, failed=0.0)  # observed 0 %, below the posterior's 0.5 / 50
+    assert good.gate_failure_rate == pytest.approx(0.5 / 50) == good.failure_rate
+    weak = SupervisorRecord(acted=20.0, failed=4.0)  # observed 20 %, the posterior 4.5 / 30 = 15 %
+    assert weak.gate_failure_rate == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("model_class", [SupervisedDDPG, SupervisedTD3])
+def test_a_supervisor_that_fails_every_episode_does_not_hold_k_by_its_own_failures(model_class):
+    """
+    Every episode fails (``failure="terminated"``). The gate holds k at episodes 2-4 (2 of 2 against the posterior
+    2.5 / 12: tail 0.043), releases at 5 (the observed rate is 1), and k then drops every 2 episodes to 29:
+    13 decays. Against the posterior alone it held through episode 26 (2 decays).
+    """
+    model = model_class("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, failure="terminated",
+                        **{**TINY, "preset": "adaptive"}, seed=0)  # fmt: skip
+    model.learn(150)  # 30 episodes of 5 steps
+    assert model.supervision_state.failures == 30 and model.supervision_state.handovers == 13
+    assert model.k == pytest.approx(0.94**13)

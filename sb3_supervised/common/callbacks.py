@@ -117,7 +117,7 @@ class SupervisionCallback(BaseCallback):
                 model.k_target_window,
                 model.k_require_no_failure,
                 model.k_require_no_worse,
-                state.record.failure_rate if model.adaptive_trust else None,
+                state.record.gate_failure_rate if model.adaptive_trust else None,
             )
             and k_next < state.k
         )  # fmt: skip  (k_decay = 0: k never drops, so no hand-over either)

@@ -124,7 +124,8 @@ def decay_due(
 
     :param supervisor_failure_rate: with it (``adaptive_trust``), the no-worse gate holds ``k`` only while the
         failures of the window are significantly more than this rate gives (:func:`significantly_more`), the
-        supervisor's own as its record estimates it; without, while their rate is above the one before the last decay
+        supervisor's own as its record measures it (``SupervisorRecord.gate_failure_rate``); without, while their
+        rate is above the one before the last decay
     """
     if state.k <= k_min or state.episodes_since_decay < k_decay_every:
         return False

@@ -108,6 +108,20 @@ class SupervisorRecord:
         return (self.failed + a) / (self.acted + a + b)
 
     @property
+    def gate_failure_rate(self) -> float:
+        """
+        The rate the no-worse gate tests the last episodes' failures against: the posterior mean, or the rate
+        observed ``Σ w̄·failed / Σ w̄`` where that is higher, once ``MIN_ACTED`` episodes' worth of it is in.
+
+        The prior keeps the trust from concluding on a few episodes, but in the gate it made the supervisor's own
+        failures look worse than the supervisor: with one that fails every episode, 10 failures in 10 stayed
+        significant against ``(n + 0.5) / (n + 10)`` through episode 26, and held ``k`` at 1, where only it acts.
+        """
+        if self.acted < MIN_ACTED:
+            return self.failure_rate
+        return max(self.failure_rate, self.failed / self.acted)
+
+    @property
     def learner_failure_rate(self) -> float:
         """The learner's estimated failure rate over its recent episodes while it acts (the posterior mean)."""
         a, b = LEARNER_PRIOR
