@@ -565,3 +565,15 @@ def test_imitation_check_measures_the_two_pulls_on_the_supervisors_states(tmp_pa
     differences = th.stack(rows, dim=1).norm(dim=1).numpy()
     close = np.isclose(found["policy"], differences, rtol=2e-2, atol=1e-4)
     assert close.mean() > 0.95 and differences.max() > 0.1  # a few states sit on a ReLU's kink within eps
+
+
+def test_gate_replay_finds_where_the_gate_rate_changes_a_run(tmp_path):
+    """A supervisor failing every episode at share 1: the verdicts part at episode 5; a clean one never."""
+    gate_replay = _script("gate_replay")
+    header = "episode,timesteps,return,length,failure,k,handover_jump,fallbacks,supervisor_share,trust\n"
+    failing, clean = tmp_path / "failing.csv", tmp_path / "clean.csv"
+    failing.write_text(header + "".join(f"{e},0,-1.0,1,1,1.0,nan,0,1.0,0.0\n" for e in range(1, 31)))
+    clean.write_text(header + "".join(f"{e},0,1.0,1,0,1.0,nan,0,1.0,1.0\n" for e in range(1, 31)))
+    # episodes 5..26: 10 of 10 (or n of n) significant against (n + 0.5) / (n + 10), not against the observed 1
+    assert gate_replay.first_difference(str(failing)) == (5, 22)
+    assert gate_replay.first_difference(str(clean)) == (None, 0)
