@@ -613,7 +613,7 @@ for _name, _base in (
 
 # The no-worse gate's window: in the first 50 episodes the default crashed 21 and 14 times with the weak heuristic (seeds 0
 # and 2), the heuristic alone 8: about 40 % against its 20 %, which 10 episodes cannot tell (4 of 10 at 20 %: tail 0.12),
-# and 35 can (13 of 35: 0.013). The same rule over the last 30 episodes, as a row
+# and 35 can (13 of 35: 0.014). The same rule over the last 30 episodes, as a row
 for _name, _base in (
     ("lunar", "adaptive_td3"),
     ("lunar", "adaptive_td3_weak"),
