@@ -76,6 +76,12 @@ CHOICE_NOTE = (
 )
 
 
+GATE_NOTE = (
+    "The no-worse gate tests against the supervisor's observed failure rate since 72563cf (before: its posterior, whose "
+    "prior held k at 1 through episode 26 on a supervisor failing every episode). {rows}"
+)
+
+
 REPORTS = [
     # the default (issue "one default for every supervisor"), 3 seeds each
     Report(
@@ -94,22 +100,38 @@ REPORTS = [
             "residual_weak",
         ],
         compact=True,
-        note=BEFORE_CALIBRATION.format(rows="the DDPG row"),
+        note=BEFORE_CALIBRATION.format(rows="the DDPG row")
+        + " "
+        + GATE_NOTE.format(
+            rows="The weak heuristic's default row ran at 72563cf, 3 seeds on one machine; its earlier runs, at the "
+            "posterior: `adaptive_td3_weak/gate_posterior/`. The good heuristic's runs are the same under either rate "
+            "(`python scripts/gate_replay.py`: the verdicts never differ)."
+        ),
     ),
     Report(
         "lunar_net",
         "default",
         ["weak_supervisor", "adaptive_td3_weak", "jsrl_weak", "residual_weak", "adaptive_td3_weak_no_gate"],
         compact=True,
-        note="The default's row ran at commit 53b9a6d, whose default is today's; the default without the no-worse gate at "
-        "3d43e11 (seed 0).",
+        note="The default's row ran at commit 53b9a6d; the default without the no-worse gate at 3d43e11 (seed 0). "
+        + GATE_NOTE.format(
+            rows="Seed 0 of the default is the same run under either rate (`python scripts/gate_replay.py`); seeds 1 and 2 "
+            "ran at the posterior and would differ from episodes 37 and 24: not rerun."
+        ),
     ),
     Report(
         "lunar_check",
         "default",
-        ["supervisor", "adaptive_td3", "adaptive", "jsrl", "residual"],
+        ["supervisor", "adaptive_td3", "adaptive", "jsrl", "residual", "weak_supervisor", "adaptive_td3_weak"],
         compact=True,
-        note=BEFORE_CALIBRATION.format(rows="the DDPG row"),
+        note=BEFORE_CALIBRATION.format(rows="the DDPG row")
+        + " "
+        + GATE_NOTE.format(
+            rows="The default's rows ran at 72563cf on one machine (the weak one, `builtin:lunar_lander_soft`, first "
+            "measured there); the partly wrong supervisor's earlier runs, at the posterior: `adaptive_td3/gate_posterior/` "
+            "(and `adaptive_td3/rerun_2026-12-21/`), the weak one's seed 0 at the posterior on the same machine (49b3a17): "
+            "`adaptive_td3_weak/gate_posterior/`. JSRL and residual RL were not run with the weak one."
+        ),
     ),
     Report(
         "reacher",
@@ -154,7 +176,11 @@ REPORTS = [
         ["supervisor", "weak_supervisor", "adaptive_td3", "adaptive_td3_weak", "adaptive_td3_weak_no_gate"],
         note="The default with the weak PD ran at 83f7395 (seed 0), a9b7758 (seed 1) and 0c141dc (seed 2), with the LQR at "
         "0c141dc (seeds 0 and 1), without the no-worse gate at 6b92946 (seeds 0 and 1), the supervisors alone at 8ad70dd "
-        "(the same code for them).",
+        "(the same code for them). "
+        + GATE_NOTE.format(
+            rows="Every row here ran at the posterior. The LQR's are the same runs under the observed rate; the weak PD's "
+            "would differ from episode 5 on every seed (`python scripts/gate_replay.py`): not rerun."
+        ),
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
@@ -261,9 +287,10 @@ REPORTS = [
             "blend_choice_td3_weak",
             "relative_td3_weak",
             "adaptive_td3_weak_no_gate",
+            "adaptive_td3_weak_w30",
         ],
         compact=True,
-        note=CHOICE_NOTE,
+        note=CHOICE_NOTE + " The default with the no-worse gate over 30 episodes: 8aae2de (the weak heuristic, seed 0).",
     ),
     Report(
         "lunar_check",
