@@ -129,8 +129,8 @@ REPORTS = [
         + GATE_NOTE.format(
             rows="The default's rows ran at 72563cf on one machine (the weak one, `builtin:lunar_lander_soft`, first "
             "measured there); the partly wrong supervisor's earlier runs, at the posterior: `adaptive_td3/gate_posterior/` "
-            "(and `adaptive_td3/rerun_2026-12-21/`), the weak one's seed 0 at the posterior on the same machine (49b3a17): "
-            "`adaptive_td3_weak/gate_posterior/`. JSRL and residual RL were not run with the weak one."
+            "(and `adaptive_td3/rerun_2026-12-21/`), the weak one's seeds 0 and 1 at the posterior on the same machine "
+            "(49b3a17): `adaptive_td3_weak/gate_posterior/`. JSRL and residual RL were not run with the weak one."
         ),
     ),
     Report(
