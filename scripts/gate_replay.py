@@ -14,18 +14,19 @@ made it), one with an episode repeats up to it.
 import argparse
 import csv
 
-from sb3_supervised.common.schedule import significantly_more
-from sb3_supervised.common.trust import SupervisorRecord
+from sb3_supervised.common.schedule import SupervisionState, significantly_more
 
 
 def first_difference(path: str, window: int = 10) -> tuple[int | None, int]:
     """The first episode where the gate's verdict differs between the two rates (None: never), and how many do."""
-    record, failures, first, count = SupervisorRecord(), [], None, 0
+    state, first, count = SupervisionState(), None, 0
+    record = state.record
     with open(path) as f:
         for row in csv.DictReader(f):
             failed = bool(int(float(row["failure"])))
             record.record_episode(float(row["supervisor_share"]), failed, 0.0, None)
-            failures = [*failures, failed][-window:]
+            state.record_episode(float(row["return"]), failed, window)  # the window, kept as the schedule keeps it
+            failures = state.recent_failures
             if float(row["k"]) <= 0.0:
                 break
             before = significantly_more(sum(failures), len(failures), record.failure_rate)

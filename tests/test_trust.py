@@ -247,8 +247,9 @@ def test_a_supervisor_that_fails_every_episode_does_not_hold_k_by_its_own_failur
     2.5 / 12: tail 0.043), releases at 5 (the observed rate is 1), and k then drops every 2 episodes to 29:
     13 decays. Against the posterior alone it held through episode 26 (2 decays).
     """
-    model = model_class("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, failure="terminated",
-                        **{**TINY, "preset": "adaptive"}, seed=0)  # fmt: skip
+    tiny = {key: value for key, value in TINY.items() if key != "preset"}  # the default users get
+    model = model_class("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, failure="terminated", **tiny, seed=0)
+    assert model.adaptive_trust and model.k_require_no_worse
     model.learn(150)  # 30 episodes of 5 steps
     assert model.supervision_state.failures == 30 and model.supervision_state.handovers == 13
     assert model.k == pytest.approx(0.94**13)

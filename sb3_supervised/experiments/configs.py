@@ -611,9 +611,10 @@ for _name, _base in (
     )
 
 
-# The no-worse gate's window: in the first 50 episodes the default crashed 21 and 14 times with the weak heuristic (seeds 0
-# and 2), the heuristic alone 8: about 40 % against its 20 %, which 10 episodes cannot tell (4 of 10 at 20 %: tail 0.12),
-# and 35 can (13 of 35: 0.014). The same rule over the last 30 episodes, as a row
+# The no-worse gate's window: in the first 50 episodes the default at the gate's posterior crashed 21 and 14 times with the
+# weak heuristic (seeds 0 and 2, lunar/adaptive_td3_weak/gate_posterior/), the heuristic alone 8: about 40 % against its
+# 20 %, which 10 episodes cannot tell (4 of 10 at 20 %: tail 0.12), and 35 can (13 of 35: 0.014). The same rule over the
+# last 30 episodes, as a row
 EXPERIMENTS["lunar"].methods["adaptive_td3_weak_w30"] = _variant(
     EXPERIMENTS["lunar"].methods["adaptive_td3_weak"], "w30", "the no-worse gate over 30 episodes", k_target_window=30
 )
