@@ -152,6 +152,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         check_learner: bool | float | None = None,
         explore_supervisor: bool = True,
         imitation_steps: int = 0,
+        supervisor_checks: int = 0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -233,6 +234,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
             check_learner=check_learner,
             explore_supervisor=explore_supervisor,
             imitation_steps=imitation_steps,
+            supervisor_checks=supervisor_checks,
         )
         if _init_setup_model:
             self._setup_model()

@@ -131,6 +131,10 @@ class ActingMixin(_MixedInto):
             learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)  # type: ignore[arg-type]
         learner_action = self.policy.scale_action(learner_unscaled)
         combined, weight, found = self.combine(self._last_obs, supervisor_action, learner_action)  # type: ignore[arg-type]
+        if self.supervision_state.checking:  # check episodes (``supervisor_checks``): the supervisor alone
+            alone = self.supervision_state.checking
+            combined, weight = combined.copy(), weight.copy()
+            combined[alone], weight[alone] = supervisor_action[alone], 1.0
         if found is not None:
             self.supervision_state.record_steps(
                 weight.tolist(),

@@ -22,7 +22,14 @@ from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.observations import stack
 from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit
 from sb3_supervised.common.safety import AutoFailure, FailureFn, env_id_of, resolve_failure
-from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k, record_decay
+from sb3_supervised.common.schedule import (
+    SupervisionState,
+    decay_due,
+    next_k,
+    previous_k,
+    record_decay,
+    step_back_due,
+)
 
 
 class SupervisedModel(Protocol):
@@ -44,6 +51,7 @@ class SupervisedModel(Protocol):
     k_require_no_worse: bool
     k_critic_check: bool
     adaptive_trust: bool | str
+    supervisor_checks: int
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
 
@@ -86,6 +94,24 @@ class SupervisionCallback(BaseCallback):
             self._end_episode(int(i), infos[i])
         return True
 
+    def _gate_failure_rate(self) -> float | None:
+        """The rate the no-worse gate tests against: the supervisor's alone (``supervisor_checks``), its record's, or none."""
+        model, record = self.model, self.model.supervision_state.record
+        if model.supervisor_checks:
+            return record.alone_failure_rate
+        return record.gate_failure_rate if model.adaptive_trust else None
+
+    def _step_back(self, rate: float | None) -> bool:
+        """Under ``supervisor_checks``, raise ``k`` one step where the window fails significantly more than ``rate``."""
+        model, state = self.model, self.model.supervision_state
+        if not (model.supervisor_checks and model.k_require_no_worse and rate is not None):
+            return False
+        if not step_back_due(state, model.k_decay_every, model.k_target_window, rate):
+            return False
+        state.k, state.episodes_since_decay = previous_k(state.k, model.k_decay), 0
+        state.step_backs += 1
+        return True
+
     def _end_episode(self, env_idx: int, info: dict) -> None:
         model, state = self.model, self.model.supervision_state
         assert model.running_episodes is not None
@@ -97,7 +123,10 @@ class SupervisionCallback(BaseCallback):
         if isinstance(self._failure, AutoFailure):
             self._failure.in_use = model.failures_in_use()
         failed = self._failure(episode_return, terminated, info)
-        state.record_episode(episode_return, failed, model.k_target_window)
+        check = env_idx in state.checking  # the supervisor acted alone: its own record, not the blend's
+        if check:
+            state.checking.remove(env_idx)
+        state.record_episode(episode_return, failed, model.k_target_window, check)
         means = state.close_steps()  # supervisor_share, override_rate, takeback_rate, disagreement
         if not math.isnan(state.last_supervisor_share):  # steps were recorded since the last episode's end
             value, executed = None, None
@@ -105,11 +134,16 @@ class SupervisionCallback(BaseCallback):
                 value = model.learner_value_bound(episode.start)
                 if value is not None and episode.start_supervisor_action is not None:
                     executed = model.executed_value(episode.start, episode.start_supervisor_action)
-            state.record.record_episode(means["supervisor_share"], failed, episode.discounted, value, executed)
-            state.learner_record.record_episode(means["supervisor_share"], episode.discounted)
+            share = 1.0 if check else means["supervisor_share"]  # the steps of every env are pooled: a check is all its
+            state.record.record_episode(share, failed, episode.discounted, value, executed)
+            state.learner_record.record_episode(share, episode.discounted)
+        rate = self._gate_failure_rate()
+        stepped_back = not check and self._step_back(rate)
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (
-            decay_due(
+            not check
+            and not stepped_back
+            and decay_due(
                 state,
                 model.k_decay_every,
                 model.k_min,
@@ -117,7 +151,7 @@ class SupervisionCallback(BaseCallback):
                 model.k_target_window,
                 model.k_require_no_failure,
                 model.k_require_no_worse,
-                state.record.gate_failure_rate if model.adaptive_trust else None,
+                rate,
             )
             and k_next < state.k
         )  # fmt: skip  (k_decay = 0: k never drops, so no hand-over either)
@@ -140,6 +174,8 @@ class SupervisionCallback(BaseCallback):
         if due:
             record_decay(state, model.hand_over(k_next))
             self.logger.record("supervision/handover_jump", state.last_handover_jump)
+        if (due or stepped_back) and state.k > 0 and state.record.alone + len(state.checking) < model.supervisor_checks:
+            state.checking.append(env_idx)  # this env's next episode: the supervisor alone
         for name, value in means.items():
             self.logger.record(f"supervision/{name}", value)
         self.logger.record("supervision/trust", model.trust)
@@ -152,3 +188,4 @@ class SupervisionCallback(BaseCallback):
         self.logger.record("safety/failure_rate", state.failures / state.episodes)
         self.logger.record("safety/fallbacks", state.fallbacks)
         self.logger.record("supervision/holds", state.holds)
+        self.logger.record("supervision/step_backs", state.step_backs)

@@ -165,6 +165,14 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "per gradient step while ``k > 0``: a cheaper fit for a learner that has not fitted its imitation term (the "
         "arm's learners stay under a clone of their supervisor, ``scripts/imitation_check.py``); 0: none",
     ),
+    "supervisor_checks": Keyword(
+        0,
+        "episodes of the supervisor alone (``w = 1`` in every state; the first ones at ``k = 1`` count) that the no-worse "
+        "gate measures the supervisor's own failure rate on: until there are this many, the episode after each decay "
+        "point is one. The gate then tests the last ``k_target_window`` episodes against that rate, and where they fail "
+        "significantly more it raises ``k`` one step back instead of only holding it; 0: off (the record's share-weighted "
+        "rate, held)",
+    ),
 }
 
 
@@ -210,6 +218,7 @@ class SupervisionSettings:
     check_learner: bool | float
     explore_supervisor: bool
     imitation_steps: int
+    supervisor_checks: int
 
 
 def supervision_docstring(indent: str = "    ") -> str:
@@ -238,6 +247,9 @@ def check_supervision_values(values: dict[str, Any]) -> None:
     steps = values["imitation_steps"]
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
         raise ValueError(f"imitation_steps must be an int >= 0 (behaviour-cloning steps per gradient step), got {steps!r}")
+    checks = values["supervisor_checks"]
+    if isinstance(checks, bool) or not isinstance(checks, int) or checks < 0:
+        raise ValueError(f"supervisor_checks must be an int >= 0 (episodes of the supervisor alone), got {checks!r}")
     coef = values["imitation_coef"]
     if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
         raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")

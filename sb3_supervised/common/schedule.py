@@ -48,6 +48,8 @@ class SupervisionState:
     recent_failures: list[bool] = field(default_factory=list)
     handovers: int = 0
     holds: int = 0
+    step_backs: int = 0  # times the no-worse gate raised k (``supervisor_checks``)
+    checking: list[int] = field(default_factory=list)  # the envs whose episode in progress is a check (the supervisor alone)
     failures: int = 0
     baseline_failure_rate: float | None = None  # failures / episodes before the last decay
     fallbacks: int = 0
@@ -65,7 +67,7 @@ class SupervisionState:
 
     def __setstate__(self, state: dict) -> None:
         """A state saved before the learner's record was kept gets an empty one."""
-        self.__dict__.update({"learner_record": LearnerRecord(), **state})
+        self.__dict__.update({"learner_record": LearnerRecord(), "step_backs": 0, "checking": [], **state})
 
     def record_steps(self, weights: list[float], overrides: int = 0, disagreement: float = 0.0, takebacks: int = 0) -> None:
         """One env step of every env: the supervisor weights executed, and what the arbitration saw."""
@@ -92,10 +94,13 @@ class SupervisionState:
         self.disagreement_sum = 0.0
         return means
 
-    def record_episode(self, episode_return: float, failed: bool, window: int) -> None:
+    def record_episode(self, episode_return: float, failed: bool, window: int, check: bool = False) -> None:
+        """One finished episode; a check episode (the supervisor alone) counts but is not the blend's: not in the window."""
         self.episodes += 1
-        self.episodes_since_decay += 1
         self.failures += int(failed)
+        if check:
+            return
+        self.episodes_since_decay += 1
         self.recent_returns.append(float(episode_return))
         self.recent_failures.append(bool(failed))
         del self.recent_returns[:-window], self.recent_failures[:-window]
@@ -107,6 +112,24 @@ def record_decay(state: SupervisionState, handover_jump: float) -> None:
     state.last_handover_jump = handover_jump
     state.episodes_since_decay = 0
     state.handovers += 1
+
+
+def previous_k(k: float, k_decay: float) -> float:
+    """The ``k`` one decay step back up: ``k / (1 - k_decay)``, at most 1."""
+    return min(1.0, k / (1.0 - k_decay)) if k_decay < 1 else 1.0
+
+
+def step_back_due(state: SupervisionState, k_decay_every: int, k_target_window: int, supervisor_failure_rate: float) -> bool:
+    """
+    Whether the no-worse gate raises ``k`` after the episode just recorded (``supervisor_checks``): at a decay point,
+    the failures of the window are significantly more than the supervisor's own rate gives. Holding ``k`` does not
+    bound the failures by the supervisor's: on ``lunar_check``'s soft supervisor the blend hovered in 140 episodes at
+    ``k`` from 0.5 down, and a 30-episode window that held ``k`` at 0.095 did not help the weak heuristic.
+    """
+    if state.episodes_since_decay < k_decay_every or state.k >= 1.0:
+        return False
+    recent = state.recent_failures[-k_target_window:]
+    return significantly_more(sum(recent), len(recent), supervisor_failure_rate)
 
 
 def decay_due(

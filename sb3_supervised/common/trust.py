@@ -43,6 +43,7 @@ FAILURE_OK, FAILURE_BAD = 0.05, 0.15  # failure rates of full trust and of none
 RETURN_TOLERANCE = 1.0  # in the supervisor's own spread of returns: V this far above G leaves no trust
 VALUE_MEMORY = 0.9  # per episode: the exponential averages of the learner's value bound and of the critics' error
 MIN_ACTED = 5.0  # Σ w̄ before the returns are compared
+ALONE_SHARE = 1.0 - 1e-6  # w̄ of an episode the supervisor acted alone in
 LEARNER_PRIOR = (1.0, 1.0)  # Beta(a, b) of the learner's failure rate: mean 50 %, the weight of 2 episodes
 LEARNER_MEMORY = 0.95  # per episode: the weight of the learner's older episodes (it learns), about 20 episodes' worth
 
@@ -60,6 +61,12 @@ class SupervisorRecord:
     bias: float | None = None  # C: the recent average of the critics' value of what acted minus the return it got
     learner_acted: float = 0.0  # Σ (1 - w̄), each older episode worth LEARNER_MEMORY of the next
     learner_failed: float = 0.0  # the same over the failed episodes
+    alone: int = 0  # episodes the supervisor acted alone in (w̄ = 1: at k = 1, or a check episode)
+    alone_failed: int = 0  # those of them that failed
+
+    def __setstate__(self, state: dict) -> None:
+        """A record saved before the episodes alone were counted starts counting them now."""
+        self.__dict__.update({"alone": 0, "alone_failed": 0, **state})
 
     def record_episode(
         self,
@@ -80,6 +87,9 @@ class SupervisorRecord:
         """
         self.acted += share
         self.failed += share * float(failed)
+        if share >= ALONE_SHARE:
+            self.alone += 1
+            self.alone_failed += int(failed)
         self.learner_acted = LEARNER_MEMORY * self.learner_acted + (1.0 - share)
         self.learner_failed = LEARNER_MEMORY * self.learner_failed + (1.0 - share) * float(failed)
         self.returns += share * discounted_return
@@ -120,6 +130,22 @@ class SupervisorRecord:
         if self.acted < MIN_ACTED:
             return self.failure_rate
         return max(self.failure_rate, self.failed / self.acted)
+
+    @property
+    def alone_failure_rate(self) -> float:
+        """
+        The no-worse gate's rate under ``supervisor_checks``: measured on the episodes the supervisor acted alone in,
+        the posterior mean or the rate observed where that is higher (as :attr:`gate_failure_rate`), once
+        ``MIN_ACTED`` of them are in; before, :attr:`gate_failure_rate`.
+
+        The share-weighted rate counts a blended episode's failure as the supervisor's by its share: with a
+        supervisor that fails 21 % alone (``lunar_check``'s soft one), the blend's failures took that rate to
+        0.48-0.60 in episodes 10-30, and the gate compared the blend with itself.
+        """
+        if self.alone < MIN_ACTED:
+            return self.gate_failure_rate
+        a, b = FAILURE_PRIOR
+        return max((self.alone_failed + a) / (self.alone + a + b), self.alone_failed / self.alone)
 
     @property
     def learner_failure_rate(self) -> float:

@@ -620,6 +620,26 @@ EXPERIMENTS["lunar"].methods["adaptive_td3_weak_w30"] = _variant(
 )
 
 
+# The gate against the supervisor's own rate: on lunar_check's soft supervisor (21 % alone) the blend failed 48-60 % of
+# episodes 10-30 and the share-weighted record rose with it, so the gate compared the blend with itself and never held;
+# seed 0 then hovered in 140 episodes at k from 0.5 down. Ten episodes of the supervisor alone give the gate its own rate,
+# and the gate raises k back while the window fails significantly more (supervisor_checks, common/schedule.py)
+for _name, _base in (
+    ("lunar_check", "adaptive_td3_weak"),
+    ("lunar_check", "adaptive_td3"),
+    ("lunar", "adaptive_td3_weak"),
+    ("lunar", "adaptive_td3"),
+    ("lunar_net", "adaptive_td3_weak"),
+    ("pendulum", "adaptive_td3_weak"),
+):
+    EXPERIMENTS[_name].methods[f"{_base}_checks"] = _variant(
+        EXPERIMENTS[_name].methods[_base],
+        "checks",
+        "the gate against 10 episodes of the supervisor alone, k back up while worse",
+        supervisor_checks=10,
+    )
+
+
 # A robot arm with goal-conditioned Dict observations (issue: every SB3 workflow). The zoo's Panda
 # settings (gamma 0.95, HER "future" with 4 goals) with a 128 x 128 net instead of 512 x 512 x 512.
 # A success ends the episode with return -(steps before it), a miss returns -50: "landed" is success.
