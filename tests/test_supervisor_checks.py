@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from sb3_supervised import SupervisedDDPG, SupervisedTD3
-from sb3_supervised.common.schedule import SupervisionState, previous_k, step_back_due
+from sb3_supervised.common.schedule import SupervisionState, fails_more_than_alone, step_back_due, stepped_back_k
 from sb3_supervised.common.trust import SupervisorRecord
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
@@ -13,24 +13,27 @@ DEFAULT = {key: value for key, value in TINY.items() if key != "preset"}  # the 
 
 
 class AloneEnv(FixedLengthEnv):
-    """Says at the end of each episode whether every executed action was the supervisor's (1.0 in env units)."""
+    """Says at the end of each episode how far the executed actions went from the supervisor's (1.0 in env units)."""
 
-    pure_episodes = 0
+    pure_episodes = 0  # episodes of the supervisor's actions only
 
     def reset(self, *, seed=None, options=None):
-        self.alone = True
+        self.departure = 0.0
         return super().reset(seed=seed, options=options)
 
     def step(self, action):
-        self.alone &= bool(np.abs(np.asarray(action) - 1.0).max() < 1e-4)
+        self.departure = max(self.departure, float(np.abs(np.asarray(action) - 1.0).max()))
         obs, reward, terminated, truncated, _ = super().step(action)
-        self.pure_episodes += int(terminated and self.alone)
-        return obs, reward, terminated, truncated, {"alone": self.alone} if terminated else {}
+        self.pure_episodes += int(terminated and self.departure < 1e-4)
+        return obs, reward, terminated, truncated, {"departure": self.departure} if terminated else {}
 
 
 def blended_fails(episode_return, terminated, info):
-    """A failure wherever anything but the supervisor acted: the supervisor alone never fails, the blend always."""
-    return not info["alone"]
+    """
+    A failure where the executed action went 0.3 from the supervisor's: never the supervisor alone, and the blend with a
+    young learner (actions near 0) from k of about 0.7 down.
+    """
+    return info["departure"] > 0.3
 
 
 def test_the_rate_of_the_episodes_alone_is_not_the_blends():
@@ -50,14 +53,28 @@ def test_the_rate_of_the_episodes_alone_is_not_the_blends():
     assert few.alone == 4 and few.alone_failure_rate == few.gate_failure_rate == pytest.approx(1.0 / 14.5)
 
 
-def test_the_gate_steps_back_at_a_decay_point_where_the_window_fails_significantly_more():
-    state = SupervisionState(k=0.5, episodes_since_decay=2, recent_failures=[True] * 4 + [False] * 6)
-    assert step_back_due(state, k_decay_every=2, k_target_window=10, supervisor_failure_rate=0.05)  # tail 0.001
-    assert not step_back_due(state, k_decay_every=2, k_target_window=10, supervisor_failure_rate=0.3)  # tail 0.35
-    assert not step_back_due(state, k_decay_every=3, k_target_window=10, supervisor_failure_rate=0.05)  # no decay point
-    state.k = 1.0
-    assert not step_back_due(state, k_decay_every=2, k_target_window=10, supervisor_failure_rate=0.05)  # nothing above
-    assert previous_k(0.47, 0.06) == pytest.approx(0.5) and previous_k(0.97, 0.06) == 1.0
+def test_fishers_test_weighs_the_uncertainty_of_both_rates():
+    # P(X >= x) for X hypergeometric, by hand: 4 of the 4 failures in 20 episodes all in the window's 10
+    assert fails_more_than_alone(4, 10, 0, 10)  # C(10, 4) / C(20, 4) = 210 / 4845 = 0.043
+    assert not fails_more_than_alone(3, 10, 0, 10)  # (C(10,3) C(10,7) ... ) = 0.105
+    assert not fails_more_than_alone(5, 10, 1, 10)  # 0.070: one failure in ten alone leaves room for a 30 % supervisor
+    assert fails_more_than_alone(6, 10, 1, 10)  # 0.029
+    assert fails_more_than_alone(2, 2, 0, 10)  # C(10, 0) / C(12, 2) = 1 / 66
+    assert not fails_more_than_alone(0, 10, 0, 10) and not fails_more_than_alone(10, 10, 10, 10)
+
+
+def test_the_gate_steps_back_at_a_decay_point_where_the_window_fails_more_than_the_episodes_alone():
+    record = SupervisorRecord(alone=10, alone_failed=1)
+    state = SupervisionState(k=0.5, episodes_since_decay=2, recent_failures=[True] * 6 + [False] * 4, record=record)
+    assert step_back_due(state, k_decay_every=2, k_target_window=10)
+    assert not step_back_due(state, k_decay_every=3, k_target_window=10)  # no decay point
+    state.recent_failures = [True] * 5 + [False] * 5
+    assert not step_back_due(state, k_decay_every=2, k_target_window=10)
+    few = SupervisionState(k=0.5, episodes_since_decay=2, recent_failures=[True] * 10, record=SupervisorRecord(alone=4))
+    assert not step_back_due(few, k_decay_every=2, k_target_window=10)  # fewer than 5 episodes alone
+    state.k, state.recent_failures = 1.0, [True] * 10
+    assert not step_back_due(state, k_decay_every=2, k_target_window=10)  # nothing above k = 1
+    assert stepped_back_k(0.3) == pytest.approx(0.65) and stepped_back_k(0.0) == 0.5
 
 
 def test_a_check_episode_counts_but_is_not_in_the_gates_window():
@@ -77,7 +94,7 @@ def test_check_episodes_are_the_supervisor_alone_and_stop_at_the_number_asked(mo
     """
     env = AloneEnv()
     never = lambda episode_return, terminated, info: False  # noqa: E731  (no failure: k is never stepped back)
-    model = model_class("MlpPolicy", env, supervisor=half_supervisor, failure=never, supervisor_checks=6, **DEFAULT)
+    model = model_class("MlpPolicy", env, supervisor=half_supervisor, failure=never, supervisor_checks=6, **DEFAULT, seed=0)
     model.learn(200)  # 40 episodes of 5 steps
     state = model.supervision_state
     assert state.episodes == 40 and env.pure_episodes == 6 and state.record.alone == 6 and not state.checking
@@ -88,20 +105,27 @@ def test_check_episodes_are_the_supervisor_alone_and_stop_at_the_number_asked(mo
 @pytest.mark.parametrize("model_class", [SupervisedDDPG, SupervisedTD3])
 def test_a_blend_that_fails_more_than_the_supervisor_alone_gets_k_back(model_class):
     """
-    The supervisor alone never fails, the blend always. With the checks, the gate measures 0 of 10 alone and raises k
-    back to 1 whenever the window fails: training fails in a minority of its 60 episodes. Without them, the record counts
-    the blend's failures as the supervisor's by its share, and k falls away.
+    The supervisor alone never fails; the learner does not learn (learning rate 0), so the blend fails below k of about
+    0.8. With the checks, the gate measures 0 of 10 alone and raises k halfway back to 1 whenever 4 of the window's
+    episodes fail: k stays in 0.74-0.89, 22 failures in 60 episodes. Without them, the record counts the blend's failures
+    as the supervisor's by its share: the gate holds k at 0.65 a while, then lets it fall, 52 failures.
     """
     runs = {}
     for checks in (0, 10):
         model = model_class(
-            "MlpPolicy", AloneEnv(), supervisor=half_supervisor, failure=blended_fails, supervisor_checks=checks, **DEFAULT
+            "MlpPolicy",
+            AloneEnv(),
+            supervisor=half_supervisor,
+            failure=blended_fails,
+            supervisor_checks=checks,
+            learning_rate=0.0,
+            **DEFAULT,
+            seed=0,
         )
-        model.set_random_seed(0)
         model.learn(300)  # 60 episodes
         runs[checks] = model.supervision_state
-    assert runs[0].step_backs == 0 and runs[0].failures > 35 and runs[0].k < 0.3
-    assert runs[10].step_backs > 0 and runs[10].failures < 30 and runs[10].k > 0.85
+    assert runs[0].step_backs == 0 and runs[0].failures == 52 and runs[0].k < 0.4
+    assert runs[10].step_backs == 5 and runs[10].failures == 22 and runs[10].k > 0.7
 
 
 def test_the_checks_are_saved_with_the_model(tmp_path):

@@ -26,9 +26,9 @@ from sb3_supervised.common.schedule import (
     SupervisionState,
     decay_due,
     next_k,
-    previous_k,
     record_decay,
     step_back_due,
+    stepped_back_k,
 )
 
 
@@ -101,14 +101,18 @@ class SupervisionCallback(BaseCallback):
             return record.alone_failure_rate
         return record.gate_failure_rate if model.adaptive_trust else None
 
-    def _step_back(self, rate: float | None) -> bool:
-        """Under ``supervisor_checks``, raise ``k`` one step where the window fails significantly more than ``rate``."""
+    def _step_back(self) -> bool:
+        """
+        Under ``supervisor_checks``, raise ``k`` halfway back to 1 where the window fails significantly more than the
+        supervisor's episodes alone; the window starts afresh, so the next step back needs new failures.
+        """
         model, state = self.model, self.model.supervision_state
-        if not (model.supervisor_checks and model.k_require_no_worse and rate is not None):
+        if not (model.supervisor_checks and model.k_require_no_worse):
             return False
-        if not step_back_due(state, model.k_decay_every, model.k_target_window, rate):
+        if not step_back_due(state, model.k_decay_every, model.k_target_window):
             return False
-        state.k, state.episodes_since_decay = previous_k(state.k, model.k_decay), 0
+        state.k, state.episodes_since_decay = stepped_back_k(state.k), 0
+        state.recent_failures.clear()
         state.step_backs += 1
         return True
 
@@ -138,7 +142,7 @@ class SupervisionCallback(BaseCallback):
             state.record.record_episode(share, failed, episode.discounted, value, executed)
             state.learner_record.record_episode(share, episode.discounted)
         rate = self._gate_failure_rate()
-        stepped_back = not check and self._step_back(rate)
+        stepped_back = not check and self._step_back()
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (
             not check

@@ -114,22 +114,40 @@ def record_decay(state: SupervisionState, handover_jump: float) -> None:
     state.handovers += 1
 
 
-def previous_k(k: float, k_decay: float) -> float:
-    """The ``k`` one decay step back up: ``k / (1 - k_decay)``, at most 1."""
-    return min(1.0, k / (1.0 - k_decay)) if k_decay < 1 else 1.0
+def fails_more_than_alone(failures: int, episodes: int, alone_failures: int, alone: int, alpha: float = SIGNIFICANCE) -> bool:
+    """
+    Whether ``failures`` in ``episodes`` are significantly more than ``alone_failures`` in the supervisor's ``alone``
+    episodes: Fisher's exact test, one-sided, ``P(X >= failures) < alpha`` for ``X`` hypergeometric (both counts from
+    one rate). Both rates are uncertain: against 1 failure in 10 alone, 5 in a window of 10 are no evidence (0.07), 6 are
+    (0.03); against 3 in 10, 8 are (0.03).
+    """
+    total, failed = episodes + alone, failures + alone_failures
+    if failures == 0 or total == 0:
+        return False
+    tail = sum(
+        math.comb(failed, x) * math.comb(total - failed, episodes - x) for x in range(failures, min(failed, episodes) + 1)
+    )
+    return tail / math.comb(total, episodes) < alpha
 
 
-def step_back_due(state: SupervisionState, k_decay_every: int, k_target_window: int, supervisor_failure_rate: float) -> bool:
+def stepped_back_k(k: float) -> float:
+    """The ``k`` the gate sets when the blend fails significantly more than the supervisor alone: halfway back to 1."""
+    return (1.0 + k) / 2.0
+
+
+def step_back_due(state: SupervisionState, k_decay_every: int, k_target_window: int, min_alone: int = 5) -> bool:
     """
     Whether the no-worse gate raises ``k`` after the episode just recorded (``supervisor_checks``): at a decay point,
-    the failures of the window are significantly more than the supervisor's own rate gives. Holding ``k`` does not
-    bound the failures by the supervisor's: on ``lunar_check``'s soft supervisor the blend hovered in 140 episodes at
-    ``k`` from 0.5 down, and a 30-episode window that held ``k`` at 0.095 did not help the weak heuristic.
+    the failures of the window are significantly more than those of the supervisor's episodes alone
+    (:func:`fails_more_than_alone`, once ``min_alone`` of them are in). Holding ``k`` does not bound the failures by the
+    supervisor's: on ``lunar_check``'s soft supervisor the blend hovered in 140 episodes at ``k`` from 0.5 down, and a
+    30-episode window that held ``k`` at 0.095 did not help the weak heuristic.
     """
-    if state.episodes_since_decay < k_decay_every or state.k >= 1.0:
+    record = state.record
+    if state.episodes_since_decay < k_decay_every or state.k >= 1.0 or record.alone < min_alone:
         return False
     recent = state.recent_failures[-k_target_window:]
-    return significantly_more(sum(recent), len(recent), supervisor_failure_rate)
+    return fails_more_than_alone(sum(recent), len(recent), record.alone_failed, record.alone)
 
 
 def decay_due(
