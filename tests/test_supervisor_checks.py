@@ -1,9 +1,12 @@
 """``supervisor_checks``: episodes of the supervisor alone give the no-worse gate its own rate, and the gate steps k back."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from sb3_supervised import SupervisedDDPG, SupervisedTD3
+from sb3_supervised.common.callbacks import SupervisionCallback
 from sb3_supervised.common.schedule import SupervisionState, fails_more_than_alone, step_back_due, stepped_back_k
 from sb3_supervised.common.trust import SupervisorRecord
 
@@ -143,3 +146,14 @@ def test_the_checks_are_saved_with_the_model(tmp_path):
 def test_supervisor_checks_must_be_a_count():
     with pytest.raises(ValueError, match="supervisor_checks must be an int >= 0"):
         SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, supervisor_checks=-1, **DEFAULT)
+
+
+def test_with_checks_the_gate_holds_against_the_rate_alone():
+    """The hold (``decay_due``) tests against the episodes alone under the checks, the share-weighted record without."""
+    record = SupervisorRecord(alone=10, alone_failed=2, acted=20.0, failed=10.0)  # alone 20 %; share-weighted 50 %
+    callback = SupervisionCallback()
+    for checks, adaptive, rate in ((10, True, 0.2), (10, False, 0.2), (0, True, 0.5), (0, False, None)):
+        callback.model = SimpleNamespace(  # type: ignore[assignment]
+            supervisor_checks=checks, adaptive_trust=adaptive, supervision_state=SupervisionState(record=record)
+        )
+        assert callback._gate_failure_rate() == (None if rate is None else pytest.approx(rate))

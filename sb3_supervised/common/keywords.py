@@ -168,10 +168,10 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "supervisor_checks": Keyword(
         0,
         "episodes of the supervisor alone (``w = 1`` in every state; the first ones at ``k = 1`` count) that the no-worse "
-        "gate measures the supervisor's own failure rate on: until there are this many, the episode after each decay "
-        "point is one. The gate then tests the last ``k_target_window`` episodes against that rate, and where they fail "
-        "significantly more it raises ``k`` one step back instead of only holding it; 0: off (the record's share-weighted "
-        "rate, held)",
+        "gate measures the supervisor's own failures on: until there are this many, the episode after each decay point is "
+        "one. The gate then holds ``k`` against their rate, and where the last ``k_target_window`` episodes fail "
+        "significantly more than they did (Fisher's exact test) it raises ``k`` halfway back to 1; 0: off (the record's "
+        "share-weighted rate, held only)",
     ),
 }
 
