@@ -143,6 +143,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         explore_supervisor: bool = True,
         imitation_steps: int = 0,
         supervisor_checks: int = 0,
+        k_step_back: float = 0.5,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -223,6 +224,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
             explore_supervisor=explore_supervisor,
             imitation_steps=imitation_steps,
             supervisor_checks=supervisor_checks,
+            k_step_back=k_step_back,
         )
         if _init_setup_model:
             self._setup_model()

@@ -77,7 +77,8 @@ def test_the_gate_steps_back_at_a_decay_point_where_the_window_fails_more_than_t
     assert not step_back_due(few, k_decay_every=2, k_target_window=10)  # fewer than 5 episodes alone
     state.k, state.recent_failures = 1.0, [True] * 10
     assert not step_back_due(state, k_decay_every=2, k_target_window=10)  # nothing above k = 1
-    assert stepped_back_k(0.3) == pytest.approx(0.65) and stepped_back_k(0.0) == 0.5
+    assert stepped_back_k(0.3, 0.5) == pytest.approx(0.65) and stepped_back_k(0.0, 0.5) == 0.5
+    assert stepped_back_k(0.3, 1.0) == 1.0 and stepped_back_k(0.3, 0.0) == 0.3
 
 
 def test_a_check_episode_counts_but_is_not_in_the_gates_window():

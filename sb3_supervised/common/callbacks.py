@@ -52,6 +52,7 @@ class SupervisedModel(Protocol):
     k_critic_check: bool
     adaptive_trust: bool | str
     supervisor_checks: int
+    k_step_back: float
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
 
@@ -103,15 +104,15 @@ class SupervisionCallback(BaseCallback):
 
     def _step_back(self) -> bool:
         """
-        Under ``supervisor_checks``, raise ``k`` halfway back to 1 where the window fails significantly more than the
-        supervisor's episodes alone; the window starts afresh, so the next step back needs new failures.
+        Under ``supervisor_checks``, raise ``k`` ``k_step_back`` of the way back to 1 where the window fails significantly
+        more than the supervisor's episodes alone; the window starts afresh, so the next step back needs new failures.
         """
         model, state = self.model, self.model.supervision_state
-        if not (model.supervisor_checks and model.k_require_no_worse):
+        if not (model.supervisor_checks and model.k_require_no_worse and model.k_step_back > 0):
             return False
         if not step_back_due(state, model.k_decay_every, model.k_target_window):
             return False
-        state.k, state.episodes_since_decay = stepped_back_k(state.k), 0
+        state.k, state.episodes_since_decay = stepped_back_k(state.k, model.k_step_back), 0
         state.recent_failures.clear()
         state.step_backs += 1
         return True

@@ -170,8 +170,11 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "episodes of the supervisor alone (``w = 1`` in every state; the first ones at ``k = 1`` count) that the no-worse "
         "gate measures the supervisor's own failures on: until there are this many, the episode after each decay point is "
         "one. The gate then holds ``k`` against their rate, and where the last ``k_target_window`` episodes fail "
-        "significantly more than they did (Fisher's exact test) it raises ``k`` halfway back to 1; 0: off (the record's "
-        "share-weighted rate, held only)",
+        "significantly more than they did (Fisher's exact test) it raises ``k`` ``k_step_back`` of the way back to 1; 0: "
+        "off (the record's share-weighted rate, held only)",
+    ),
+    "k_step_back": Keyword(
+        0.5, "under ``supervisor_checks``, how far the gate raises ``k`` back to 1 (``k += k_step_back (1 - k)``); 0: it holds"
     ),
 }
 
@@ -219,6 +222,7 @@ class SupervisionSettings:
     explore_supervisor: bool
     imitation_steps: int
     supervisor_checks: int
+    k_step_back: float
 
 
 def supervision_docstring(indent: str = "    ") -> str:
@@ -247,6 +251,7 @@ def check_supervision_values(values: dict[str, Any]) -> None:
     steps = values["imitation_steps"]
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
         raise ValueError(f"imitation_steps must be an int >= 0 (behaviour-cloning steps per gradient step), got {steps!r}")
+    check_unit_interval("k_step_back", values["k_step_back"])
     checks = values["supervisor_checks"]
     if isinstance(checks, bool) or not isinstance(checks, int) or checks < 0:
         raise ValueError(f"supervisor_checks must be an int >= 0 (episodes of the supervisor alone), got {checks!r}")

@@ -130,9 +130,9 @@ def fails_more_than_alone(failures: int, episodes: int, alone_failures: int, alo
     return tail / math.comb(total, episodes) < alpha
 
 
-def stepped_back_k(k: float) -> float:
-    """The ``k`` the gate sets when the blend fails significantly more than the supervisor alone: halfway back to 1."""
-    return (1.0 + k) / 2.0
+def stepped_back_k(k: float, fraction: float) -> float:
+    """The ``k`` the gate sets when the blend fails significantly more than the supervisor alone: ``fraction`` back to 1."""
+    return k + fraction * (1.0 - k)
 
 
 def step_back_due(state: SupervisionState, k_decay_every: int, k_target_window: int, min_alone: int = 5) -> bool:

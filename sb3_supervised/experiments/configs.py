@@ -635,9 +635,17 @@ for _name, _base in (
     EXPERIMENTS[_name].methods[f"{_base}_checks"] = _variant(
         EXPERIMENTS[_name].methods[_base],
         "checks",
-        "the gate against 10 episodes of the supervisor alone, k back up while worse",
+        "the gate against 10 episodes of the supervisor alone, k halfway back to 1 while worse",
         supervisor_checks=10,
     )
+    for _fraction, _what in ((1.0, "k back to 1 while worse"), (0.0, "k held while worse")):
+        EXPERIMENTS[_name].methods[f"{_base}_checks_back{_fraction:g}"] = _variant(
+            EXPERIMENTS[_name].methods[_base],
+            f"checks_back{_fraction:g}",
+            f"the gate against 10 episodes of the supervisor alone, {_what}",
+            supervisor_checks=10,
+            k_step_back=_fraction,
+        )
 
 
 # A robot arm with goal-conditioned Dict observations (issue: every SB3 workflow). The zoo's Panda
