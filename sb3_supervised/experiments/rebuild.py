@@ -82,6 +82,14 @@ GATE_NOTE = (
 )
 
 
+CHECKS_NOTE = (
+    "The rows with 10 episodes of the supervisor alone (`supervisor_checks=10`, an option) ran on one machine at ef084bc "
+    "and b9e2b7f (the same code for them, `k_step_back=0.5`); the soft supervisor's seed 0 at 63c2eaf, whose binomial "
+    "one-step form fired no step back there (Fisher's test, replayed on its CSV, fires at none of its episodes: the same "
+    "run). The weak heuristic's seed 0 in that form: `adaptive_td3_weak_checks/binomial_step/`."
+)
+
+
 REPORTS = [
     # the default (issue "one default for every supervisor"), 3 seeds each
     Report(
@@ -98,6 +106,8 @@ REPORTS = [
             "adaptive_weak",
             "jsrl_weak",
             "residual_weak",
+            "adaptive_td3_checks",
+            "adaptive_td3_weak_checks",
         ],
         compact=True,
         note=BEFORE_CALIBRATION.format(rows="the DDPG row")
@@ -106,7 +116,9 @@ REPORTS = [
             rows="The weak heuristic's default row ran at 72563cf, 3 seeds on one machine; its earlier runs, at the "
             "posterior: `adaptive_td3_weak/gate_posterior/`. The good heuristic's runs are the same under either rate "
             "(`python scripts/gate_replay.py`: the verdicts never differ)."
-        ),
+        )
+        + " "
+        + CHECKS_NOTE,
     ),
     Report(
         "lunar_net",
@@ -122,7 +134,18 @@ REPORTS = [
     Report(
         "lunar_check",
         "default",
-        ["supervisor", "adaptive_td3", "adaptive", "jsrl", "residual", "weak_supervisor", "adaptive_td3_weak"],
+        [
+            "supervisor",
+            "adaptive_td3",
+            "adaptive",
+            "jsrl",
+            "residual",
+            "weak_supervisor",
+            "adaptive_td3_weak",
+            "adaptive_td3_checks",
+            "adaptive_td3_weak_checks",
+            "adaptive_td3_weak_checks_back1",
+        ],
         compact=True,
         note=BEFORE_CALIBRATION.format(rows="the DDPG row")
         + " "
@@ -131,7 +154,9 @@ REPORTS = [
             "measured there); the partly wrong supervisor's earlier runs, at the posterior: `adaptive_td3/gate_posterior/` "
             "(and `adaptive_td3/rerun_2026-12-21/`), the weak one's seeds 0 and 1 at the posterior on the same machine "
             "(49b3a17): `adaptive_td3_weak/gate_posterior/`. JSRL and residual RL were not run with the weak one."
-        ),
+        )
+        + " "
+        + CHECKS_NOTE,
     ),
     Report(
         "reacher",
