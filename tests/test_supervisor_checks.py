@@ -112,24 +112,28 @@ def test_a_blend_that_fails_more_than_the_supervisor_alone_gets_k_back(model_cla
     The supervisor alone never fails; the learner does not learn (learning rate 0), so the blend fails below k of about
     0.8. With the checks, the gate measures 0 of 10 alone and raises k halfway back to 1 whenever 4 of the window's
     episodes fail: k stays in 0.74-0.89, 22 failures in 60 episodes. Without them, the record counts the blend's failures
-    as the supervisor's by its share: the gate holds k at 0.65 a while, then lets it fall, 52 failures.
+    as the supervisor's by its share: the gate holds k at 0.65 a while, then lets it fall, 52 failures. Holding only
+    (``k_step_back=0``), against the episodes alone, keeps k at 0.94^4 = 0.78, where the blend fails: 48.
     """
     runs = {}
-    for checks in (0, 10):
+    for checks, step_back in ((0, 0.5), (10, 0.5), (10, 0.0)):
         model = model_class(
             "MlpPolicy",
             AloneEnv(),
             supervisor=half_supervisor,
             failure=blended_fails,
             supervisor_checks=checks,
+            k_step_back=step_back,
             learning_rate=0.0,
             **DEFAULT,
             seed=0,
         )
         model.learn(300)  # 60 episodes
-        runs[checks] = model.supervision_state
-    assert runs[0].step_backs == 0 and runs[0].failures == 52 and runs[0].k < 0.4
-    assert runs[10].step_backs == 5 and runs[10].failures == 22 and runs[10].k > 0.7
+        runs[checks, step_back] = model.supervision_state
+    assert runs[0, 0.5].step_backs == 0 and runs[0, 0.5].failures == 52 and runs[0, 0.5].k < 0.4
+    assert runs[10, 0.5].step_backs == 5 and runs[10, 0.5].failures == 22 and runs[10, 0.5].k > 0.7
+    held = runs[10, 0.0]  # k_step_back=0: the gate only holds, against the episodes alone
+    assert held.step_backs == 0 and held.failures == 48 and held.k == pytest.approx(0.94**4)
 
 
 def test_the_checks_are_saved_with_the_model(tmp_path):
