@@ -145,6 +145,7 @@ REPORTS = [
             "adaptive_td3_checks",
             "adaptive_td3_weak_checks",
             "adaptive_td3_weak_checks_back1",
+            "adaptive_td3_weak_checks_back0",
         ],
         compact=True,
         note=BEFORE_CALIBRATION.format(rows="the DDPG row")
