@@ -116,18 +116,9 @@ def test_a_blend_that_fails_more_than_the_supervisor_alone_gets_k_back(model_cla
     (``k_step_back=0``), against the episodes alone, keeps k at 0.94^4 = 0.78, where the blend fails: 48.
     """
     runs = {}
+    frozen = {**DEFAULT, "learning_rate": 0.0, "supervisor": half_supervisor, "failure": blended_fails, "seed": 0}
     for checks, step_back in ((0, 0.5), (10, 0.5), (10, 0.0)):
-        model = model_class(
-            "MlpPolicy",
-            AloneEnv(),
-            supervisor=half_supervisor,
-            failure=blended_fails,
-            supervisor_checks=checks,
-            k_step_back=step_back,
-            learning_rate=0.0,
-            **DEFAULT,
-            seed=0,
-        )
+        model = model_class("MlpPolicy", AloneEnv(), supervisor_checks=checks, k_step_back=step_back, **frozen)
         model.learn(300)  # 60 episodes
         runs[checks, step_back] = model.supervision_state
     assert runs[0, 0.5].step_backs == 0 and runs[0, 0.5].failures == 52 and runs[0, 0.5].k < 0.4
