@@ -241,6 +241,12 @@ def document_supervision(cls: type) -> type:
     return cls
 
 
+def check_count(name: str, value: Any, meaning: str) -> None:
+    """Raise a clear error unless ``value`` is an int >= 0 (not a bool), saying what it counts."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"{name} must be an int >= 0 ({meaning}), got {value!r}")
+
+
 def check_supervision_values(values: dict[str, Any]) -> None:
     """Refuse a supervision keyword's value that cannot work, naming what it must be; ``fallback_threshold=inf`` is None."""
     check_unit_interval("k_decay", values["k_decay"])
@@ -248,13 +254,9 @@ def check_supervision_values(values: dict[str, Any]) -> None:
     for name in ("k_decay_every", "k_target_window", "pioneer_batch_size", "pioneer_buffer_size", "handover_states"):
         if int(values[name]) < 1:
             raise ValueError(f"{name} must be >= 1, got {values[name]}")
-    steps = values["imitation_steps"]
-    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
-        raise ValueError(f"imitation_steps must be an int >= 0 (behaviour-cloning steps per gradient step), got {steps!r}")
+    check_count("imitation_steps", values["imitation_steps"], "behaviour-cloning steps per gradient step")
+    check_count("supervisor_checks", values["supervisor_checks"], "episodes of the supervisor alone")
     check_unit_interval("k_step_back", values["k_step_back"])
-    checks = values["supervisor_checks"]
-    if isinstance(checks, bool) or not isinstance(checks, int) or checks < 0:
-        raise ValueError(f"supervisor_checks must be an int >= 0 (episodes of the supervisor alone), got {checks!r}")
     coef = values["imitation_coef"]
     if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
         raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")

@@ -48,6 +48,19 @@ LEARNER_PRIOR = (1.0, 1.0)  # Beta(a, b) of the learner's failure rate: mean 50 
 LEARNER_MEMORY = 0.95  # per episode: the weight of the learner's older episodes (it learns), about 20 episodes' worth
 
 
+def posterior_rate(failed: float, acted: float) -> float:
+    """The posterior mean of a failure rate under ``FAILURE_PRIOR``, after ``failed`` failures in ``acted`` episodes' worth."""
+    a, b = FAILURE_PRIOR
+    return (failed + a) / (acted + a + b)
+
+
+def gate_rate(failed: float, acted: float) -> float:
+    """What the no-worse gate tests against: the posterior mean, or the observed rate where higher, once ``MIN_ACTED`` in."""
+    if acted < MIN_ACTED:
+        return posterior_rate(failed, acted)
+    return max(posterior_rate(failed, acted), failed / acted)
+
+
 @dataclass
 class SupervisorRecord:
     """What the supervisor has shown so far; saved with the model (inside its ``SupervisionState``)."""
@@ -114,8 +127,7 @@ class SupervisorRecord:
     @property
     def failure_rate(self) -> float:
         """The supervisor's estimated failure rate while it acts (the posterior mean)."""
-        a, b = FAILURE_PRIOR
-        return (self.failed + a) / (self.acted + a + b)
+        return posterior_rate(self.failed, self.acted)
 
     @property
     def gate_failure_rate(self) -> float:
@@ -127,9 +139,7 @@ class SupervisorRecord:
         failures look worse than the supervisor: with one that fails every episode, 10 failures in 10 stayed
         significant against ``(n + 0.5) / (n + 10)`` through episode 26, and held ``k`` at 1, where only it acts.
         """
-        if self.acted < MIN_ACTED:
-            return self.failure_rate
-        return max(self.failure_rate, self.failed / self.acted)
+        return gate_rate(self.failed, self.acted)
 
     @property
     def alone_failure_rate(self) -> float:
@@ -144,8 +154,7 @@ class SupervisorRecord:
         """
         if self.alone < MIN_ACTED:
             return self.gate_failure_rate
-        a, b = FAILURE_PRIOR
-        return max((self.alone_failed + a) / (self.alone + a + b), self.alone_failed / self.alone)
+        return gate_rate(self.alone_failed, self.alone)
 
     @property
     def learner_failure_rate(self) -> float:
