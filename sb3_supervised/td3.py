@@ -144,6 +144,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         imitation_steps: int = 0,
         supervisor_checks: int = 0,
         k_step_back: float = 0.5,
+        learner_alone_every: int = 0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -225,6 +226,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
             imitation_steps=imitation_steps,
             supervisor_checks=supervisor_checks,
             k_step_back=k_step_back,
+            learner_alone_every=learner_alone_every,
         )
         if _init_setup_model:
             self._setup_model()

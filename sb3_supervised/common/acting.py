@@ -131,22 +131,23 @@ class ActingMixin(_MixedInto):
             learner_unscaled, _ = self.predict(self._last_obs, deterministic=False)  # type: ignore[arg-type]
         learner_action = self.policy.scale_action(learner_unscaled)
         combined, weight, found = self.combine(self._last_obs, supervisor_action, learner_action)  # type: ignore[arg-type]
-        if self.supervision_state.checking:  # check episodes (``supervisor_checks``): the supervisor alone
-            alone = self.supervision_state.checking
+        state = self.supervision_state
+        if state.checking or state.learner_alone:  # ``supervisor_checks``: the supervisor alone; ``learner_alone_every``
             combined, weight = combined.copy(), weight.copy()
-            combined[alone], weight[alone] = supervisor_action[alone], 1.0
+            combined[state.checking], weight[state.checking] = supervisor_action[state.checking], 1.0
+            combined[state.learner_alone], weight[state.learner_alone] = learner_action[state.learner_alone], 0.0
         if found is not None:
-            self.supervision_state.record_steps(
+            state.record_steps(
                 weight.tolist(),
                 int(found.learner_better.sum()),
                 float(found.disagreement.sum()),
                 int(found.supervisor_better.sum()),
             )
         else:
-            self.supervision_state.record_steps(weight.tolist())
+            state.record_steps(weight.tolist())
         scaled_action = combined if action_noise is None else combined + self._exploration(action_noise(), weight)
         scaled_action, departs = self.shield(scaled_action, supervisor_action)
-        self.supervision_state.fallbacks += int(departs.sum())
+        state.fallbacks += int(departs.sum())
         if action_noise is not None or self.fallback_threshold is not None:
             scaled_action = np.clip(scaled_action, -1, 1)
         self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined, scaled_action)

@@ -53,6 +53,9 @@ class SupervisedModel(Protocol):
     adaptive_trust: bool | str
     supervisor_checks: int
     k_step_back: float
+    learner_alone_every: int
+    learning_starts: int
+    num_timesteps: int
 
     def raw_rewards(self, rewards: np.ndarray) -> np.ndarray: ...
 
@@ -117,6 +120,25 @@ class SupervisionCallback(BaseCallback):
         state.step_backs += 1
         return True
 
+    def _learner_alone_due(self) -> bool:
+        """Whether the next episode is the learner's alone (``learner_alone_every``): every n-th, once it trains, at k > 0."""
+        model = self.model
+        every, state = model.learner_alone_every, model.supervision_state
+        return bool(every) and state.k > 0 and model.num_timesteps >= model.learning_starts and state.episodes % every == 0
+
+    def _forced(self, env_idx: int) -> tuple[bool, bool]:
+        """
+        Whether the episode just ended was a check (the supervisor alone: its own record, not the blend's) or the learner's
+        alone (training data only, no evidence for either record); both end with it.
+        """
+        state = self.model.supervision_state
+        check, learner_alone = env_idx in state.checking, env_idx in state.learner_alone
+        if check:
+            state.checking.remove(env_idx)
+        if learner_alone:
+            state.learner_alone.remove(env_idx)
+        return check, learner_alone
+
     def _end_episode(self, env_idx: int, info: dict) -> None:
         model, state = self.model, self.model.supervision_state
         assert model.running_episodes is not None
@@ -128,12 +150,10 @@ class SupervisionCallback(BaseCallback):
         if isinstance(self._failure, AutoFailure):
             self._failure.in_use = model.failures_in_use()
         failed = self._failure(episode_return, terminated, info)
-        check = env_idx in state.checking  # the supervisor acted alone: its own record, not the blend's
-        if check:
-            state.checking.remove(env_idx)
-        state.record_episode(episode_return, failed, model.k_target_window, check)
+        check, learner_alone = self._forced(env_idx)
+        state.record_episode(episode_return, failed, model.k_target_window, check or learner_alone)
         means = state.close_steps()  # supervisor_share, override_rate, takeback_rate, disagreement
-        if not math.isnan(state.last_supervisor_share):  # steps were recorded since the last episode's end
+        if not learner_alone and not math.isnan(state.last_supervisor_share):  # steps were recorded since the last end
             value, executed = None, None
             if episode.start is not None:
                 value = model.learner_value_bound(episode.start)
@@ -143,10 +163,10 @@ class SupervisionCallback(BaseCallback):
             state.record.record_episode(share, failed, episode.discounted, value, executed)
             state.learner_record.record_episode(share, episode.discounted)
         rate = self._gate_failure_rate()
-        stepped_back = not check and self._step_back()
+        stepped_back = not (check or learner_alone) and self._step_back()
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (
-            not check
+            not (check or learner_alone)
             and not stepped_back
             and decay_due(
                 state,
@@ -181,6 +201,8 @@ class SupervisionCallback(BaseCallback):
             self.logger.record("supervision/handover_jump", state.last_handover_jump)
         if (due or stepped_back) and state.k > 0 and state.record.alone + len(state.checking) < model.supervisor_checks:
             state.checking.append(env_idx)  # this env's next episode: the supervisor alone
+        elif self._learner_alone_due():
+            state.learner_alone.append(env_idx)  # this env's next episode: the learner alone
         for name, value in means.items():
             self.logger.record(f"supervision/{name}", value)
         self.logger.record("supervision/trust", model.trust)

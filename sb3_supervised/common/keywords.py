@@ -176,6 +176,13 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "k_step_back": Keyword(
         0.5, "under ``supervisor_checks``, how far the gate raises ``k`` back to 1 (``k += k_step_back (1 - k)``); 0: it holds"
     ),
+    "learner_alone_every": Keyword(
+        0,
+        "every n-th episode from ``learning_starts`` on, while ``k > 0``, the learner acts alone (``w = 0`` in every "
+        "state, the training's noise kept) and ``mu_s(s)`` is still stored: the imitation term then sees the states the "
+        "learner reaches by itself, not only those of the blend (DAgger). Such an episode counts in the failures, stays "
+        "out of the schedule's window and out of both records; 0: never",
+    ),
 }
 
 
@@ -223,6 +230,7 @@ class SupervisionSettings:
     imitation_steps: int
     supervisor_checks: int
     k_step_back: float
+    learner_alone_every: int
 
 
 def supervision_docstring(indent: str = "    ") -> str:
@@ -257,6 +265,7 @@ def check_supervision_values(values: dict[str, Any]) -> None:
     check_count("imitation_steps", values["imitation_steps"], "behaviour-cloning steps per gradient step")
     check_count("supervisor_checks", values["supervisor_checks"], "episodes of the supervisor alone")
     check_unit_interval("k_step_back", values["k_step_back"])
+    check_count("learner_alone_every", values["learner_alone_every"], "episodes between the learner's episodes alone")
     coef = values["imitation_coef"]
     if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
         raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")

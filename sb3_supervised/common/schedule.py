@@ -50,6 +50,7 @@ class SupervisionState:
     holds: int = 0
     step_backs: int = 0  # times the no-worse gate raised k (``supervisor_checks``)
     checking: list[int] = field(default_factory=list)  # the envs whose episode in progress is a check (the supervisor alone)
+    learner_alone: list[int] = field(default_factory=list)  # the envs whose episode in progress is the learner's alone
     failures: int = 0
     baseline_failure_rate: float | None = None  # failures / episodes before the last decay
     fallbacks: int = 0
@@ -67,7 +68,8 @@ class SupervisionState:
 
     def __setstate__(self, state: dict) -> None:
         """A state saved before the learner's record was kept gets an empty one."""
-        self.__dict__.update({"learner_record": LearnerRecord(), "step_backs": 0, "checking": [], **state})
+        defaults = {"learner_record": LearnerRecord(), "step_backs": 0, "checking": [], "learner_alone": []}
+        self.__dict__.update({**defaults, **state})
 
     def record_steps(self, weights: list[float], overrides: int = 0, disagreement: float = 0.0, takebacks: int = 0) -> None:
         """One env step of every env: the supervisor weights executed, and what the arbitration saw."""
@@ -95,7 +97,7 @@ class SupervisionState:
         return means
 
     def record_episode(self, episode_return: float, failed: bool, window: int, check: bool = False) -> None:
-        """One finished episode; a check episode (the supervisor alone) counts but is not the blend's: not in the window."""
+        """One finished episode; a check (the supervisor or the learner alone) counts, but not in the blend's window."""
         self.episodes += 1
         self.failures += int(failed)
         if check:
