@@ -140,10 +140,14 @@ PandaPush-v3: &panda-push
   k_decay: 0.02
   k_decay_every: 2
 
-# The second arm task (panda-gym's PandaPickAndPlace-v3, the gripper free): the push's settings with the scripted pick.
-# Seeds 0-2 (docs/results/panda_pick/handover.md, the same row as the push's): 99, 99, 98 % training success, worst
-# 50-episode windows 96, 96, 94 %, 1, 1, 3 cubes off the table in 600 episodes (the pick alone: 0), the learner alone
-# 92, 90, 34 % of 50 (seed 2's learner reaches 90 % after 2 000 more cloning steps: it is under-fitted, not unable).
+# The second arm task (panda-gym's PandaPickAndPlace-v3, the gripper free): the push's settings with the scripted pick,
+# and every 10th episode the learner's alone (the pick's actions stored for the imitation term at the states it
+# reaches: DAgger). Seeds 0-2 (docs/results/panda_pick/handover.md, the row
+# choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_learner10): 98, 97, 98 % training success, worst 50-episode
+# windows 92, 90, 94 %, 1, 2, 1 cubes off the table in 600 episodes (the pick alone: 0), the learner alone 98, 92, 98 %
+# of 50. The push's settings alone (the row without _learner10): 99, 99, 98 %; 96, 96, 94 %; 1, 1, 3; 92, 90, 34 %.
+# On the push the learner's episodes cost windows and cubes for no clear gain (results.md), so its entry has none.
 PandaPickAndPlace-v3:
   <<: *panda-push
   supervisor: "builtin:panda_pick_and_place"
+  learner_alone_every: 10

@@ -144,10 +144,11 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path
         model.env.close()
 
 
-def test_the_pick_entry_is_the_push_entry_with_the_scripted_pick():
-    """The pick's figures in the yml are the push's row run on the pick: every other setting must stay the push's."""
+def test_the_pick_entry_is_the_push_entry_with_the_scripted_pick_and_the_learners_episodes():
+    """The pick's figures in the yml are the push's row with the learner's episodes, run on the pick: nothing else differs."""
     entries = load_hyperparams()
-    assert entries["PandaPickAndPlace-v3"] == {**entries["PandaPush-v3"], "supervisor": "builtin:panda_pick_and_place"}
+    pick = {**entries["PandaPush-v3"], "supervisor": "builtin:panda_pick_and_place", "learner_alone_every": 10}
+    assert entries["PandaPickAndPlace-v3"] == pick
 
 
 # -- train, load, enjoy ---------------------------------------------------------------------------

@@ -44,7 +44,7 @@ PANDA_NOTE = (
     "450f110 (seeds 0 and 1), c1e802f (seed 2); the 2-step hold with 4 cloning steps of the actor alone per gradient "
     "step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 seeds); the 2-step hold "
     "with learning_starts=100 alone: 256899a (3 seeds); with both and the paced choice at k_decay 0.02: f32872c (seeds "
-    "0-2), 9b66c96 (seeds 3-5, the same code for it). "
+    "0-2), 9b66c96 (seeds 3-5, the same code for it); with the learner alone every 10th episode: fbc3c6d (3 seeds). "
     "The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
     "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
@@ -58,7 +58,8 @@ PICK_NOTE = (
     "at cae5fd5, with 4: seed 0 at 915b300, seeds 1 and 2 at fd9253e (the same code for it). The pick alone with the "
     "training's noise: 18caed7. The 2-gradient-step hold with the noise on the learner's share only: 7ce81cb (seed 0), "
     "450f110 (seeds 1 and 2); with imitation in every state: 00543dc (seed 0); with 2 cloning steps of the actor alone "
-    "per gradient step (imitation_steps=2): a4a91ff (3 seeds); the push's zoo entry (paced): fa0c34f (3 seeds). "
+    "per gradient step (imitation_steps=2): a4a91ff (3 seeds); the push's zoo entry (paced): fa0c34f (3 seeds), with "
+    "the learner alone every 10th episode: fbc3c6d. "
     "The learner alone: 20 episodes at "
     "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
     "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
@@ -249,6 +250,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_ls100",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_learner10",
             "choice_td3_m2.0",
             "choice_td3_hold",
             "choice_td3_unchecked",
@@ -285,15 +287,16 @@ REPORTS = [
             "choice_td3_hold_m2.0_il100_g2_imitate_all",
             "choice_td3_hold_m2.0_il100_g2_fit2",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_learner10",
         ],
         note=PICK_NOTE,
         drawn=(
             "supervisor",
             "adaptive_td3",
             "choice_td3_hold_m2.0",
-            "choice_td3_hold_m2.0_il100_g2",
             "choice_td3_hold_m2.0_il100_g2_fit2",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_learner10",
         ),
     ),
     # the choice on the default's table (issue "one default for every supervisor"): is it the default?
