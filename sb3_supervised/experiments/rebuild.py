@@ -333,13 +333,17 @@ REPORTS = [
             "jsrl",
             "residual",
             "adaptive_td3_no_gate",
+            "weak_supervisor",
+            "adaptive_td3_weak",
+            "relative_td3_weak",
         ],
         compact=True,
         note=(
             "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it), the blend-paced choice at "
             "c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0), 00543dc (seed 1) and "
             "5ce2f63 (seed 2), the default without the no-worse gate at 3d43e11 (seed 0); the other rows are the default "
-            "report's."
+            "report's. The soft supervisor's rows (weak): the default at 72563cf, with the relative trust at fbc3c6d "
+            "(3 seeds, one machine, the same default as 72563cf's)."
         ),
     ),
     Report(
