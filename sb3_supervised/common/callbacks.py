@@ -151,7 +151,8 @@ class SupervisionCallback(BaseCallback):
             self._failure.in_use = model.failures_in_use()
         failed = self._failure(episode_return, terminated, info)
         check, learner_alone = self._forced(env_idx)
-        state.record_episode(episode_return, failed, model.k_target_window, check or learner_alone)
+        forced = check or learner_alone  # not the blend's episode: no evidence for the schedule's window
+        state.record_episode(episode_return, failed, model.k_target_window, forced)
         means = state.close_steps()  # supervisor_share, override_rate, takeback_rate, disagreement
         if not learner_alone and not math.isnan(state.last_supervisor_share):  # steps were recorded since the last end
             value, executed = None, None
@@ -163,10 +164,10 @@ class SupervisionCallback(BaseCallback):
             state.record.record_episode(share, failed, episode.discounted, value, executed)
             state.learner_record.record_episode(share, episode.discounted)
         rate = self._gate_failure_rate()
-        stepped_back = not (check or learner_alone) and self._step_back()
+        stepped_back = not forced and self._step_back()
         k_next = next_k(state.k, model.k_decay, model.k_min)
         due = (
-            not (check or learner_alone)
+            not forced
             and not stepped_back
             and decay_due(
                 state,

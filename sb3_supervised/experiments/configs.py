@@ -597,7 +597,7 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     # the learner alone stays at 44-76 % (6 seeds) under a clone of 90 %: it imitates the push on the states of the push and
     # of the choice, not on those it reaches by itself. Every 10th episode the learner's alone, the push's actions stored
     # for the imitation term (DAgger)
-    paced = methods[-1]
+    paced = {method.name: method for method in methods}["choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02"]
     methods.append(_variant(paced, "learner10", "the learner alone every 10th episode", learner_alone_every=10))
     return {method.name: method for method in methods}
 
