@@ -577,3 +577,47 @@ def test_gate_replay_finds_where_the_gate_rate_changes_a_run(tmp_path):
     # episodes 5..26: 10 of 10 (or n of n) significant against (n + 0.5) / (n + 10), not against the observed 1
     assert gate_replay.first_difference(str(failing)) == (5, 22)
     assert gate_replay.first_difference(str(clean)) == (None, 0)
+
+
+def test_a_normalised_row_trains_on_standardised_observations_and_is_evaluated_under_its_frozen_statistics(
+    tmp_path, monkeypatch
+):
+    import dataclasses
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_supervised.experiments import runner
+
+    lunar = EXPERIMENTS["lunar"]
+    raw_method = lunar.methods["adaptive_td3"]
+    method = dataclasses.replace(
+        raw_method, name="norm", normalize_obs=True, kwargs={**raw_method.kwargs, "learning_starts": 50}
+    )
+    model = runner.make_model(lunar, method, seed=0)
+    env = model.get_vec_normalize_env()
+    assert isinstance(env, VecNormalize) and env.norm_obs and not env.norm_reward
+    model.learn(300)
+    assert env.obs_rms.count > 300  # the statistics moved with the training's observations
+    # the buffer keeps the raw observations, and the supervisor's actions stored are its actions at them
+    stored = model.replay_buffer.observations[:300, 0]
+    assert np.abs(stored).max() > 1.5 or np.abs(stored - env.obs_rms.mean).max() > 0.1  # not standardised ones
+    expected = np.clip(model.policy.scale_action(model.supervisor(stored)), -1, 1)
+    np.testing.assert_allclose(model.replay_buffer.supervisor_actions[:300, 0], expected, atol=1e-6)
+
+    seen = {}
+
+    def evaluate(model, env, n_eval_episodes, **kwargs):
+        seen["env"], seen["first"] = env, env.reset()
+        return [0.0] * n_eval_episodes, None
+
+    monkeypatch.setattr(runner, "evaluate_policy", evaluate)
+    runner.learner_returns(model, lunar, method, seed=3)
+    evaluation = seen["env"]
+    assert isinstance(evaluation, VecNormalize) and not evaluation.training  # frozen: evaluating moves nothing
+    np.testing.assert_array_equal(evaluation.obs_rms.mean, env.obs_rms.mean)
+    # the same episodes as a raw row's evaluation: one seeded reset, then evaluate_policy's own
+    plain = runner.make_env(lunar, raw_method)
+    plain.reset(seed=10_003)
+    first_raw, _ = plain.reset()
+    np.testing.assert_allclose(evaluation.get_original_obs()[0], first_raw)
+    np.testing.assert_allclose(seen["first"][0], evaluation.normalize_obs(first_raw[None])[0], rtol=1e-5)

@@ -24,6 +24,7 @@ class Method:
     pretrain_steps: int = 0  # then this many steps of behaviour cloning on them (``pretrain_actor``)
     actor_net: tuple[int, ...] | None = None  # the actor's hidden layers, if not the experiment's net (the critics keep it)
     noisy: bool = False  # a supervisor alone (algo=None) with the training's exploration noise on its every action
+    normalize_obs: bool = False  # the learner's observations standardised by VecNormalize (the supervisor's stay raw)
 
 
 @dataclass(frozen=True)
@@ -599,6 +600,11 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     # for the imitation term (DAgger)
     paced = {method.name: method for method in methods}["choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02"]
     methods.append(_variant(paced, "learner10", "the learner alone every 10th episode", learner_alone_every=10))
+    # a clone of the push on standardised observations succeeded 90, 94 % alone against 84, 78 % on raw ones (offline,
+    # 600 pushes, 20 000 steps, seeds 0, 1): the push's phases switch at 1 cm, small against the raw observations' spread
+    methods.append(
+        dataclasses.replace(_variant(paced, "norm", "observations standardised (VecNormalize)"), normalize_obs=True)
+    )
     return {method.name: method for method in methods}
 
 

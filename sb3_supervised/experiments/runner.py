@@ -13,6 +13,7 @@ from stable_baselines3 import DDPG, SAC, TD3
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3, load_supervisor
 from sb3_supervised.experiments.baselines import JSRLTD3, ResidualWrapper
@@ -157,10 +158,24 @@ def _net_arch(experiment: Experiment, method: Method) -> list[int] | dict[str, l
     return dict(pi=list(method.actor_net), qf=list(experiment.net))
 
 
+def normalized(experiment: Experiment, method: Method, training: bool = True) -> VecNormalize:
+    """
+    The method's env in SB3's ``VecNormalize``, observations only (``normalize_obs``): the learner's inputs standardised
+    by running statistics, the rewards and the supervisor's observations raw. ``training=False``: frozen statistics.
+    """
+    return VecNormalize(
+        DummyVecEnv([lambda: make_env(experiment, method)]),
+        training=training,
+        norm_obs=True,
+        norm_reward=False,
+        gamma=experiment.hyperparams["gamma"],
+    )
+
+
 def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_log: str | None = None) -> Any:
     """The model of one run, with the experiment's hyperparameters."""
     params = dict(experiment.hyperparams)
-    env = make_env(experiment, method)
+    env = normalized(experiment, method) if method.normalize_obs else make_env(experiment, method)
     act_dim = env.action_space.shape[0]  # type: ignore[index]
     noise_std = params.pop("noise_std")
     noise = None if method.algo in ENTROPY_EXPLORES else NormalActionNoise(np.zeros(act_dim), noise_std * np.ones(act_dim))
@@ -181,8 +196,15 @@ def make_model(experiment: Experiment, method: Method, seed: int, tensorboard_lo
 
 def learner_returns(model: Any, experiment: Experiment, method: Method, seed: int) -> list[float]:
     """The learner alone (k = 0; residual RL: its deployed controller), deterministic, on a separately seeded env."""
-    env = make_env(experiment, method)
-    env.reset(seed=10_000 + seed)
+    env: Any
+    if method.normalize_obs:  # the statistics the learner was trained under, frozen
+        env = normalized(experiment, method, training=False)
+        env.obs_rms = model.get_vec_normalize_env().obs_rms
+        env.seed(10_000 + seed)
+        env.reset()  # seeded, as the reset below; then evaluate_policy resets again, unseeded, in both
+    else:
+        env = make_env(experiment, method)
+        env.reset(seed=10_000 + seed)
     episodes = experiment.eval_episodes
     returns, _ = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
     return [float(r) for r in returns]  # type: ignore[union-attr]
