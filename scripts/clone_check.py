@@ -7,6 +7,8 @@ deterministic) on ``--eval`` seeded episodes, for each ``--nets``. Prints a mark
 
     python scripts/clone_check.py panda --nets 128,128 256,256,256 --demos 600 --steps 20000 --seeds 0
 
+``--normalize``: the actor reads observations standardised by the logged episodes' mean and deviation (``VecNormalize``).
+
 With ``--model``, the same for a learner saved by a run (``<out>/<experiment>/<method>/seed<seed>.zip``): it is
 evaluated alone as saved, then after each of ``--more`` further cloning steps (cumulative), on the run's logged episodes
 and seeds. A learner that gains much from more cloning was under-fitted by its run, not limited by its net::
@@ -32,8 +34,13 @@ def alone(model: Any, experiment: Experiment, method: Method, seed: int) -> floa
     return 100.0 * float(np.mean(returns > experiment.success)) if experiment.goal else float(np.mean(returns))
 
 
-def clone_success(experiment_name: str, net: tuple[int, ...], demos: int, steps: int, episodes: int, seed: int) -> tuple:
-    """``(success % or mean return of the clone alone, the last cloning loss, seconds)`` for one net and seed."""
+def clone_success(
+    experiment_name: str, net: tuple[int, ...], demos: int, steps: int, episodes: int, seed: int, normalize: bool = False
+) -> tuple:
+    """
+    ``(success % or mean return of the clone alone, the last cloning loss, seconds)`` for one net and seed;
+    ``normalize``: the actor on observations standardised by the logged episodes' statistics (``VecNormalize``).
+    """
     experiment = dataclasses.replace(EXPERIMENTS[experiment_name], eval_episodes=episodes)
     supervisor = next(m.supervisor for m in experiment.methods.values() if m.algo is None)
     method = Method(
@@ -45,6 +52,7 @@ def clone_success(experiment_name: str, net: tuple[int, ...], demos: int, steps:
         demonstrations=demos,
         pretrain_steps=steps,
         actor_net=net,
+        normalize_obs=normalize,
     )
     start = time.time()
     model = make_model(experiment, method, seed)
@@ -75,6 +83,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000, help="cloning gradient steps")
     parser.add_argument("--eval", type=int, default=50, help="evaluation episodes of the clone alone")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--normalize", action="store_true", help="standardised observations (VecNormalize)")
     parser.add_argument("--model", help="a saved learner to clone further instead of a fresh actor (its run's seed first)")
     parser.add_argument("--method", help="with --model: the experiment's method that saved it")
     parser.add_argument("--more", type=int, nargs="+", default=[2_000, 7_000, 20_000], help="with --model: cloning steps")
@@ -89,12 +98,18 @@ def main() -> None:
         ):
             print(f"| {steps} | {score:.1f} | {loss:.4f} |", flush=True)
         return
-    print(f"{args.experiment}: {args.demos} logged episodes, {args.steps} cloning steps, {args.eval} evaluation episodes\n")
+    inputs = ", standardised observations" if args.normalize else ""
+    print(
+        f"{args.experiment}: {args.demos} logged episodes, {args.steps} cloning steps, {args.eval} evaluation episodes{inputs}"
+    )
+    print()
     print(f"| actor net | seed | clone alone, {measure} | last cloning loss | seconds |\n| --- | --- | --- | --- | --- |")
     for net in args.nets:
         layers = tuple(int(size) for size in net.split(","))
         for seed in args.seeds:
-            score, loss, seconds = clone_success(args.experiment, layers, args.demos, args.steps, args.eval, seed)
+            score, loss, seconds = clone_success(
+                args.experiment, layers, args.demos, args.steps, args.eval, seed, args.normalize
+            )
             print(f"| {'x'.join(map(str, layers))} | {seed} | {score:.1f} | {loss:.4f} | {seconds:.0f} |", flush=True)
 
 

@@ -621,3 +621,22 @@ def test_a_normalised_row_trains_on_standardised_observations_and_is_evaluated_u
     first_raw, _ = plain.reset()
     np.testing.assert_allclose(evaluation.get_original_obs()[0], first_raw)
     np.testing.assert_allclose(seen["first"][0], evaluation.normalize_obs(first_raw[None])[0], rtol=1e-5)
+
+
+def test_logged_episodes_set_a_normalised_rows_statistics_before_cloning(monkeypatch):
+    import dataclasses
+
+    from sb3_supervised.experiments import runner
+
+    lunar = EXPERIMENTS["lunar"]
+    method = dataclasses.replace(lunar.methods["adaptive_td3"], name="norm", normalize_obs=True, demonstrations=2)
+    model = runner.make_model(lunar, method, seed=0)
+    logged = {}
+    prefill = model.prefill_replay_buffer
+    monkeypatch.setattr(model, "prefill_replay_buffer", lambda **t: logged.update(t) or prefill(**t))
+    runner.demonstrate(model, lunar, method, seed=0)
+    rms = model.get_vec_normalize_env().obs_rms
+    observations = logged["observations"]
+    assert rms.count == pytest.approx(len(observations) + 1e-4)  # RunningMeanStd starts at a count of 1e-4
+    np.testing.assert_allclose(rms.mean, observations.mean(axis=0), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(rms.var, observations.var(axis=0), rtol=1e-3, atol=1e-6)

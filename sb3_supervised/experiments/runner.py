@@ -134,6 +134,11 @@ def demonstrate(model: Any, experiment: Experiment, method: Method, seed: int) -
     returns the last cloning loss (None without cloning).
     """
     transitions, _ = supervisor_episodes(base_env(experiment), model.supervisor, method.demonstrations, 20_000 + seed)
+    env = model.get_vec_normalize_env()
+    if env is not None and env.norm_obs:  # the statistics as if the env had stepped through the logged episodes
+        observations = transitions["observations"]
+        for key, rms in env.obs_rms.items() if isinstance(env.obs_rms, dict) else [(None, env.obs_rms)]:
+            rms.update(observations if key is None else observations[key])
     model.prefill_replay_buffer(**transitions)
     return model.pretrain_actor(method.pretrain_steps) if method.pretrain_steps else None
 
