@@ -7,7 +7,8 @@ deterministic) on ``--eval`` seeded episodes, for each ``--nets``. Prints a mark
 
     python scripts/clone_check.py panda --nets 128,128 256,256,256 --demos 600 --steps 20000 --seeds 0
 
-``--normalize``: the actor reads observations standardised by the logged episodes' mean and deviation (``VecNormalize``).
+``--normalize``: the actor reads observations standardised by the logged episodes' mean and deviation (``VecNormalize``);
+``--real-goals``: it clones on the episodes' own goals only (HER's buffer with ``n_sampled_goal=0``), no relabelled ones.
 
 With ``--model``, the same for a learner saved by a run (``<out>/<experiment>/<method>/seed<seed>.zip``): it is
 evaluated alone as saved, then after each of ``--more`` further cloning steps (cumulative), on the run's logged episodes
@@ -35,20 +36,29 @@ def alone(model: Any, experiment: Experiment, method: Method, seed: int) -> floa
 
 
 def clone_success(
-    experiment_name: str, net: tuple[int, ...], demos: int, steps: int, episodes: int, seed: int, normalize: bool = False
+    experiment_name: str,
+    net: tuple[int, ...],
+    demos: int,
+    steps: int,
+    episodes: int,
+    seed: int,
+    normalize: bool = False,
+    real_goals: bool = False,
 ) -> tuple:
     """
     ``(success % or mean return of the clone alone, the last cloning loss, seconds)`` for one net and seed;
-    ``normalize``: the actor on observations standardised by the logged episodes' statistics (``VecNormalize``).
+    ``normalize``: the actor on observations standardised by the logged episodes' statistics (``VecNormalize``);
+    ``real_goals``: HER's buffer without relabelled goals (``n_sampled_goal=0``), the episodes' own goals only.
     """
     experiment = dataclasses.replace(EXPERIMENTS[experiment_name], eval_episodes=episodes)
     supervisor = next(m.supervisor for m in experiment.methods.values() if m.algo is None)
+    her = experiment.hyperparams.get("replay_buffer_kwargs")
     method = Method(
         "clone",
         "clone",
         "SupervisedTD3",
         supervisor,
-        {"preset": "safe"},
+        {"preset": "safe", **({"replay_buffer_kwargs": {**her, "n_sampled_goal": 0}} if real_goals and her else {})},
         demonstrations=demos,
         pretrain_steps=steps,
         actor_net=net,
@@ -84,6 +94,7 @@ def main() -> None:
     parser.add_argument("--eval", type=int, default=50, help="evaluation episodes of the clone alone")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--normalize", action="store_true", help="standardised observations (VecNormalize)")
+    parser.add_argument("--real-goals", action="store_true", help="HER without relabelled goals: the episodes' own only")
     parser.add_argument("--model", help="a saved learner to clone further instead of a fresh actor (its run's seed first)")
     parser.add_argument("--method", help="with --model: the experiment's method that saved it")
     parser.add_argument("--more", type=int, nargs="+", default=[2_000, 7_000, 20_000], help="with --model: cloning steps")
@@ -98,7 +109,7 @@ def main() -> None:
         ):
             print(f"| {steps} | {score:.1f} | {loss:.4f} |", flush=True)
         return
-    inputs = ", standardised observations" if args.normalize else ""
+    inputs = (", standardised observations" if args.normalize else "") + (", real goals only" if args.real_goals else "")
     print(
         f"{args.experiment}: {args.demos} logged episodes, {args.steps} cloning steps, {args.eval} evaluation episodes{inputs}"
     )
@@ -108,7 +119,7 @@ def main() -> None:
         layers = tuple(int(size) for size in net.split(","))
         for seed in args.seeds:
             score, loss, seconds = clone_success(
-                args.experiment, layers, args.demos, args.steps, args.eval, seed, args.normalize
+                args.experiment, layers, args.demos, args.steps, args.eval, seed, args.normalize, args.real_goals
             )
             print(f"| {'x'.join(map(str, layers))} | {seed} | {score:.1f} | {loss:.4f} | {seconds:.0f} |", flush=True)
 

@@ -640,3 +640,21 @@ def test_logged_episodes_set_a_normalised_rows_statistics_before_cloning(monkeyp
     assert rms.count == pytest.approx(len(observations) + 1e-4)  # RunningMeanStd starts at a count of 1e-4
     np.testing.assert_allclose(rms.mean, observations.mean(axis=0), rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(rms.var, observations.var(axis=0), rtol=1e-3, atol=1e-6)
+
+
+def test_clone_check_standardises_and_keeps_the_real_goals_when_asked(monkeypatch):
+    clone_check = _script()
+    seen = []
+    real = SupervisedTD3.pretrain_actor
+
+    def pretrain(self, steps, batch_size=None):
+        seen.append((self.get_vec_normalize_env(), self.replay_buffer.her_ratio))
+        return real(self, steps, batch_size)
+
+    monkeypatch.setattr(SupervisedTD3, "pretrain_actor", pretrain)
+    clone_check.clone_success("panda", (16,), demos=1, steps=1, episodes=1, seed=0, normalize=True, real_goals=True)
+    clone_check.clone_success("panda", (16,), demos=1, steps=1, episodes=1, seed=0)
+    (normalized, no_relabelling), (plain, relabelling) = seen
+    assert normalized is not None and normalized.obs_rms["observation"].count > 1  # the logged episode's statistics
+    assert plain is None
+    assert no_relabelling == 0.0 and relabelling == pytest.approx(0.8)  # n_sampled_goal 0 against the experiment's 4
