@@ -210,6 +210,13 @@ REPORTS = [
         ),
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
+    Report(
+        "cheetah",
+        "default",
+        ["supervisor", "ddpg"],
+        note="The weak TD3 alone and DDPG from scratch ran at 2bc215d (seed 0), beside the default's 3 seeds on the "
+        "same 2-core machine (5 runs at once).",
+    ),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
     Report(
         "lunar_net",
