@@ -213,9 +213,9 @@ REPORTS = [
     Report(
         "cheetah",
         "default",
-        ["supervisor", "ddpg"],
-        note="The weak TD3 alone and DDPG from scratch ran at 2bc215d (seed 0), beside the default's 3 seeds on the "
-        "same 2-core machine (5 runs at once).",
+        ["supervisor", "ddpg", "adaptive_td3"],
+        note="Every row ran at 2bc215d on one 2-core machine, 5 runs at once: the default's 3 seeds, the weak TD3 alone "
+        "and DDPG from scratch (seed 0 each).",
     ),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
     Report(
