@@ -53,12 +53,14 @@ def clone_success(
     experiment = dataclasses.replace(EXPERIMENTS[experiment_name], eval_episodes=episodes)
     supervisor = next(m.supervisor for m in experiment.methods.values() if m.algo is None)
     her = experiment.hyperparams.get("replay_buffer_kwargs")
+    if real_goals and her is None:
+        raise ValueError(f"--real-goals needs an experiment with HER's buffer (panda, panda_pick), not {experiment_name}")
     method = Method(
         "clone",
         "clone",
         "SupervisedTD3",
         supervisor,
-        {"preset": "safe", **({"replay_buffer_kwargs": {**her, "n_sampled_goal": 0}} if real_goals and her else {})},
+        {"preset": "safe", **({"replay_buffer_kwargs": {**her, "n_sampled_goal": 0}} if real_goals else {})},
         demonstrations=demos,
         pretrain_steps=steps,
         actor_net=net,

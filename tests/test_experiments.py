@@ -658,3 +658,5 @@ def test_clone_check_standardises_and_keeps_the_real_goals_when_asked(monkeypatc
     assert normalized is not None and normalized.obs_rms["observation"].count > 1  # the logged episode's statistics
     assert plain is None
     assert no_relabelling == 0.0 and relabelling == pytest.approx(0.8)  # n_sampled_goal 0 against the experiment's 4
+    with pytest.raises(ValueError, match="--real-goals needs an experiment with HER"):
+        clone_check.clone_success("lunar", (16,), demos=1, steps=1, episodes=1, seed=0, real_goals=True)
