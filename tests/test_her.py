@@ -98,6 +98,37 @@ def test_a_cloning_batch_is_the_samples_states_and_supervisor_actions_at_half_th
     assert th.equal(supervisor_actions, full.supervisor_actions)
 
 
+@pytest.mark.parametrize("ratio, relabelled", [(None, 48), (0.5, 32), (0.0, 0)])
+def test_a_cloning_batch_takes_its_share_of_relabelled_goals_from_imitation_her_ratio(ratio, relabelled, tmp_path):
+    """``imitation_her_ratio``: that share of a cloning batch has relabelled goals (HER's 0.75 with 3 goals by default)."""
+    kwargs = dict(n_sampled_goal=3, goal_selection_strategy="future", imitation_her_ratio=ratio)
+    model = SupervisedTD3(
+        "MultiInputPolicy", PointGoalEnv(), supervisor=to_goal, seed=0, **SMALL, replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs=kwargs,
+    )  # fmt: skip
+    model.learn(80)
+    buffer = model.replay_buffer
+    observations, supervisor_actions = buffer.sample_imitation(64)
+    stored = np.concatenate([buffer.observations[key][: buffer.pos, 0] for key in observations], axis=1)  # (pos, 6)
+    sampled = np.concatenate([value.numpy() for value in observations.values()], axis=1)
+    as_stored = (sampled[:, None, :] == stored[None]).all(axis=2).any(axis=1)  # the row's state with its episode's goal
+    # a relabelled goal is a reached position: the episode's own where the controller reached its goal exactly
+    assert relabelled // 2 <= (~as_stored).sum() <= relabelled
+    assert as_stored[: 64 - relabelled].all()  # SB3's order: the episodes' own goals, then the relabelled ones
+    np.testing.assert_allclose(supervisor_actions.numpy(), to_goal({k: v.numpy() for k, v in observations.items()}), atol=1e-6)
+    model.save(tmp_path / "model")
+    assert (
+        SupervisedTD3.load(tmp_path / "model", env=PointGoalEnv(), supervisor=to_goal).replay_buffer.imitation_her_ratio
+        == ratio
+    )
+
+
+def test_imitation_her_ratio_outside_0_1_is_refused():
+    her = dict(replay_buffer_class=HerReplayBuffer, replay_buffer_kwargs=dict(n_sampled_goal=4, imitation_her_ratio=1.5))
+    with pytest.raises(ValueError, match=r"imitation_her_ratio=1.5.*in \[0, 1\]"):
+        SupervisedTD3("MultiInputPolicy", PointGoalEnv(), supervisor=to_goal, **SMALL, **her)
+
+
 @pytest.mark.parametrize("ours, theirs", [(SupervisedDDPG, DDPG), (SupervisedTD3, TD3), (SupervisedSAC, SAC)])
 def test_her_at_k_zero_is_sb3(ours, theirs):
     common = dict(**SMALL, **HER, seed=2)

@@ -235,7 +235,20 @@ class SupervisedHerReplayBuffer(SupervisedReplayBuffer, HerReplayBuffer):  # typ
     supervisor would have done, so ``mu_s`` is computed at sampling time on the sampled (relabelled)
     raw observations, in one batched call for ``s`` and ``s'``: the one place where a gradient step
     calls the supervisor. (The stored columns still serve ``recent()`` and the pioneer.)
+
+    :param imitation_her_ratio: the share of relabelled goals in a cloning batch (:meth:`sample_imitation`:
+        ``pretrain_actor``, ``imitation_steps``); default HER's own ``her_ratio``. ``0``: the episodes' own goals only.
+        The push's clone alone succeeded more on its episodes' own goals (``docs/results/bench/clone_check.md``)
     """
+
+    def __init__(self, *args: Any, imitation_her_ratio: float | None = None, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        if imitation_her_ratio is not None and not 0.0 <= imitation_her_ratio <= 1.0:
+            raise ValueError(
+                f"imitation_her_ratio={imitation_her_ratio}: the share of relabelled goals in a cloning batch is in "
+                "[0, 1] (0: the episodes' own goals only; None: HER's her_ratio)"
+            )
+        self.imitation_her_ratio = imitation_her_ratio
 
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> SupervisedReplayBufferSamples:  # type: ignore[override]
         data = HerReplayBuffer.sample(self, batch_size, env)
@@ -265,7 +278,8 @@ class SupervisedHerReplayBuffer(SupervisedReplayBuffer, HerReplayBuffer):  # typ
             return super().sample_imitation(batch_size, env)  # SB3's error: no episode has ended yet
         sampled = np.random.choice(np.flatnonzero(is_valid), size=batch_size, replace=True)  # as HerReplayBuffer.sample
         batch_indices, env_indices = np.unravel_index(sampled, is_valid.shape)
-        nb_virtual = int(self.her_ratio * batch_size)
+        ratio = getattr(self, "imitation_her_ratio", None)  # a buffer pickled before the keyword: HER's ratio
+        nb_virtual = int((self.her_ratio if ratio is None else ratio) * batch_size)
         virtual_batch, real_batch = np.split(batch_indices, [nb_virtual])
         virtual_env, real_env = np.split(env_indices, [nb_virtual])
         real = {key: obs[real_batch, real_env, :] for key, obs in self.observations.items()}

@@ -605,6 +605,13 @@ def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_pu
     methods.append(
         dataclasses.replace(_variant(paced, "norm", "observations standardised (VecNormalize)"), normalize_obs=True)
     )
+    # through the package, the clone alone rose from 90, 62, 76 % to 92, 88, 80 % standardised, when cloned on the episodes'
+    # own goals only (docs/results/bench/clone_check.md): 80 % of a HER batch has relabelled goals. The cloning steps on
+    # the episodes' own goals (imitation_her_ratio=0; the critic's batches and the imitation term keep HER's relabelling)
+    own_goals = dict(replay_buffer_kwargs={**_PANDA_HER, "imitation_her_ratio": 0.0})
+    methods.append(_variant(paced, "own_goals", "cloning steps on the episodes' own goals", **own_goals))
+    what = "observations standardised, cloning steps on the episodes' own goals"
+    methods.append(dataclasses.replace(_variant(paced, "norm_own_goals", what, **own_goals), normalize_obs=True))
     return {method.name: method for method in methods}
 
 
@@ -662,6 +669,7 @@ for _name, _base in (
 # A robot arm with goal-conditioned Dict observations (issue: every SB3 workflow). The zoo's Panda
 # settings (gamma 0.95, HER "future" with 4 goals) with a 128 x 128 net instead of 512 x 512 x 512.
 # A success ends the episode with return -(steps before it), a miss returns -50: "landed" is success.
+_PANDA_HER = dict(n_sampled_goal=4, goal_selection_strategy="future")
 _PANDA_HYPERPARAMS = dict(
     gamma=0.95,
     buffer_size=200_000,
@@ -669,7 +677,7 @@ _PANDA_HYPERPARAMS = dict(
     learning_rate=1e-3,
     noise_std=0.1,
     replay_buffer_class=HerReplayBuffer,
-    replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+    replay_buffer_kwargs=_PANDA_HER,
 )
 
 
