@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from gymnasium.envs.box2d.lunar_lander import heuristic
 from sb3_contrib import TQC
-from stable_baselines3 import DDPG, SAC, TD3
+from stable_baselines3 import DDPG, PPO, SAC, TD3
 
 from sb3_supervised import SupervisedDDPG, Supervisor, load_supervisor
 from sb3_supervised.common.controllers import lunar_lander
@@ -64,6 +64,19 @@ def test_saved_zip_is_loaded_as_its_policy(pendulum_models, algo):
         supervisor = load_supervisor(spec, env.observation_space, env.action_space)
         assert supervisor.spec == spec
         np.testing.assert_allclose(supervisor(obs), expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("use_sde", [False, True])
+def test_an_on_policy_zip_supervises_the_default(tmp_path, use_sde):
+    """A PPO policy trained last year (its Gaussian's mean, clipped to the bounds, as PPO's predict gives it)."""
+    ppo = PPO("MlpPolicy", "Pendulum-v1", n_steps=64, batch_size=32, n_epochs=1, use_sde=use_sde, seed=0)
+    ppo.learn(64)
+    ppo.save(tmp_path / "ppo")
+    model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor=str(tmp_path / "ppo.zip"), learning_starts=20, seed=0)
+    obs = np.random.default_rng(0).uniform(-1, 1, (6, 3)).astype(np.float32)
+    np.testing.assert_allclose(model.supervisor(obs), ppo.predict(obs, deterministic=True)[0], atol=1e-6)
+    model.learn(40)  # the default with it: warm-up, then training
+    assert model.num_timesteps == 40
 
 
 def test_model_policy_and_callable_forms(pendulum_models):
