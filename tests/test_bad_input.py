@@ -28,6 +28,22 @@ def test_wrong_action_shape():
         make(supervisor=lambda obs: np.zeros((len(obs), 3), dtype=np.float32))
 
 
+def per_state_controller(obs):
+    """A controller written for one observation, as hand-written ones often are: fails on a batch."""
+    assert obs.ndim == 1, "one observation at a time"
+    return np.clip(obs[:2], -1.0, 1.0).astype(np.float32)
+
+
+def test_a_per_state_controller_is_named_with_the_wrapping_that_fixes_it():
+    with pytest.raises(ValueError, match=r"failed on a batch of 16 .*one observation at a time.*np\.stack") as error:
+        make(supervisor=per_state_controller)
+    assert isinstance(error.value.__cause__, AssertionError)  # the controller's own error is kept as the cause
+    # the wrapping the message gives works: the model builds and the supervisor acts per observation
+    model = make(supervisor=lambda obs: np.stack([per_state_controller(o) for o in obs]))
+    obs = np.array([[0.5, -3.0, 7.0], [0.1, 0.2, 0.3]], dtype=np.float32)
+    np.testing.assert_allclose(model.supervisor(obs), [[0.5, -1.0], [0.1, 0.2]])
+
+
 def test_action_out_of_range():
     with pytest.raises(ValueError, match="outside the action space"):
         make(supervisor=lambda obs: np.full((len(obs), 2), 5.0, dtype=np.float32))

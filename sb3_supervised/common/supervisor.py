@@ -36,6 +36,9 @@ ACCEPTED_FORMS = (
     f"or '{ZOO_PREFIX}<rl_zoo3 run folder>'"
 )
 
+# a controller written for one observation at a time, as most hand-written ones are
+PER_STATE_HINT = "for a controller of one observation at a time, pass lambda obs: np.stack([controller(o) for o in obs])"
+
 
 class Supervisor:
     """
@@ -256,7 +259,7 @@ def check_actions(supervisor: Supervisor, actions: np.ndarray, n: int, action_sp
     if actions.shape != expected:
         raise ValueError(
             f"Supervisor {supervisor.describe()} returned actions of shape {actions.shape} for {n} observations{when}; "
-            f"the env needs {expected} (one action of shape {action_space.shape} per observation)"
+            f"the env needs {expected} (one action of shape {action_space.shape} per observation); {PER_STATE_HINT}"
         )
     if not np.all(np.isfinite(actions)):
         raise ValueError(f"Supervisor {supervisor.describe()} returned NaN or inf actions{when}")
@@ -269,7 +272,13 @@ def check_supervisor(supervisor: Supervisor, observation_space: spaces.Space, ac
     """
     if not isinstance(action_space, spaces.Box):
         raise ValueError(f"Supervised RL blends continuous actions: the action space must be a Box, not {action_space}")
-    actions = supervisor(_sample_observations(observation_space, n))
+    try:
+        actions = supervisor(_sample_observations(observation_space, n))
+    except Exception as error:  # most often a controller written for one observation, called on a batch
+        raise ValueError(
+            f"Supervisor {supervisor.describe()} failed on a batch of {n} sampled observations ({error!r}). A supervisor "
+            f"is called on a batch, shape (n, *obs_shape); {PER_STATE_HINT}"
+        ) from error
     check_actions(supervisor, actions, n, action_space)
     tolerance = 1e-5 * np.maximum(1.0, action_space.high - action_space.low)
     if np.any(actions < action_space.low - tolerance) or np.any(actions > action_space.high + tolerance):
