@@ -6,8 +6,9 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+import torch as th
 
-from sb3_supervised.experiments.baselines import JSRLTD3, ResidualWrapper
+from sb3_supervised.experiments.baselines import JSRLTD3, ResidualTD3, ResidualWrapper
 from sb3_supervised.experiments.runner import run_one
 
 from .helpers import FixedLengthEnv, half_supervisor
@@ -114,3 +115,42 @@ def test_jsrl_supervisor_share_is_the_guides_share_of_the_episodes_steps():
     model.learn(10**6, callback=recorder)
     assert [row["supervisor_share"] for row in recorder.rows] == pytest.approx([0.8] * 3)
     assert [row["k"] for row in recorder.rows] == pytest.approx([0.4] * 3)
+
+
+def residual_model(**kwargs):
+    env = ResidualWrapper(RecordingEnv(), half_supervisor, residual_scale=0.5)
+    return ResidualTD3("MlpPolicy", env, **{**SMALL, "learning_starts": 20, **kwargs}), env.env
+
+
+def test_residual_td3_with_its_defaults_is_sb3s_td3():
+    from stable_baselines3 import TD3
+
+    ours, _ = residual_model()
+    ours.learn(60)  # each model built and trained before the next: the seed resets the global generators at construction
+    theirs = TD3(
+        "MlpPolicy", ResidualWrapper(RecordingEnv(), half_supervisor, residual_scale=0.5), **{**SMALL, "learning_starts": 20}
+    )
+    theirs.learn(60)
+    for a, b in zip(ours.policy.parameters(), theirs.policy.parameters(), strict=True):
+        assert th.equal(a, b)
+
+
+def test_residual_start_acts_as_the_supervisor_then_trains_the_critic_alone():
+    """Zero correction, warm-up from the policy (no noise here: exactly the supervisor), the actor still for 30 steps."""
+    model, env = residual_model(zero_init=True, zero_warmup=True, critic_burn_in=30)
+    actor = [p.detach().clone() for p in model.actor.parameters()]
+    critic = [p.detach().clone() for p in model.critic.parameters()]
+    model.learn(20 + 30)  # 20 warm-up steps, then 30 gradient steps (one per env step) of the critic alone
+    np.testing.assert_allclose(np.array(env.executed), 1.0, atol=1e-6)  # half_supervisor's 1.0, corrected by 0
+    assert model._n_updates == 30
+    assert all(th.equal(a, b) for a, b in zip(actor, model.actor.parameters(), strict=True))
+    assert not all(th.equal(a, b) for a, b in zip(critic, model.critic.parameters(), strict=True))
+    model.learn(5, reset_num_timesteps=False)  # burn-in over: the actor learns
+    assert not all(th.equal(a, b) for a, b in zip(actor, model.actor.parameters(), strict=True))
+
+
+def test_residual_td3s_warm_up_is_uniform_without_zero_warmup():
+    model, env = residual_model(zero_init=True)
+    model.learn(20)
+    executed = np.array(env.executed)
+    assert np.abs(executed - 1.0).max() > 0.1  # TD3's uniform corrections of up to 0.5 (scaled) around the supervisor

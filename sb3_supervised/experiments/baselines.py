@@ -6,7 +6,10 @@
   last ``window`` episodes comes within ``tolerance`` of the best window mean of the stages before.
 - :class:`ResidualWrapper`, residual RL (Johannink et al., 2019; Silver et al., 2018): the learner
   outputs a correction, and the executed action is ``clip(mu_s(s) + scale * a)`` in the scaled
-  space; its deployed controller is the supervisor plus the correction.
+  space; its deployed controller is the supervisor plus the correction. :class:`ResidualTD3` is SB3's TD3 for it,
+  with Silver et al.'s start as options: the correction's last layer at zero (the supervisor alone at first), the
+  warm-up acting with that zero correction plus noise instead of uniform corrections, and the critic learning alone
+  for a burn-in.
 Both log nothing of their own; :attr:`JSRLTD3.k` (the guided share of the horizon) fills the runner's ``k`` column,
 :meth:`JSRLTD3.guide_share` (the guided share of an episode's steps) its ``supervisor_share`` column.
 """
@@ -15,6 +18,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch as th
 from gymnasium import spaces
 from stable_baselines3 import TD3
 from stable_baselines3.common.noise import ActionNoise
@@ -61,6 +65,44 @@ class ResidualWrapper(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(_unscale(self.env_action_space, executed).astype(np.float32))
         self._obs = obs
         return obs, float(reward), terminated, truncated, info
+
+
+class ResidualTD3(TD3):
+    """
+    SB3's TD3 on a :class:`ResidualWrapper` env; with the defaults it is TD3 exactly. Residual policy learning (Silver
+    et al., 2018) starts the correction at zero and trains the critic alone first, so that a random critic does not
+    drive the correction before it knows anything; TD3's uniform warm-up would instead add random corrections of
+    up to ``residual_scale`` to every action of the supervisor.
+
+    :param zero_init: the actor's (and its target's) last layer at zero: a zero correction until it learns
+    :param zero_warmup: during ``learning_starts`` act with the policy (with ``zero_init``: the supervisor) plus the
+        action noise, not uniform random corrections
+    :param critic_burn_in: gradient steps at the start during which only the critic learns (the actor's
+        learning rate is 0)
+    """
+
+    def __init__(self, *args: Any, zero_init: bool = False, zero_warmup: bool = False, critic_burn_in: int = 0, **kwargs: Any):
+        self.zero_init, self.zero_warmup, self.critic_burn_in = zero_init, zero_warmup, critic_burn_in
+        super().__init__(*args, **kwargs)
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        if self.zero_init:
+            for actor in (self.actor, self.actor_target):
+                last = [module for module in actor.mu if isinstance(module, th.nn.Linear)][-1]
+                th.nn.init.zeros_(last.weight)
+                th.nn.init.zeros_(last.bias)
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        return super()._sample_action(0 if self.zero_warmup else learning_starts, action_noise, n_envs)
+
+    def _update_learning_rate(self, optimizers: Any) -> None:
+        super()._update_learning_rate(optimizers)
+        if self._n_updates < self.critic_burn_in:  # the critic alone: Adam with a zero rate leaves the actor as it is
+            for param_group in self.actor.optimizer.param_groups:
+                param_group["lr"] = 0.0
 
 
 class JSRLTD3(TD3):

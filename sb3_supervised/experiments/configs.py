@@ -48,6 +48,12 @@ class Experiment:
     eval_episodes: int = 20  # the learner alone after training, deterministic (the arm: 50, as issue "the robot arm" asks)
 
 
+# residual RL started as Silver et al. start it (experiments/baselines.py, ResidualTD3): the correction at zero, the
+# warm-up with the supervisor plus noise, the critic alone for the first 1000 gradient steps
+RESIDUAL_START = {"zero_init": True, "zero_warmup": True, "critic_burn_in": 1000}
+RESIDUAL_START_LABEL = "correction from 0, critic alone for 1000 steps"
+
+
 def _supervised(
     name: str, label: str, supervisor: str, preset: str = "paper", algo: str = "SupervisedDDPG", **kwargs: Any
 ) -> Method:
@@ -151,6 +157,13 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
         # what users would pick instead (sb3_supervised/experiments/baselines.py), on TD3
         Method("jsrl", f"JSRL (TD3): {quality} supervisor as guide", "JSRLTD3", good),
         Method("residual", f"residual RL (TD3) on the {quality} supervisor", "ResidualTD3", good),
+        Method(
+            "residual_start",
+            f"residual RL (TD3) on the {quality} supervisor, {RESIDUAL_START_LABEL}",
+            "ResidualTD3",
+            good,
+            RESIDUAL_START,
+        ),
         _supervised("paper", f"paper: {quality} supervisor + pioneer", good, **schedule),
         _supervised("paper_no_pioneer", f"paper: {quality} supervisor, no pioneer", good, use_pioneer=False, **schedule),
         _supervised("safe", f"safe default: {quality} supervisor", good, preset="safe", **schedule),
@@ -258,6 +271,13 @@ def _methods(good: str, weak: str | None, schedule: dict[str, Any], quality: str
             *_arbitrated(weak, "weak", schedule, suffix="_weak"),
             Method("jsrl_weak", "JSRL (TD3): weak supervisor as guide", "JSRLTD3", weak),
             Method("residual_weak", "residual RL (TD3) on the weak supervisor", "ResidualTD3", weak),
+            Method(
+                "residual_start_weak",
+                f"residual RL (TD3) on the weak supervisor, {RESIDUAL_START_LABEL}",
+                "ResidualTD3",
+                weak,
+                RESIDUAL_START,
+            ),
             _supervised("paper_weak", "paper: weak supervisor + pioneer", weak, **schedule),
             _supervised("safe_weak", "safe default: weak supervisor", weak, preset="safe", **schedule),
             _supervised(

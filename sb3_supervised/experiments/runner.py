@@ -16,7 +16,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3, load_supervisor
-from sb3_supervised.experiments.baselines import JSRLTD3, ResidualWrapper
+from sb3_supervised.experiments.baselines import JSRLTD3, ResidualTD3, ResidualWrapper
 from sb3_supervised.common.monitor import COLUMNS, SupervisionMonitor
 from sb3_supervised.common.observations import stack
 from sb3_supervised.common.safety import resolve_failure
@@ -32,7 +32,7 @@ ALGOS = {
     "SAC": SAC,
     "SupervisedSAC": SupervisedSAC,
     "JSRLTD3": JSRLTD3,
-    "ResidualTD3": TD3,
+    "ResidualTD3": ResidualTD3,
 }
 
 
