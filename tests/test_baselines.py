@@ -91,7 +91,7 @@ def test_jsrl_curriculum_by_hand():
     assert model.stage == 2 and model.best_window_mean == 10.0 and model.stage_returns == []
 
 
-@pytest.mark.parametrize("method", ["jsrl", "residual"])
+@pytest.mark.parametrize("method", ["jsrl", "residual", "residual_start"])
 def test_runner_rows(tmp_path, method):
     summary = run_one("lunar", method, seed=0, episodes=2, out=str(tmp_path), progress_bar=False)
     df = pd.read_csv(tmp_path / "lunar" / method / "seed0.csv")
