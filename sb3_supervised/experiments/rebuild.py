@@ -44,7 +44,8 @@ PANDA_NOTE = (
     "450f110 (seeds 0 and 1), c1e802f (seed 2); the 2-step hold with 4 cloning steps of the actor alone per gradient "
     "step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 seeds); the 2-step hold "
     "with learning_starts=100 alone: 256899a (3 seeds); with both and the paced choice at k_decay 0.02: f32872c (seeds "
-    "0-2), 9b66c96 (seeds 3-5, the same code for it); with the learner alone every 10th episode: fbc3c6d (3 seeds). "
+    "0-2), 9b66c96 (seeds 3-5, the same code for it); with the learner alone every 10th episode: fbc3c6d (3 seeds); with the observations standardised and the "
+    "cloning steps on the episodes' own goals: da36c50 (seeds 0 and 1). "
     "The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
     "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
@@ -270,6 +271,7 @@ REPORTS = [
             "choice_td3_hold_m2.0_pi256x3_il100_g2_ls100",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_learner10",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_norm_own_goals",
             "choice_td3_m2.0",
             "choice_td3_hold",
             "choice_td3_unchecked",
