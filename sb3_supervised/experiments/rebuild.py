@@ -45,7 +45,7 @@ PANDA_NOTE = (
     "step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 seeds); the 2-step hold "
     "with learning_starts=100 alone: 256899a (3 seeds); with both and the paced choice at k_decay 0.02: f32872c (seeds "
     "0-2), 9b66c96 (seeds 3-5, the same code for it); with the learner alone every 10th episode: fbc3c6d (3 seeds); with the observations standardised and the "
-    "cloning steps on the episodes' own goals: da36c50 (seeds 0 and 1). "
+    "cloning steps on the episodes' own goals: da36c50 (3 seeds). "
     "The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
     "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
     "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
@@ -103,17 +103,19 @@ REPORTS = [
             "adaptive_td3",
             "jsrl",
             "residual",
+            "residual_start",
             "weak_supervisor",
             "adaptive_td3_weak",
             "adaptive_weak",
             "jsrl_weak",
             "residual_weak",
+            "residual_start_weak",
             "adaptive_td3_checks",
             "adaptive_td3_weak_checks",
         ],
         compact=True,
         note=BEFORE_CALIBRATION.format(rows="the DDPG row")
-        + " "
+        + " Residual RL with Silver et al.'s start (ResidualTD3's options): 06fc6e7, two runs beside it. "
         + GATE_NOTE.format(
             rows="The weak heuristic's default row ran at 72563cf, 3 seeds on one machine; its earlier runs, at the "
             "posterior: `adaptive_td3_weak/gate_posterior/`. The good heuristic's runs are the same under either rate "
