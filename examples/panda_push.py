@@ -7,11 +7,12 @@ supervisor gets the raw Dict observation. A training episode is a failure when t
 ``preset="choice"`` executes one of the two actions per state, never a blend (half a push is no push); base margin 2,
 the push alone while the learner's episodes go worse (``check_learner=inf``), a 256x256x256 actor, imitation weight
 100, 2 gradient steps per env step with the actor updated at each, 4 cloning steps of the actor alone per gradient
-step (``imitation_steps``), training from step 100, and the choice paced by a slower k (``pace_choice=True``,
-``k_decay=0.02``). Measured (``docs/results/panda/handover.md``, 6 seeds, 600 episodes): training success 88-90 %
-against the push's 93 %, worst 50-episode window 86, 82, 80, 84, 80, 78 % (target 80 %: met on 5 seeds of 6), 2-4
-cubes off the table per run (the push alone: 0-1; missed), the learner alone 44-76 % (target 90 %: missed). The plain
-``preset="choice"``: 59 %, learner 47 %.
+step (``imitation_steps``), training from step 100, the choice paced by a slower k (``pace_choice=True``,
+``k_decay=0.02``), the learner's observations standardised (``VecNormalize``; the push's stay raw) and the cloning
+batches on each episode's own goal (``imitation_her_ratio=0``). Measured (``docs/results/panda/handover.md``, 3 seeds,
+600 episodes): training success 89-90 % against the push's 93 %, worst 50-episode window 84, 84, 76 % (target 80 %:
+met on 2 seeds of 3), 2 cubes off the table per run (the push alone: 0-1; missed), the learner alone 84, 88, 76 %
+(target 90 %: missed). The plain ``preset="choice"``: 59 %, learner 47 %.
 
     python examples/panda_push.py --episodes 600 --seed 0
 
@@ -26,6 +27,7 @@ import torch as th
 from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_supervised import SupervisedTD3, SupervisionMonitor
 from sb3_supervised.experiments.envs import make_panda_push
@@ -48,9 +50,10 @@ class Successes(BaseCallback):
 
 def make_model(env: gym.Env, seed: int = 0, learning_starts: int = 100) -> SupervisedTD3:
     """The zoo's PandaPush-v3 entry on ``SupervisedTD3`` (``tests/test_examples.py`` keeps the two equal)."""
+    normalized = VecNormalize(DummyVecEnv([lambda: env]), norm_obs=True, norm_reward=False, gamma=0.95)
     return SupervisedTD3(
         "MultiInputPolicy",
-        env,
+        normalized,
         supervisor="builtin:panda_push",
         preset="choice",
         imitation_coef=100.0,
@@ -62,7 +65,7 @@ def make_model(env: gym.Env, seed: int = 0, learning_starts: int = 100) -> Super
         failure="cost",
         buffer_size=200_000,
         replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future", imitation_her_ratio=0.0),
         action_noise=NormalActionNoise(np.zeros(3), 0.1 * np.ones(3)),
         gamma=0.95,
         learning_starts=learning_starts,

@@ -112,7 +112,11 @@ PandaPush-v3: &panda-push
   noise_std: 0.1
   learning_rate: !!float 1e-3
   replay_buffer_class: HerReplayBuffer
-  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  # imitation_her_ratio=0: the cloning batches keep each episode's own goal (the critic's stay relabelled), and the
+  # learner's observations standardised (the push's stay raw): the push's clone alone succeeded 87 % so against 76 %
+  # (docs/results/bench/clone_check.md, 3 seeds)
+  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4, imitation_her_ratio=0.0)"
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
   # a deeper actor than critics: a 128x128 actor's clone of the push succeeds 48-66 %, a 256x256x256 one's 62-90 %
   # (docs/results/bench/clone_check.md); the 5 critics keep the cheaper net
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256, 256], qf=[128, 128]))"
@@ -122,11 +126,13 @@ PandaPush-v3: &panda-push
   # 2 gradient steps per env step (on TD3 with policy_delay 1: add `-params policy_delay:1` to supervised_td3; DDPG
   # updates its actor at every step already), 4 cloning steps of the actor alone per gradient step, and the choice paced
   # by a slower k (a surely-better state is the learner's with chance 1 - k max(trust, k); k is 0.6 at episode 50).
-  # Seeds 0-2 (docs/results/panda/handover.md, the row choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02):
-  # 90, 89, 89 % training success, worst 50-episode windows 86, 82, 80 %, 4, 3, 2 cubes off the table in 600 episodes,
-  # the learner alone 72, 64, 64 % (seeds 3-5: 89, 90, 88; 84, 80, 78; 4, 2, 3; 76, 44, 76).
-  # Unpaced (the entry before, seeds 0-2): 89, 89, 88 %; 78, 82, 70 %; 4, 2, 5; 74, 74, 64 %:
-  # unpaced, k moves almost nothing, and the learner takes every surely-better state from its first gradient steps.
+  # Seeds 0-2 (docs/results/panda/handover.md, the row
+  # choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_norm_own_goals): 90, 90, 89 % training success, worst
+  # 50-episode windows 84, 84, 76 %, 2, 2, 2 cubes off the table in 600 episodes, the learner alone 84, 88, 76 % of 50.
+  # Raw observations on relabelled goals (the entry before, seeds 0-2): 90, 89, 89 %; 86, 82, 80 %; 4, 3, 2; 72, 64, 64 %
+  # (seeds 3-5: 89, 90, 88; 84, 80, 78; 4, 2, 3; 76, 44, 76). Unpaced (the entry before that): 89, 89, 88 %;
+  # 78, 82, 70 %; 4, 2, 5; 74, 74, 64 %: unpaced, k moves almost nothing, and the learner takes every surely-better
+  # state from its first gradient steps.
   # The 2 gradient steps cost about 2x per env step, the cloning steps take the hold from 1.92x TD3 + HER's time to
   # 3.58x (a quiet machine, docs/results/bench/bench_her_quiet.md)
   preset: choice
@@ -147,7 +153,10 @@ PandaPush-v3: &panda-push
 # windows 92, 90, 94 %, 1, 2, 1 cubes off the table in 600 episodes (the pick alone: 0), the learner alone 98, 92, 98 %
 # of 50. The push's settings alone (the row without _learner10): 99, 99, 98 %; 96, 96, 94 %; 1, 1, 3; 92, 90, 34 %.
 # On the push the learner's episodes cost windows and cubes for no clear gain (results.md), so its entry has none.
+# These ran before the push took standardised observations and cloning on own goals: the pick keeps raw ones, relabelled.
 PandaPickAndPlace-v3:
   <<: *panda-push
   supervisor: "builtin:panda_pick_and_place"
   learner_alone_every: 10
+  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  normalize: false

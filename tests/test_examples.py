@@ -83,6 +83,10 @@ def test_the_panda_push_example_is_the_zoos_entry(tmp_path):
         assert type(example.action_noise) is type(zoo.action_noise)
         for wrapper in (CubeOffTable, SeededResets):
             assert zoo.env.env_is_wrapped(wrapper)[0] and example.env.env_is_wrapped(wrapper)[0]
+        ours, theirs = example.get_vec_normalize_env(), zoo.get_vec_normalize_env()
+        assert ours is not None and theirs is not None  # the learner's observations standardised, the rewards raw
+        for name in ("norm_obs", "norm_reward", "gamma", "clip_obs", "epsilon", "training"):
+            assert getattr(ours, name) == getattr(theirs, name), name
     finally:
         zoo.env.close()
         env.close()

@@ -145,10 +145,20 @@ def test_hyperparams_entry_builds_a_model_through_the_zoo(algo, env_id, tmp_path
 
 
 def test_the_pick_entry_is_the_push_entry_with_the_scripted_pick_and_the_learners_episodes():
-    """The pick's figures in the yml are the push's row with the learner's episodes, run on the pick: nothing else differs."""
+    """
+    The pick's figures in the yml are the push's row with the learner's episodes, run on the pick before the push took
+    standardised observations and cloning on own goals: nothing else differs.
+    """
     entries = load_hyperparams()
-    pick = {**entries["PandaPush-v3"], "supervisor": "builtin:panda_pick_and_place", "learner_alone_every": 10}
+    pick = {
+        **entries["PandaPush-v3"],
+        "supervisor": "builtin:panda_pick_and_place",
+        "learner_alone_every": 10,
+        "replay_buffer_kwargs": "dict(goal_selection_strategy='future', n_sampled_goal=4)",
+        "normalize": False,
+    }
     assert entries["PandaPickAndPlace-v3"] == pick
+    assert "imitation_her_ratio=0.0" in entries["PandaPush-v3"]["replay_buffer_kwargs"]
 
 
 # -- train, load, enjoy ---------------------------------------------------------------------------
