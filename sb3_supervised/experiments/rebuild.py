@@ -283,14 +283,14 @@ REPORTS = [
             "choice_td3_unchecked_m2.0",
         ],
         note=PANDA_NOTE,
-        # the push alone (with and without the training's noise), the peers, the zoo's entry and it paced
+        # the push alone (with and without the training's noise), the peers, the zoo's entry before and the zoo's entry
         drawn=(
             "supervisor",
             "supervisor_noise",
             "jsrl",
             "residual",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
+            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_norm_own_goals",
         ),
     ),
     # the second arm task (issue "the robot arm"): the scripted pick, the push's rows
