@@ -78,7 +78,8 @@ class ResidualTD3(TD3):
     :param zero_warmup: during ``learning_starts`` act with the policy (with ``zero_init``: the supervisor) plus the
         action noise, not uniform random corrections
     :param critic_burn_in: gradient steps at the start during which only the critic learns (the actor's
-        learning rate is 0)
+        learning rate is 0; checked at each ``train()`` call, so with ``gradient_steps > 1`` it ends at the first call
+        that starts at or after it)
     """
 
     def __init__(self, *args: Any, zero_init: bool = False, zero_warmup: bool = False, critic_burn_in: int = 0, **kwargs: Any):
