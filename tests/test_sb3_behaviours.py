@@ -5,14 +5,18 @@ envs, replay-buffer save/load after ``extend``. Each supervisor is a function of
 the stored supervisor actions can be checked against it by value.
 """
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
 from stable_baselines3 import HerReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
+from sb3_supervised.common.buffers import SupervisedNStepReplayBuffer, SupervisedReplayBuffer
 
 from .test_her import HER, PointGoalEnv, to_goal
 
@@ -137,3 +141,30 @@ def test_replay_buffer_save_load_after_extend(algo, tmp_path):
     np.testing.assert_allclose(next_actions, towards_one(obs[:, 0] + 0.1) / 2.0, atol=1e-6)
     other.learn(30)  # trains on the loaded transitions and keeps adding its own
     assert other.replay_buffer.pos == 40
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_sb3_buffer_classes_get_their_supervised_counterparts(algo):
+    """SB3's ``test_n_steps_custom_class_no_warnings``: n-step asked for through the class and its keywords."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = algo("MlpPolicy", Float64Env(), supervisor=towards_one, replay_buffer_class=NStepReplayBuffer,
+                     replay_buffer_kwargs={"n_steps": 4, "gamma": 0.95}, **SMALL)  # fmt: skip
+        assert isinstance(model.replay_buffer, SupervisedNStepReplayBuffer)
+        assert (model.replay_buffer.n_steps, model.replay_buffer.gamma) == (4, 0.95)
+        plain = algo("MlpPolicy", Float64Env(), supervisor=towards_one, replay_buffer_class=ReplayBuffer, **SMALL)
+    plain.learn(24)
+    assert type(plain.replay_buffer) is SupervisedReplayBuffer
+    rb = plain.replay_buffer
+    np.testing.assert_allclose(rb.supervisor_actions[:24, 0], towards_one(rb.observations[:24, 0]) / 2.0, atol=1e-6)
+    # the class alone: SB3's default n (3), bootstrapping with the model's gamma
+    model = algo("MlpPolicy", Float64Env(), supervisor=towards_one, replay_buffer_class=NStepReplayBuffer, gamma=0.9, **SMALL)
+    assert (model.replay_buffer.n_steps, model.replay_buffer.gamma) == (3, 0.9)
+
+
+def test_a_buffer_class_sb3_does_not_ship_is_refused_with_the_fix():
+    class Custom(ReplayBuffer):
+        pass
+
+    with pytest.raises(ValueError, match="leave replay_buffer_class unset or give one of SB3's"):
+        SupervisedTD3("MlpPolicy", Float64Env(), supervisor=towards_one, replay_buffer_class=Custom, **SMALL)

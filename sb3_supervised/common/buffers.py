@@ -4,6 +4,7 @@
 (docs/design.md); a gradient step reads them from here and never calls the supervisor.
 """
 
+import inspect
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -301,20 +302,32 @@ def supervised_buffer(
 ) -> tuple[type[SupervisedReplayBuffer], dict[str, Any]]:
     """
     The supervised buffer in place of the one SB3 would use (it stores ``mu_s(s)`` and ``mu_s(s')``), and its keywords:
-    HER's, Dict's, n-step's (the bootstrap blends at the n-th next state) or the plain one. Any other class is refused.
+    HER's, Dict's, n-step's (the bootstrap blends at the n-th next state) or the plain one. SB3's own classes
+    (``ReplayBuffer``, ``DictReplayBuffer``, ``NStepReplayBuffer``, ``HerReplayBuffer``) get their supervised
+    counterpart; any other class is refused. n-step returns are asked for as SB3 asks for them: ``n_steps > 1``, or an
+    n-step class with ``replay_buffer_kwargs={"n_steps": ..., "gamma": ...}`` (each defaulting to ``n_steps`` where it
+    is above 1, else the class's default, and to the model's ``gamma``).
     """
     her = buffer_class is not None and issubclass(buffer_class, HerReplayBuffer)
-    own = (None, SupervisedReplayBuffer, SupervisedNStepReplayBuffer, SupervisedDictReplayBuffer)
-    if not her and buffer_class not in own:
+    known = (None, ReplayBuffer, DictReplayBuffer, NStepReplayBuffer, *SUPERVISED_BUFFERS)
+    if not her and buffer_class not in known:
         raise ValueError(
-            f"{algorithm} needs its own replay buffer (ReplayBuffer, n-step, Dict or HerReplayBuffer), not {buffer_class}"
+            f"{algorithm} needs a replay buffer that stores the supervisor's actions: leave replay_buffer_class unset or "
+            f"give one of SB3's (ReplayBuffer, DictReplayBuffer, NStepReplayBuffer, HerReplayBuffer), not {buffer_class}"
         )
     if her:  # SB3's HER, with the supervisor's action at the relabelled observations
         return SupervisedHerReplayBuffer, buffer_kwargs
+    n_step_class = buffer_class is not None and issubclass(buffer_class, NStepReplayBuffer)
+    if n_step_class or "n_steps" in buffer_kwargs or n_steps > 1:
+        default = inspect.signature(NStepReplayBuffer.__init__).parameters["n_steps"].default
+        n_steps = buffer_kwargs.get("n_steps", n_steps if n_steps > 1 else default)
     if isinstance(observation_space, spaces.Dict):
         if n_steps > 1:
             raise NotImplementedError("n-step returns are not supported for Dict observation spaces (nor by SB3)")
         return SupervisedDictReplayBuffer, buffer_kwargs
     if n_steps > 1:
-        return SupervisedNStepReplayBuffer, {**buffer_kwargs, "n_steps": n_steps, "gamma": gamma}
-    return SupervisedReplayBuffer, buffer_kwargs
+        return SupervisedNStepReplayBuffer, {**buffer_kwargs, "n_steps": n_steps, "gamma": buffer_kwargs.get("gamma", gamma)}
+    return SupervisedReplayBuffer, {key: value for key, value in buffer_kwargs.items() if key not in ("n_steps", "gamma")}
+
+
+SUPERVISED_BUFFERS = (SupervisedReplayBuffer, SupervisedNStepReplayBuffer, SupervisedDictReplayBuffer)
