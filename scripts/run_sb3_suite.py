@@ -6,7 +6,9 @@
 Without ``--tests`` the sdist of the installed stable-baselines3 (it ships ``tests/``) is fetched with
 ``pip download`` into ``--cache``. Prints a table per mode and exits 1 on a failure not listed in
 ``EXPECTED``: the tests that measure learning with a fixed, useless supervisor (the plugin's middle of
-the action box) in the ``default`` mode.
+the action box) in the ``default`` mode, and the two that ask for SB3's own buffer class by identity.
+Besides the tests whose names say DDPG, TD3 or SAC, SB3's n-step file runs whole: its SAC and TD3 tests ask for
+buffers by class and keywords, and their names do not say so.
 """
 
 import argparse
@@ -21,12 +23,17 @@ from pathlib import Path
 import stable_baselines3
 
 HERE = Path(__file__).resolve().parent
-SELECT = "DDPG or TD3 or SAC"
+SELECT = "DDPG or TD3 or SAC or test_n_step_replay"
 IGNORED = ("test_utils.py",)  # imports ale_py (Atari) at module level; it tests no DDPG / TD3 / SAC
+SAME_CLASS = {  # ``type(model.replay_buffer) is ReplayBuffer``: ours is its subclass that stores the supervisor's actions
+    f"test_n_step_replay.py::test_n_steps_warns_with_custom_replay_buffer_class[{name}]": "the buffer is SB3's subclass"
+    for name in ("ReplayBuffer", "NStepReplayBuffer")
+}
 # mode -> test id -> why it cannot pass there
 EXPECTED: dict[str, dict[str, str]] = {
-    "k0": {},
+    "k0": SAME_CLASS,
     "default": {
+        **SAME_CLASS,
         **{
             f"test_identity.py::test_continuous[{algo}]": "learns identity in 400 steps while a constant supervisor acts"
             for algo in ("DDPG", "TD3", "SAC")

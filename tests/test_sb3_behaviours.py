@@ -162,6 +162,22 @@ def test_sb3_buffer_classes_get_their_supervised_counterparts(algo):
     assert (model.replay_buffer.n_steps, model.replay_buffer.gamma) == (3, 0.9)
 
 
+@pytest.mark.parametrize("given", [None, ReplayBuffer, SupervisedReplayBuffer])
+def test_n_steps_with_a_buffer_class_given_is_sb3s_rule(given):
+    """SB3 ignores ``n_steps`` with a class of its own given, and warns; our own classes (a loaded model's) take it."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = SupervisedTD3("MlpPolicy", Float64Env(), supervisor=towards_one, n_steps=3, replay_buffer_class=given, **SMALL)
+    n_steps = getattr(model.replay_buffer, "n_steps", 1)
+    assert n_steps == (1 if given is ReplayBuffer else 3)
+    assert any("n_steps=3" in str(w.message) for w in caught) == (given is ReplayBuffer)
+
+
+def test_n_steps_with_dict_observations_fail_as_in_sb3():
+    with pytest.raises(AssertionError, match="Dict observation spaces"):
+        SupervisedTD3("MultiInputPolicy", PointGoalEnv(), supervisor=to_goal, n_steps=3, **SMALL)
+
+
 def test_a_buffer_class_sb3_does_not_ship_is_refused_with_the_fix():
     class Custom(ReplayBuffer):
         pass

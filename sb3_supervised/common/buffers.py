@@ -301,29 +301,27 @@ def supervised_buffer(
     gamma: float,
 ) -> tuple[type[SupervisedReplayBuffer], dict[str, Any]]:
     """
-    The supervised buffer in place of the one SB3 would use (it stores ``mu_s(s)`` and ``mu_s(s')``), and its keywords:
-    HER's, Dict's, n-step's (the bootstrap blends at the n-th next state) or the plain one. SB3's own classes
-    (``ReplayBuffer``, ``DictReplayBuffer``, ``NStepReplayBuffer``, ``HerReplayBuffer``) get their supervised
-    counterpart; any other class is refused. n-step returns are asked for as SB3 asks for them: ``n_steps > 1``, or an
-    n-step class with ``replay_buffer_kwargs={"n_steps": ..., "gamma": ...}`` (each defaulting to ``n_steps`` where it
-    is above 1, else the class's default, and to the model's ``gamma``).
+    The supervised buffer in place of the one SB3 would build (it stores ``mu_s(s)`` and ``mu_s(s')``), and its
+    keywords: HER's, Dict's, n-step's (the bootstrap blends at the n-th next state) or the plain one. Any class but SB3's
+    and ours is refused. As in SB3, ``n_steps > 1`` asks for n-step returns without a class, and one of SB3's classes
+    is built as given (``NStepReplayBuffer`` with ``replay_buffer_kwargs={"n_steps": ..., "gamma": ...}``, ``n_steps``
+    ignored: SB3 warns). Our own classes (a loaded model's) take ``n_steps`` where the keywords do not say it. The
+    n-step bootstrap takes the model's ``gamma`` unless the keywords give one.
     """
-    her = buffer_class is not None and issubclass(buffer_class, HerReplayBuffer)
-    known = (None, ReplayBuffer, DictReplayBuffer, NStepReplayBuffer, *SUPERVISED_BUFFERS)
-    if not her and buffer_class not in known:
+    if buffer_class is not None and issubclass(buffer_class, HerReplayBuffer):
+        return SupervisedHerReplayBuffer, buffer_kwargs  # SB3's HER, with mu_s at the relabelled observations
+    if buffer_class not in (None, *SB3_BUFFERS, *SUPERVISED_BUFFERS):
         raise ValueError(
             f"{algorithm} needs a replay buffer that stores the supervisor's actions: leave replay_buffer_class unset or "
             f"give one of SB3's (ReplayBuffer, DictReplayBuffer, NStepReplayBuffer, HerReplayBuffer), not {buffer_class}"
         )
-    if her:  # SB3's HER, with the supervisor's action at the relabelled observations
-        return SupervisedHerReplayBuffer, buffer_kwargs
     n_step_class = buffer_class is not None and issubclass(buffer_class, NStepReplayBuffer)
-    if n_step_class or "n_steps" in buffer_kwargs or n_steps > 1:
-        default = inspect.signature(NStepReplayBuffer.__init__).parameters["n_steps"].default
-        n_steps = buffer_kwargs.get("n_steps", n_steps if n_steps > 1 else default)
+    if buffer_class in SB3_BUFFERS or n_steps == 1:
+        n_steps = NSTEP_DEFAULT if n_step_class else 1
+    n_steps = buffer_kwargs.get("n_steps", n_steps)
     if isinstance(observation_space, spaces.Dict):
-        if n_steps > 1:
-            raise NotImplementedError("n-step returns are not supported for Dict observation spaces (nor by SB3)")
+        if n_steps > 1:  # SB3's own check, with its exception type
+            raise AssertionError("N-step returns are not supported for Dict observation spaces yet: leave n_steps at 1")
         return SupervisedDictReplayBuffer, buffer_kwargs
     if n_steps > 1:
         return SupervisedNStepReplayBuffer, {**buffer_kwargs, "n_steps": n_steps, "gamma": buffer_kwargs.get("gamma", gamma)}
@@ -331,3 +329,5 @@ def supervised_buffer(
 
 
 SUPERVISED_BUFFERS = (SupervisedReplayBuffer, SupervisedNStepReplayBuffer, SupervisedDictReplayBuffer)
+SB3_BUFFERS = (ReplayBuffer, DictReplayBuffer, NStepReplayBuffer)
+NSTEP_DEFAULT: int = inspect.signature(NStepReplayBuffer.__init__).parameters["n_steps"].default  # SB3's, 3
