@@ -146,6 +146,8 @@ REPORTS = [
             "residual",
             "weak_supervisor",
             "adaptive_td3_weak",
+            "jsrl_weak",
+            "residual_weak",
             "adaptive_td3_checks",
             "adaptive_td3_weak_checks",
             "adaptive_td3_weak_checks_back1",
@@ -158,7 +160,8 @@ REPORTS = [
             rows="The default's rows ran at 72563cf on one machine (the weak one, `builtin:lunar_lander_soft`, first "
             "measured there); the partly wrong supervisor's earlier runs, at the posterior: `adaptive_td3/gate_posterior/` "
             "(and `adaptive_td3/rerun_2026-12-21/`), the weak one's seeds 0 and 1 at the posterior on the same machine "
-            "(49b3a17): `adaptive_td3_weak/gate_posterior/`. JSRL and residual RL were not run with the weak one."
+            "(49b3a17): `adaptive_td3_weak/gate_posterior/`. JSRL and residual RL with the weak one ran at 993747c, one "
+            "machine."
         )
         + " "
         + CHECKS_NOTE,

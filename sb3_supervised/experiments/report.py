@@ -541,6 +541,36 @@ OVERVIEW_ROWS: list[tuple[str, list[tuple[str, str]]]] = [
         ],
     ),
     (
+        "LunarLander, weak in another way (lands softly)",
+        [
+            ("lunar_check", "weak_supervisor"),
+            ("lunar", "td3"),
+            ("lunar_check", "jsrl_weak"),
+            ("lunar_check", "residual_weak"),
+            ("lunar_check", "adaptive_td3_weak"),
+        ],
+    ),
+    (
+        "InvertedPendulum, LQR",
+        [
+            ("pendulum", "supervisor"),
+            ("pendulum", "td3"),
+            ("pendulum", "jsrl"),
+            ("pendulum", "residual"),
+            ("pendulum", "adaptive_td3"),
+        ],
+    ),
+    (
+        "InvertedPendulum, weak PD",
+        [
+            ("pendulum", "weak_supervisor"),
+            ("pendulum", "td3"),
+            ("pendulum", "jsrl_weak"),
+            ("pendulum", "residual_weak"),
+            ("pendulum", "adaptive_td3_weak"),
+        ],
+    ),
+    (
         "Reacher, Jacobian-transpose controller",
         [
             ("reacher", "supervisor"),
@@ -548,6 +578,16 @@ OVERVIEW_ROWS: list[tuple[str, list[tuple[str, str]]]] = [
             ("reacher", "jsrl"),
             ("reacher", "residual"),
             ("reacher", "adaptive_td3"),
+        ],
+    ),
+    (
+        "HalfCheetah, weak TD3 gait",
+        [
+            ("cheetah", "supervisor"),
+            ("cheetah", "td3"),
+            ("cheetah", "jsrl"),
+            ("cheetah", "residual"),
+            ("cheetah", "adaptive_td3"),
         ],
     ),
 ]
