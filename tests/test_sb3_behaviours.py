@@ -163,14 +163,17 @@ def test_sb3_buffer_classes_get_their_supervised_counterparts(algo):
 
 
 @pytest.mark.parametrize("given", [None, ReplayBuffer, SupervisedReplayBuffer])
-def test_n_steps_with_a_buffer_class_given_is_sb3s_rule(given):
-    """SB3 ignores ``n_steps`` with a class of its own given, and warns; our own classes (a loaded model's) take it."""
+def test_n_steps_with_a_buffer_class_given_is_sb3s_rule(given, tmp_path):
+    """SB3 ignores ``n_steps`` with a class given, and warns; a reloaded model gets the buffer it was trained with."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         model = SupervisedTD3("MlpPolicy", Float64Env(), supervisor=towards_one, n_steps=3, replay_buffer_class=given, **SMALL)
-    n_steps = getattr(model.replay_buffer, "n_steps", 1)
-    assert n_steps == (1 if given is ReplayBuffer else 3)
-    assert any("n_steps=3" in str(w.message) for w in caught) == (given is ReplayBuffer)
+    expected = 3 if given is None else 1
+    assert getattr(model.replay_buffer, "n_steps", 1) == expected
+    assert any("n_steps=3" in str(w.message) for w in caught) == (given is not None)
+    model.save(tmp_path / "model")
+    loaded = SupervisedTD3.load(tmp_path / "model", env=Float64Env(), supervisor=towards_one)
+    assert getattr(loaded.replay_buffer, "n_steps", 1) == expected
 
 
 def test_n_steps_with_dict_observations_fail_as_in_sb3():

@@ -303,9 +303,9 @@ def supervised_buffer(
     """
     The supervised buffer in place of the one SB3 would build (it stores ``mu_s(s)`` and ``mu_s(s')``), and its
     keywords: HER's, Dict's, n-step's (the bootstrap blends at the n-th next state) or the plain one. Any class but SB3's
-    and ours is refused. As in SB3, ``n_steps > 1`` asks for n-step returns without a class, and one of SB3's classes
-    is built as given (``NStepReplayBuffer`` with ``replay_buffer_kwargs={"n_steps": ..., "gamma": ...}``, ``n_steps``
-    ignored: SB3 warns). Our own classes (a loaded model's) take ``n_steps`` where the keywords do not say it. The
+    and ours is refused. As in SB3, ``n_steps > 1`` asks for n-step returns without a class, and a class given is built
+    as given (``NStepReplayBuffer`` with ``replay_buffer_kwargs={"n_steps": ..., "gamma": ...}``; ``n_steps`` is then
+    ignored, and SB3 warns), so a loaded model, whose class is the one chosen here, gets the same buffer again. The
     n-step bootstrap takes the model's ``gamma`` unless the keywords give one.
     """
     if buffer_class is not None and issubclass(buffer_class, HerReplayBuffer):
@@ -315,9 +315,8 @@ def supervised_buffer(
             f"{algorithm} needs a replay buffer that stores the supervisor's actions: leave replay_buffer_class unset or "
             f"give one of SB3's (ReplayBuffer, DictReplayBuffer, NStepReplayBuffer, HerReplayBuffer), not {buffer_class}"
         )
-    n_step_class = buffer_class is not None and issubclass(buffer_class, NStepReplayBuffer)
-    if buffer_class in SB3_BUFFERS or n_steps == 1:
-        n_steps = NSTEP_DEFAULT if n_step_class else 1
+    if buffer_class is not None:  # the class decides, with its keywords: SB3's n-step default, else one step
+        n_steps = NSTEP_DEFAULT if issubclass(buffer_class, NStepReplayBuffer) else 1
     n_steps = buffer_kwargs.get("n_steps", n_steps)
     if isinstance(observation_space, spaces.Dict):
         if n_steps > 1:  # SB3's own check, with its exception type

@@ -14,13 +14,12 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.utils import polyak_update
-from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from torch.nn import functional as F
 
 from sb3_supervised.common.acting import ActingMixin, SupervisionStep
 from sb3_supervised.common.arbitration import chosen_target, target_min
 from sb3_supervised.common.blend import blend, supervised_actor_loss
-from sb3_supervised.common.buffers import SB3_BUFFERS, supervised_buffer
+from sb3_supervised.common.buffers import supervised_buffer
 from sb3_supervised.common.demonstrations import DemonstrationsMixin
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.episodes import RunningEpisodes
@@ -134,16 +133,13 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
         overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
         if overrides:
             self._apply_load_overrides(overrides)
-        # SB3 warns that n_steps is "ignored" with a buffer class given: ours (a loaded model's) use it, SB3's do not
-        warn = self.replay_buffer_class in SB3_BUFFERS or (
-            self.replay_buffer_class is not None and issubclass(self.replay_buffer_class, HerReplayBuffer)
-        )
         self.replay_buffer_class, self.replay_buffer_kwargs = supervised_buffer(
             type(self).__name__, self.replay_buffer_class, self.replay_buffer_kwargs, self.observation_space, self.n_steps,
             self.gamma,
         )  # fmt: skip
         with warnings.catch_warnings():
-            if not warn:
+            # SB3 warns that n_steps is "ignored" since the class is now given: true only where the buffer has another n
+            if self.replay_buffer_kwargs.get("n_steps", 1) == self.n_steps:
                 warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()  # type: ignore[misc]
         self.replay_buffer.supervise = self.supervise  # type: ignore[union-attr]  # for add / extend from outside
