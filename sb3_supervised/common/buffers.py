@@ -292,6 +292,11 @@ class SupervisedHerReplayBuffer(SupervisedReplayBuffer, HerReplayBuffer):  # typ
         return {key: self.to_torch(value) for key, value in observations.items()}, self.to_torch(self._supervise_rows(raw))
 
 
+SUPERVISED_BUFFERS = (SupervisedReplayBuffer, SupervisedNStepReplayBuffer, SupervisedDictReplayBuffer)
+SB3_BUFFERS = (ReplayBuffer, DictReplayBuffer, NStepReplayBuffer)
+NSTEP_DEFAULT: int = inspect.signature(NStepReplayBuffer.__init__).parameters["n_steps"].default  # SB3's, 3
+
+
 def supervised_buffer(
     algorithm: str,
     buffer_class: type[ReplayBuffer] | None,
@@ -325,8 +330,3 @@ def supervised_buffer(
     if n_steps > 1:
         return SupervisedNStepReplayBuffer, {**buffer_kwargs, "n_steps": n_steps, "gamma": buffer_kwargs.get("gamma", gamma)}
     return SupervisedReplayBuffer, {key: value for key, value in buffer_kwargs.items() if key not in ("n_steps", "gamma")}
-
-
-SUPERVISED_BUFFERS = (SupervisedReplayBuffer, SupervisedNStepReplayBuffer, SupervisedDictReplayBuffer)
-SB3_BUFFERS = (ReplayBuffer, DictReplayBuffer, NStepReplayBuffer)
-NSTEP_DEFAULT: int = inspect.signature(NStepReplayBuffer.__init__).parameters["n_steps"].default  # SB3's, 3

@@ -505,91 +505,36 @@ def write_report(
 
 # the README's headline table: per task and supervisor, what each method did (experiment, method per column)
 OVERVIEW_COLUMNS = ("supervisor alone", "TD3, no supervisor", "JSRL (TD3)", "residual RL (TD3)", "ours: the default (TD3)")
+
+
+def _overview_row(
+    label: str, experiment: str, weak: bool = False, scratch: str | None = None
+) -> tuple[str, list[tuple[str, str]]]:
+    """
+    One row of the headline table: ``experiment``'s good (or ``weak``) supervisor, TD3 from scratch on ``scratch``'s
+    runs (default: the same experiment's; the LunarLander experiments share ``lunar``'s), the peers and the default.
+    """
+    suffix = "_weak" if weak else ""
+    methods = (
+        "weak_supervisor" if weak else "supervisor",
+        "td3",
+        f"jsrl{suffix}",
+        f"residual{suffix}",
+        f"adaptive_td3{suffix}",
+    )
+    return label, [(scratch or experiment if method == "td3" else experiment, method) for method in methods]
+
+
 OVERVIEW_ROWS: list[tuple[str, list[tuple[str, str]]]] = [
-    (
-        "LunarLander, good heuristic",
-        [("lunar", "supervisor"), ("lunar", "td3"), ("lunar", "jsrl"), ("lunar", "residual"), ("lunar", "adaptive_td3")],
-    ),
-    (
-        "LunarLander, weak heuristic",
-        [
-            ("lunar", "weak_supervisor"),
-            ("lunar", "td3"),
-            ("lunar", "jsrl_weak"),
-            ("lunar", "residual_weak"),
-            ("lunar", "adaptive_td3_weak"),
-        ],
-    ),
-    (
-        "LunarLander, weak DDPG network",
-        [
-            ("lunar_net", "weak_supervisor"),
-            ("lunar", "td3"),
-            ("lunar_net", "jsrl_weak"),
-            ("lunar_net", "residual_weak"),
-            ("lunar_net", "adaptive_td3_weak"),
-        ],
-    ),
-    (
-        "LunarLander, right in part, wrong in another",
-        [
-            ("lunar_check", "supervisor"),
-            ("lunar", "td3"),
-            ("lunar_check", "jsrl"),
-            ("lunar_check", "residual"),
-            ("lunar_check", "adaptive_td3"),
-        ],
-    ),
-    (
-        "LunarLander, weak in another way (lands softly)",
-        [
-            ("lunar_check", "weak_supervisor"),
-            ("lunar", "td3"),
-            ("lunar_check", "jsrl_weak"),
-            ("lunar_check", "residual_weak"),
-            ("lunar_check", "adaptive_td3_weak"),
-        ],
-    ),
-    (
-        "InvertedPendulum, LQR",
-        [
-            ("pendulum", "supervisor"),
-            ("pendulum", "td3"),
-            ("pendulum", "jsrl"),
-            ("pendulum", "residual"),
-            ("pendulum", "adaptive_td3"),
-        ],
-    ),
-    (
-        "InvertedPendulum, weak PD",
-        [
-            ("pendulum", "weak_supervisor"),
-            ("pendulum", "td3"),
-            ("pendulum", "jsrl_weak"),
-            ("pendulum", "residual_weak"),
-            ("pendulum", "adaptive_td3_weak"),
-        ],
-    ),
-    (
-        "Reacher, Jacobian-transpose controller",
-        [
-            ("reacher", "supervisor"),
-            ("reacher", "td3"),
-            ("reacher", "jsrl"),
-            ("reacher", "residual"),
-            ("reacher", "adaptive_td3"),
-        ],
-    ),
-    (
-        "HalfCheetah, weak TD3 gait",
-        [
-            ("cheetah", "supervisor"),
-            ("cheetah", "td3"),
-            ("cheetah", "jsrl"),
-            ("cheetah", "residual"),
-            ("cheetah", "adaptive_td3"),
-        ],
-    ),
+    _overview_row("LunarLander, good heuristic", "lunar"),
+    _overview_row("LunarLander, weak heuristic", "lunar", weak=True),
+    _overview_row("LunarLander, weak DDPG network", "lunar_net", weak=True, scratch="lunar"),
+    _overview_row("LunarLander, right in part, wrong in another", "lunar_check", scratch="lunar"),
+    _overview_row("LunarLander, weak in another way (lands softly)", "lunar_check", weak=True, scratch="lunar"),
+    _overview_row("InvertedPendulum, LQR", "pendulum"),
+    _overview_row("InvertedPendulum, weak PD", "pendulum", weak=True),
+    _overview_row("Reacher, Jacobian-transpose controller", "reacher"),
+    _overview_row("HalfCheetah, weak TD3 gait", "cheetah"),
 ]
 
 
