@@ -112,9 +112,10 @@ def test_under_the_learner_default_the_learner_acts_where_the_ensemble_is_unsure
     _, executed = model._sample_action(learning_starts=0, n_envs=3)
     np.testing.assert_allclose(executed[:2], 0.25 * 0.5 + 0.75 * learner[:2], atol=1e-6)
     np.testing.assert_allclose(executed[2], 0.5, atol=1e-6)
-    logged = model.supervision_state.close_steps()
-    assert logged["supervisor_share"] == pytest.approx((0.25 + 0.25 + 1.0) / 3)
-    assert logged["override_rate"] == pytest.approx(1 / 3)  # mean [LB > 0]: state 0 only, not every state the learner acts on
+    logged = [model.supervision_state.close_steps(i) for i in range(3)]  # each env's episode: its own steps
+    assert [means["supervisor_share"] for means in logged] == pytest.approx([0.25, 0.25, 1.0])
+    # [LB > 0]: state 0 only, not every state the learner acts on
+    assert [means["override_rate"] for means in logged] == [1.0, 0.0, 0.0]
 
 
 @pytest.mark.parametrize("algo", [SupervisedTD3, SupervisedSAC])
@@ -202,9 +203,10 @@ def test_under_the_default_the_learner_takes_the_states_where_it_is_surely_bette
     np.testing.assert_allclose(executed[0], 0.0625 * 0.5 + 0.9375 * learner[0], atol=1e-6)
     np.testing.assert_allclose(executed[1], 0.25 * 0.5 + 0.75 * learner[1], atol=1e-6)
     np.testing.assert_allclose(executed[2], 0.5, atol=1e-6)
-    logged = model.supervision_state.close_steps()
-    assert logged["supervisor_share"] == pytest.approx((0.0625 + 0.25 + 1.0) / 3)
-    assert logged["override_rate"] == pytest.approx(1 / 3) and logged["takeback_rate"] == pytest.approx(1 / 3)
+    logged = [model.supervision_state.close_steps(i) for i in range(3)]
+    assert [means["supervisor_share"] for means in logged] == pytest.approx([0.0625, 0.25, 1.0])
+    assert [means["override_rate"] for means in logged] == [1.0, 0.0, 0.0]
+    assert [means["takeback_rate"] for means in logged] == [0.0, 0.0, 1.0]
 
 
 @pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3, SupervisedSAC])

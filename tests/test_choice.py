@@ -115,7 +115,7 @@ def test_one_of_the_two_acts_at_the_margin_the_supervisors_record_sets():
     model.predict = lambda o, deterministic=False: (model.policy.unscale_action(LEARNER3), None)
     _, executed = model._sample_action(learning_starts=0, n_envs=3)
     np.testing.assert_allclose(executed, [[0.9, 0.0], [0.9, 0.0], [0.5, 0.5]], atol=1e-6)
-    assert model.supervision_state.close_steps()["supervisor_share"] == pytest.approx(1 / 3)
+    assert [model.supervision_state.close_steps(i)["supervisor_share"] for i in range(3)] == [0.0, 0.0, 1.0]
 
 
 def test_the_model_paces_its_choice_by_k_and_the_supervisors_record():

@@ -139,9 +139,9 @@ class ActingMixin(_MixedInto):
         if found is not None:
             state.record_steps(
                 weight.tolist(),
-                int(found.learner_better.sum()),
-                float(found.disagreement.sum()),
-                int(found.supervisor_better.sum()),
+                found.learner_better.tolist(),
+                found.disagreement.tolist(),
+                found.supervisor_better.tolist(),
             )
         else:
             state.record_steps(weight.tolist())

@@ -153,14 +153,14 @@ class SupervisionCallback(BaseCallback):
         check, learner_alone = self._forced(env_idx)
         forced = check or learner_alone  # not the blend's episode: no evidence for the schedule's window
         state.record_episode(episode_return, failed, model.k_target_window, forced)
-        means = state.close_steps()  # supervisor_share, override_rate, takeback_rate, disagreement
+        means = state.close_steps(env_idx)  # this episode's supervisor_share, override_rate, takeback_rate, disagreement
         if not learner_alone and not math.isnan(state.last_supervisor_share):  # steps were recorded since the last end
             value, executed = None, None
             if episode.start is not None:
                 value = model.learner_value_bound(episode.start)
                 if value is not None and episode.start_supervisor_action is not None:
                     executed = model.executed_value(episode.start, episode.start_supervisor_action)
-            share = 1.0 if check else means["supervisor_share"]  # the steps of every env are pooled: a check is all its
+            share = 1.0 if check else means["supervisor_share"]  # a check is the supervisor's alone
             state.record.record_episode(share, failed, episode.discounted, value, executed)
             state.learner_record.record_episode(share, episode.discounted)
         rate = self._gate_failure_rate()

@@ -109,8 +109,9 @@ class SupervisionMonitor(BaseCallback):
             self._handovers, jump = state.handovers, state.last_handover_jump
         terminated = not info.get("TimeLimit.truncated", False)
         k = getattr(self.model, "k", 0.0)
-        if state is not None:  # the supervisor's mean weight in the executed actions since the previous episode's end
-            share = state.last_supervisor_share
+        if state is not None:  # the supervisor's mean weight in this episode's executed actions
+            shares = state.finished_shares
+            share = shares[env_idx] if env_idx < len(shares) else float("nan")
         else:
             guide_share = getattr(self.model, "guide_share", None)  # JSRL: the guide's share of the episode's steps
             share = guide_share(env_idx, length) if guide_share is not None else k

@@ -6,6 +6,7 @@ episodes reaches ``k_target_return`` (the paper's "decrease k if a target score 
 """
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from sb3_supervised.common.readiness import LearnerRecord
@@ -38,6 +39,27 @@ def next_k(k: float, k_decay: float, k_min: float) -> float:
 
 
 @dataclass
+class StepTally:
+    """One env's episode in progress, per step: the supervisor's weight executed and what the arbitration saw."""
+
+    steps: int = 0
+    share: float = 0.0  # Σ w(s)
+    overrides: int = 0  # steps where the ensemble found the learner surely better (LB > 0)
+    takebacks: int = 0  # steps where it found the supervisor surely better (UB < 0)
+    disagreement: float = 0.0  # Σ std_i D_i
+
+    def means(self) -> dict[str, float]:
+        """Each sum over the steps, per step (0 with no step)."""
+        n = max(self.steps, 1)
+        return {
+            "supervisor_share": self.share / n,
+            "override_rate": self.overrides / n,
+            "takeback_rate": self.takebacks / n,
+            "disagreement": self.disagreement / n,
+        }
+
+
+@dataclass
 class SupervisionState:
     """Everything the schedule has counted so far; saved with the model."""
 
@@ -55,46 +77,69 @@ class SupervisionState:
     baseline_failure_rate: float | None = None  # failures / episodes before the last decay
     fallbacks: int = 0
     last_handover_jump: float = float("nan")
-    # per step since the last finished episode: the supervisor's weight in the executed action, the
-    # steps where the ensemble found the learner surely better (override) or surely worse (take-back), its disagreement
-    step_count: int = 0
-    share_sum: float = 0.0
-    override_count: int = 0
-    takeback_count: int = 0
-    disagreement_sum: float = 0.0
-    last_supervisor_share: float = float("nan")  # mean weight over the steps up to the last finished episode
+    tallies: list[StepTally] = field(default_factory=list)  # per env: the steps of its episode in progress
+    last_supervisor_share: float = float("nan")  # the supervisor's mean weight in the last finished episode
+    finished_shares: list[float] = field(default_factory=list)  # per env: the same, of that env's last finished episode
     record: SupervisorRecord = field(default_factory=SupervisorRecord)  # what the supervisor has shown (common/trust.py)
     learner_record: LearnerRecord = field(default_factory=LearnerRecord)  # shares against returns (common/readiness.py)
 
     def __setstate__(self, state: dict) -> None:
-        """A state saved before the learner's record was kept gets an empty one."""
-        defaults = {"learner_record": LearnerRecord(), "step_backs": 0, "checking": [], "learner_alone": []}
+        """
+        A state saved before the learner's record was kept gets an empty one. One saved when the steps were tallied over
+        all envs together (``step_count``, ...) gets that tally as its first env's: exact with one env.
+        """
+        pooled = [state.pop(name, 0) for name in ("step_count", "share_sum", "override_count", "takeback_count")]
+        pooled.append(state.pop("disagreement_sum", 0.0))
+        defaults = {
+            "learner_record": LearnerRecord(),
+            "step_backs": 0,
+            "checking": [],
+            "learner_alone": [],
+            "tallies": [StepTally(*pooled)] if pooled[0] else [],
+            "finished_shares": [],
+        }
         self.__dict__.update({**defaults, **state})
 
-    def record_steps(self, weights: list[float], overrides: int = 0, disagreement: float = 0.0, takebacks: int = 0) -> None:
-        """One env step of every env: the supervisor weights executed, and what the arbitration saw."""
-        self.step_count += len(weights)
-        self.share_sum += float(sum(weights))
-        self.override_count += overrides
-        self.takeback_count += takebacks
-        self.disagreement_sum += disagreement
+    def record_steps(
+        self,
+        weights: Sequence[float],
+        overrides: Sequence[bool] | None = None,
+        disagreements: Sequence[float] | None = None,
+        takebacks: Sequence[bool] | None = None,
+    ) -> None:
+        """
+        One env step of every env, each env's entry in its own episode's tally: the supervisor's weight executed, and
+        what the arbitration saw (surely better, its disagreement, surely worse; none without the arbitration).
+        """
+        while len(self.tallies) < len(weights):
+            self.tallies.append(StepTally())
+        for i, weight in enumerate(weights):
+            tally = self.tallies[i]
+            tally.steps += 1
+            tally.share += float(weight)
+            tally.overrides += int(bool(overrides[i])) if overrides is not None else 0
+            tally.disagreement += float(disagreements[i]) if disagreements is not None else 0.0
+            tally.takebacks += int(bool(takebacks[i])) if takebacks is not None else 0
 
-    def close_steps(self) -> dict[str, float]:
+    def close_steps(self, env_idx: int = 0) -> dict[str, float]:
         """
-        The means over the steps since the last call (supervisor share, override rate ``mean [LB > 0]``,
-        take-back rate ``mean [UB < 0]``, disagreement); starts afresh.
+        The means over the steps of env ``env_idx``'s episode that just ended (supervisor share, override rate
+        ``mean [LB > 0]``, take-back rate ``mean [UB < 0]``, disagreement); that env's tally starts afresh. Per env, not
+        over all envs: two episodes that end at the same step each get their own steps (pooled, the second got none).
         """
-        n = max(self.step_count, 1)
-        means = {
-            "supervisor_share": self.share_sum / n,
-            "override_rate": self.override_count / n,
-            "takeback_rate": self.takeback_count / n,
-            "disagreement": self.disagreement_sum / n,
-        }
-        self.last_supervisor_share = means["supervisor_share"] if self.step_count else float("nan")
-        self.step_count, self.share_sum, self.override_count, self.takeback_count = 0, 0.0, 0, 0
-        self.disagreement_sum = 0.0
+        tally = self.tallies[env_idx] if env_idx < len(self.tallies) else StepTally()
+        means = tally.means()
+        self.last_supervisor_share = means["supervisor_share"] if tally.steps else float("nan")
+        while len(self.finished_shares) <= env_idx:
+            self.finished_shares.append(float("nan"))
+        self.finished_shares[env_idx] = self.last_supervisor_share
+        if env_idx < len(self.tallies):
+            self.tallies[env_idx] = StepTally()
         return means
+
+    def clear_steps(self) -> None:
+        """Forget the steps of the episodes in progress: the envs restart (``learn`` with ``reset_num_timesteps``)."""
+        self.tallies = []
 
     def record_episode(self, episode_return: float, failed: bool, window: int, check: bool = False) -> None:
         """One finished episode; a check (the supervisor or the learner alone) counts, but not in the blend's window."""

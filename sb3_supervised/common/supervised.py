@@ -212,6 +212,7 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, *args, **kwargs)  # type: ignore[misc]
         if env_restarts or self.running_episodes is None or self.running_episodes.n_envs != self.n_envs:
             self.running_episodes = RunningEpisodes(self.n_envs, self.gamma)  # episodes in progress were cut off
+            self.supervision_state.clear_steps()  # and so were their steps' tallies
         return result
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
