@@ -58,6 +58,8 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
         "SupervisedDDPG, default, pioneer off": (SupervisedDDPG, {**SUPERVISOR, "use_pioneer": False}),
         "SupervisedDDPG, safe preset, pioneer on": (SupervisedDDPG, {**SUPERVISOR, "preset": "safe"}),
         "SupervisedDDPG, paper preset, pioneer on": (SupervisedDDPG, {**SUPERVISOR, "preset": "paper"}),
+        # what a smaller ensemble would save (not the default: its rows are measured with 5)
+        "SupervisedDDPG, default with 3 critics": (SupervisedDDPG, {**SUPERVISOR, "ensemble_size": 3}),
     },
     "td3": {
         "TD3 (SB3)": (TD3, {}),
