@@ -101,6 +101,7 @@ REPORTS = [
             "td3",
             "supervisor",
             "adaptive_td3",
+            "adaptive",
             "jsrl",
             "residual",
             "residual_start",
@@ -114,8 +115,11 @@ REPORTS = [
             "adaptive_td3_weak_checks",
         ],
         compact=True,
-        note=BEFORE_CALIBRATION.format(rows="the DDPG row")
-        + " Residual RL with Silver et al.'s start (ResidualTD3's options): 06fc6e7, two runs beside it. "
+        note="SupervisedDDPG's default (the DDPG rows) ran at dc36666 (the weak heuristic's seeds 0 and 1, the good one's "
+        "seed 0) and deb3212 (the weak heuristic's seed 2), the same code for one env, 4-5 runs at once on one machine; "
+        "its weak seed 0 before the critics' calibration of the supervisor's record (76e3906), at 4d9396d: "
+        "`adaptive_weak/before_calibration/`. The TD3 rows of the default ran at 76e3906 or 53b9a6d, whose default is "
+        "today's. Residual RL with Silver et al.'s start (ResidualTD3's options): 06fc6e7, two runs beside it. "
         + GATE_NOTE.format(
             rows="The weak heuristic's default row ran at 72563cf, 3 seeds on one machine; its earlier runs, at the "
             "posterior: `adaptive_td3_weak/gate_posterior/`. The good heuristic's runs are the same under either rate "
