@@ -669,6 +669,7 @@ for _name, _base in (
     ("lunar", "adaptive_td3"),
     ("lunar_net", "adaptive_td3_weak"),
     ("pendulum", "adaptive_td3_weak"),
+    ("lunar", "adaptive_weak"),  # SupervisedDDPG's default
 ):
     EXPERIMENTS[_name].methods[f"{_base}_checks"] = _variant(
         EXPERIMENTS[_name].methods[_base],
@@ -729,4 +730,12 @@ EXPERIMENTS["panda"] = _arm("panda", "PandaPush-v3", make_panda_push, "builtin:p
 # the same settings, rows and budget
 EXPERIMENTS["panda_pick"] = _arm(
     "panda_pick", "PandaPickAndPlace-v3", make_panda_pick_and_place, "builtin:panda_pick_and_place", "pick"
+)
+
+
+# InvertedPendulum's weak PD falls in every episode it leads, so the falls count the episodes before the learner holds the
+# pole alone (about episode 50-60 at one gradient step per env step): a probe of whether faster learning, not who acts,
+# is what the <= 40 target needs. Two gradient steps per env step, the default otherwise
+EXPERIMENTS["pendulum"].methods["adaptive_td3_weak_g2"] = _variant(
+    EXPERIMENTS["pendulum"].methods["adaptive_td3_weak"], "g2", "2 gradient steps per env step", gradient_steps=2
 )
