@@ -243,8 +243,8 @@ REPORTS = [
         ["supervisor", "ddpg", "td3", "adaptive_td3", "jsrl", "residual"],
         note="The default, the weak TD3 alone and DDPG from scratch ran at 2bc215d on one 2-core machine, 5 runs at once: "
         "the default's 3 seeds, the others seed 0 each. JSRL and residual RL ran at 993747c in a later session, 3 runs at "
-        "once; TD3 from scratch (seed 0) at 993747c, 1-3 runs beside it. DDPG from scratch seed 1, TD3 from scratch seed 1 "
-        "and the weak TD3 alone seeds 1-2 at dc36666 (no code they run changed since 2bc215d), 2-5 runs at once.",
+        "once; TD3 from scratch (seed 0) at 993747c, 1-3 runs beside it. DDPG from scratch seeds 1-2, TD3 from scratch "
+        "seed 1 and the weak TD3 alone seeds 1-2 at dc36666 (no code they run changed since 2bc215d), 2-5 runs at once.",
     ),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
     Report(
