@@ -118,7 +118,7 @@ REPORTS = [
         compact=True,
         note="SupervisedDDPG's default (the DDPG rows) ran at dc36666 (the weak heuristic's seeds 0 and 1, the good one's "
         "seeds 0 and 1) and deb3212 (the weak heuristic's seed 2), the same code for one env, 4-5 runs at once on one "
-        "machine, with 10 episodes of the supervisor alone (seed 0) at dc36666 plus its configs row; "
+        "machine, with 10 episodes of the supervisor alone (3 seeds) at dc36666 plus its configs row; "
         "its weak seed 0 before the critics' calibration of the supervisor's record (76e3906), at 4d9396d: "
         "`adaptive_weak/before_calibration/`. The TD3 rows of the default ran at 76e3906 or 53b9a6d, whose default is "
         "today's. Residual RL with Silver et al.'s start (ResidualTD3's options): 06fc6e7, two runs beside it. "
