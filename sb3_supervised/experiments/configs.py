@@ -670,6 +670,8 @@ for _name, _base in (
     ("lunar_net", "adaptive_td3_weak"),
     ("pendulum", "adaptive_td3_weak"),
     ("lunar", "adaptive_weak"),  # SupervisedDDPG's default
+    ("lunar", "adaptive"),
+    ("lunar_net", "adaptive_weak"),
 ):
     EXPERIMENTS[_name].methods[f"{_base}_checks"] = _variant(
         EXPERIMENTS[_name].methods[_base],
