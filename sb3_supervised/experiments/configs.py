@@ -672,6 +672,8 @@ for _name, _base in (
     ("lunar", "adaptive_weak"),  # SupervisedDDPG's default
     ("lunar", "adaptive"),
     ("lunar_net", "adaptive_weak"),
+    ("reacher", "adaptive_td3"),
+    ("cheetah", "adaptive_td3"),
 ):
     EXPERIMENTS[_name].methods[f"{_base}_checks"] = _variant(
         EXPERIMENTS[_name].methods[_base],
