@@ -111,7 +111,7 @@ class SupervisedDDPG(SupervisedTD3, DDPG):
         check_learner: bool | float | None = None,
         explore_supervisor: bool = True,
         imitation_steps: int = 0,
-        supervisor_checks: int = 0,
+        supervisor_checks: int | None = None,
         k_step_back: float = 0.5,
         learner_alone_every: int = 0,
         tensorboard_log: str | None = None,

@@ -152,7 +152,7 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
         check_learner: bool | float | None = None,
         explore_supervisor: bool = True,
         imitation_steps: int = 0,
-        supervisor_checks: int = 0,
+        supervisor_checks: int | None = None,
         k_step_back: float = 0.5,
         learner_alone_every: int = 0,
         stats_window_size: int = 100,

@@ -142,7 +142,7 @@ class SupervisedTD3(SupervisedMixin, TD3):
         check_learner: bool | float | None = None,
         explore_supervisor: bool = True,
         imitation_steps: int = 0,
-        supervisor_checks: int = 0,
+        supervisor_checks: int | None = None,
         k_step_back: float = 0.5,
         learner_alone_every: int = 0,
         stats_window_size: int = 100,

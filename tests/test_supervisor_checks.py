@@ -153,3 +153,36 @@ def test_with_checks_the_gate_holds_against_the_rate_alone():
             supervisor_checks=checks, adaptive_trust=adaptive, supervision_state=SupervisionState(record=record)
         )
         assert callback._gate_failure_rate() == (None if rate is None else pytest.approx(rate))
+
+
+@pytest.mark.parametrize("model_class", [SupervisedDDPG, SupervisedTD3])
+def test_the_default_checks_the_supervisor_alone_in_10_episodes(model_class):
+    """
+    What users get with no keyword: 10 episodes of the supervisor alone, the first after the first decay point (the
+    first two episodes are at k = 1, blended, not checks); the paper, safe and choice presets have none.
+    """
+    env = AloneEnv()
+    never = lambda episode_return, terminated, info: False  # noqa: E731
+    model = model_class("MlpPolicy", env, supervisor=half_supervisor, failure=never, **DEFAULT, seed=0)
+    assert model.supervisor_checks == 10
+    model.learn(300)  # 60 episodes of 5 steps
+    assert env.pure_episodes == 10 and model.supervision_state.record.alone == 10
+    for preset in ("paper", "safe", "arbitrated", "choice"):
+        assert model_class("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset=preset).supervisor_checks == 0
+    assert model_class("MlpPolicy", AloneEnv(), supervisor=half_supervisor, supervisor_checks=0).supervisor_checks == 0
+
+
+def test_a_loaded_model_keeps_the_checks_it_was_trained_with(tmp_path):
+    """
+    A model saved when the default had no checks (its value in force 0, not given) keeps 0 on load, though the preset
+    now gives 10; a new preset given to ``load`` still sets every value the old preset had given.
+    """
+    model = SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, **DEFAULT, seed=0)
+    model.supervisor_checks = 0  # what a model saved before 10 was the default holds
+    model.save(tmp_path / "old")
+    assert SupervisedTD3.load(tmp_path / "old", env=AloneEnv(), supervisor=half_supervisor).supervisor_checks == 0
+    fresh = SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, **DEFAULT, seed=0)
+    fresh.save(tmp_path / "new")
+    assert SupervisedTD3.load(tmp_path / "new", env=AloneEnv(), supervisor=half_supervisor).supervisor_checks == 10
+    paper = SupervisedTD3.load(tmp_path / "new", env=AloneEnv(), supervisor=half_supervisor, preset="paper")
+    assert paper.supervisor_checks == 0 and paper.arbitration is False

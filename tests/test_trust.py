@@ -244,12 +244,25 @@ def test_the_no_worse_gate_tests_against_the_rate_observed_once_the_supervisor_h
 def test_a_supervisor_that_fails_every_episode_does_not_hold_k_by_its_own_failures(model_class):
     """
     Every episode fails (``failure="terminated"``). The gate holds k at episodes 2-4 (2 of 2 against the posterior
-    2.5 / 12: tail 0.043), releases at 5 (the observed rate is 1), and k then drops every 2 episodes to 29:
-    13 decays. Against the posterior alone it held through episode 26 (2 decays).
+    2.5 / 12: tail 0.043), releases at 5 (the observed rate is 1). Without the checks k then drops every 2 episodes to
+    29: 13 decays (against the posterior alone it held through episode 26: 2 decays). The default's checks (episodes
+    1-5 at k = 1 count, then 6, 9, 12, 15, 18 alone) stay out of the window: decays at 5, 8, ..., 20, then every 2
+    episodes to 30: 11.
     """
     tiny = {key: value for key, value in TINY.items() if key != "preset"}  # the default users get
-    model = model_class("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, failure="terminated", **tiny, seed=0)
-    assert model.adaptive_trust and model.k_require_no_worse
-    model.learn(150)  # 30 episodes of 5 steps
-    assert model.supervision_state.failures == 30 and model.supervision_state.handovers == 13
-    assert model.k == pytest.approx(0.94**13)
+    for checks, decays in ((None, 11), (0, 13)):
+        model = model_class(
+            "MlpPolicy",
+            FixedLengthEnv(),
+            supervisor=half_supervisor,
+            failure="terminated",
+            supervisor_checks=checks,
+            **tiny,
+            seed=0,
+        )
+        assert model.adaptive_trust and model.k_require_no_worse
+        model.learn(150)  # 30 episodes of 5 steps
+        state = model.supervision_state
+        assert state.failures == 30 and state.handovers == decays and state.holds == 0
+        assert model.k == pytest.approx(0.94**decays)
+        assert state.record.alone == (10 if checks is None else 5)  # the checks, or the episodes at k = 1

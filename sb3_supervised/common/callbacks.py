@@ -200,10 +200,10 @@ class SupervisionCallback(BaseCallback):
         if due:
             record_decay(state, model.hand_over(k_next))
             self.logger.record("supervision/handover_jump", state.last_handover_jump)
-        if (due or stepped_back) and state.k > 0 and state.record.alone + len(state.checking) < model.supervisor_checks:
-            state.checking.append(env_idx)  # this env's next episode: the supervisor alone
-        elif self._learner_alone_due():
+        if self._learner_alone_due():  # first: every n-th exactly; a check due now waits for a later decay point
             state.learner_alone.append(env_idx)  # this env's next episode: the learner alone
+        elif (due or stepped_back) and state.k > 0 and state.record.alone + len(state.checking) < model.supervisor_checks:
+            state.checking.append(env_idx)  # this env's next episode: the supervisor alone
         for name, value in means.items():
             self.logger.record(f"supervision/{name}", value)
         self.logger.record("supervision/trust", model.trust)

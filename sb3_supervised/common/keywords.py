@@ -166,12 +166,12 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "arm's learners stay under a clone of their supervisor, ``scripts/imitation_check.py``); 0: none",
     ),
     "supervisor_checks": Keyword(
-        0,
+        None,
         "episodes of the supervisor alone (``w = 1`` in every state; the first ones at ``k = 1`` count) that the no-worse "
         "gate measures the supervisor's own failures on: until there are this many, the episode after each decay point is "
         "one. The gate then holds ``k`` against their rate, and where the last ``k_target_window`` episodes fail "
         "significantly more than they did (Fisher's exact test) it raises ``k`` ``k_step_back`` of the way back to 1; 0: "
-        "off (the record's share-weighted rate, held only)",
+        "off (the record's share-weighted rate, held only). None: the preset's, 10 in the default, 0 in the others",
     ),
     "k_step_back": Keyword(
         0.5, "under ``supervisor_checks``, how far the gate raises ``k`` back to 1 (``k += k_step_back (1 - k)``); 0: it holds"

@@ -27,6 +27,9 @@ imitation weight λ at each k"): with ``imitation_floor = 1`` every preset but t
   (``k'`` with the pioneer) does worse than the current one on recent states.
 - ``fallback_threshold``: per step, the executed action is kept within this distance of the
   supervisor's, per action dimension (scaled space): the combined action is projected onto that box.
+- ``supervisor_checks``: episodes of the supervisor alone (``w = 1``) after the first decay points, whose failure rate
+  the no-worse gate holds ``k`` against and steps it back from (common/callbacks.py); the blend's episodes are no clean
+  evidence of the supervisor.
 - ``normalize_q``: divide the actor's Q term by the batch mean ``|Q|`` (TD3+BC), so the imitation
   weight means the same on every reward scale; without it a Q of a few hundred drowns lambda = 1.
 """
@@ -57,6 +60,7 @@ MECHANISMS = (
     "pace_choice",
     "check_learner",
     "k_decay_every",
+    "supervisor_checks",
 )
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -84,6 +88,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "pace_choice": False,
         "check_learner": False,
         "k_decay_every": 4,
+        "supervisor_checks": 0,
     },
     # chosen on LunarLander (docs/presets.md): normalised Q with Q-filtered imitation at
     # lambda >= 1 keeps the learner near the supervisor until the critic knows better; the no-worse
@@ -113,6 +118,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "pace_choice": False,
         "check_learner": False,
         "k_decay_every": 4,
+        "supervisor_checks": 0,
     },
 }
 
@@ -135,19 +141,23 @@ PRESETS["arbitrated"] = {
 
 # the default (issue "one default for every supervisor"): the arbitrated preset, with the learner taking the states where
 # the ensemble is sure it is better (w = 0), the release and the imitation floor set by the supervisor's record
-# (common/trust.py), and k lowered every 2 episodes (the arbitration's measured schedule)
+# (common/trust.py), k lowered every 2 episodes (the arbitration's measured schedule), and 10 episodes of the supervisor
+# alone for the no-worse gate: the blend's own crashes, counted against the supervisor by its share, took all trust from a
+# weak one and made the gate compare the blend with itself (docs/results.md, "10 episodes of the supervisor alone")
 PRESETS["adaptive"] = {
     **PRESETS["arbitrated"],
     "learner_takes_states": True,
     "adaptive_trust": True,
     "k_decay_every": 2,
+    "supervisor_checks": 10,
 }
 
 
 # for phase-switching controllers (a push, a pick) whose half action is no action (issue "the robot arm"): the default's
 # rule with one of the two actions executed per state instead of a blend, and the better of the two in the critic target;
-# the learner's record (common/readiness.py) gives states back while its episodes return less
-PRESETS["choice"] = {**PRESETS["adaptive"], "choose_action": True, "check_learner": True}
+# the learner's record (common/readiness.py) gives states back while its episodes return less; no checks (the arm's rows
+# were measured without them, and the arm's supervisor fails too rarely for 10 episodes to tell its rate)
+PRESETS["choice"] = {**PRESETS["adaptive"], "choose_action": True, "check_learner": True, "supervisor_checks": 0}
 
 
 def resolve_preset(preset: str, **overrides: Any) -> dict[str, Any]:

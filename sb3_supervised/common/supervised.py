@@ -26,7 +26,7 @@ from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.handover import HandoverMixin
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS, SupervisionSettings, check_supervision_values
 from sb3_supervised.common.pioneer import PioneerBuffer
-from sb3_supervised.common.presets import MECHANISMS, resolve_preset
+from sb3_supervised.common.presets import MECHANISMS, PRESETS, resolve_preset
 from sb3_supervised.common.saving import SavingMixin
 from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
 from sb3_supervised.common.supervisor import Supervisor, load_supervisor, supervisor_spec_of
@@ -96,6 +96,9 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
             if name not in ("supervisor", "k")
         }
         explicit = set(self.supervision_given) | {name for name in MECHANISMS if given.get(name) is not None}
+        if hasattr(self, "preset"):  # loaded: a value in force that its preset no longer gives (a preset changed) stays
+            in_force = PRESETS.get(self.preset, {})
+            explicit |= {name for name in in_force if hasattr(self, name) and getattr(self, name) != in_force[name]}
         explicit -= {name for name in MECHANISMS if name in given and given[name] is None}
         values.update(
             resolve_preset(values["preset"], **{name: values[name] if name in explicit else None for name in MECHANISMS})
