@@ -650,9 +650,9 @@ for _name, _base in (
 
 
 # The no-worse gate's window: in the first 50 episodes the default at the gate's posterior crashed 21 and 14 times with the
-# weak heuristic (seeds 0 and 2, lunar/adaptive_td3_weak/gate_posterior/), the heuristic alone 8: about 40 % against its
-# 20 %, which 10 episodes cannot tell (4 of 10 at 20 %: tail 0.12), and 35 can (13 of 35: 0.014). The same rule over the
-# last 30 episodes, as a row
+# weak heuristic (seeds 0 and 2, lunar/adaptive_td3_weak_no_checks/gate_posterior/), the heuristic alone 8: about 40 %
+# against its 20 %, which 10 episodes cannot tell (4 of 10 at 20 %: tail 0.12), and 35 can (13 of 35: 0.014). The same
+# rule over the last 30 episodes, as a row
 EXPERIMENTS["lunar"].methods["adaptive_td3_weak_w30"] = _variant(
     EXPERIMENTS["lunar"].methods["adaptive_td3_weak"], "w30", "the no-worse gate over 30 episodes", k_target_window=30
 )
@@ -661,31 +661,45 @@ EXPERIMENTS["lunar"].methods["adaptive_td3_weak_w30"] = _variant(
 # The gate against the supervisor's own rate: on lunar_check's soft supervisor (21 % alone) the blend failed 48-60 % of
 # episodes 10-30 and the share-weighted record rose with it, so the gate compared the blend with itself and never held;
 # seed 0 then hovered in 140 episodes at k from 0.5 down. Ten episodes of the supervisor alone give the gate its own rate,
-# and the gate raises k back while the window fails significantly more (supervisor_checks, common/schedule.py)
+# and the gate raises k back while the window fails significantly more (supervisor_checks, common/schedule.py). They are
+# the default's since the rows with them failed less in all (docs/results.md); each default row has its form without
+# them
+for _name, _base in (
+    ("lunar_check", "adaptive_td3_weak"),
+    ("lunar_check", "adaptive_td3"),
+    ("lunar_check", "adaptive"),
+    ("lunar", "adaptive_td3_weak"),
+    ("lunar", "adaptive_td3"),
+    ("lunar", "adaptive_weak"),  # SupervisedDDPG's default
+    ("lunar", "adaptive"),
+    ("lunar_net", "adaptive_td3_weak"),
+    ("lunar_net", "adaptive_weak"),
+    ("pendulum", "adaptive_td3_weak"),
+    ("pendulum", "adaptive_td3"),
+    ("reacher", "adaptive_td3"),
+    ("cheetah", "adaptive_td3"),
+):
+    EXPERIMENTS[_name].methods[f"{_base}_no_checks"] = _variant(
+        EXPERIMENTS[_name].methods[_base],
+        "no_checks",
+        "without the 10 episodes of the supervisor alone (the default before them)",
+        supervisor_checks=0,
+    )
+# how far the gate raises k when the window fails more than the checks: halfway (the default), all the way, not at all
 for _name, _base in (
     ("lunar_check", "adaptive_td3_weak"),
     ("lunar_check", "adaptive_td3"),
     ("lunar", "adaptive_td3_weak"),
     ("lunar", "adaptive_td3"),
+    ("lunar", "adaptive_weak"),
     ("lunar_net", "adaptive_td3_weak"),
     ("pendulum", "adaptive_td3_weak"),
-    ("lunar", "adaptive_weak"),  # SupervisedDDPG's default
-    ("lunar", "adaptive"),
-    ("lunar_net", "adaptive_weak"),
-    ("reacher", "adaptive_td3"),
-    ("cheetah", "adaptive_td3"),
 ):
-    EXPERIMENTS[_name].methods[f"{_base}_checks"] = _variant(
-        EXPERIMENTS[_name].methods[_base],
-        "checks",
-        "the gate against 10 episodes of the supervisor alone, k halfway back to 1 while worse",
-        supervisor_checks=10,
-    )
     for _fraction, _what in ((1.0, "k back to 1 while worse"), (0.0, "k held while worse")):
         EXPERIMENTS[_name].methods[f"{_base}_checks_back{_fraction:g}"] = _variant(
             EXPERIMENTS[_name].methods[_base],
             f"checks_back{_fraction:g}",
-            f"the gate against 10 episodes of the supervisor alone, {_what}",
+            f"the checks' gate: {_what}",
             supervisor_checks=10,
             k_step_back=_fraction,
         )
@@ -735,6 +749,13 @@ EXPERIMENTS["panda"] = _arm("panda", "PandaPush-v3", make_panda_push, "builtin:p
 EXPERIMENTS["panda_pick"] = _arm(
     "panda_pick", "PandaPickAndPlace-v3", make_panda_pick_and_place, "builtin:panda_pick_and_place", "pick"
 )
+for _name in ("panda", "panda_pick"):  # the arm's default rows ran before the checks were the default's
+    EXPERIMENTS[_name].methods["adaptive_td3_no_checks"] = _variant(
+        EXPERIMENTS[_name].methods["adaptive_td3"],
+        "no_checks",
+        "without the 10 episodes of the supervisor alone (the default before them)",
+        supervisor_checks=0,
+    )
 
 
 # InvertedPendulum's weak PD falls in every episode it leads, so the falls count the episodes before the learner holds the
@@ -743,3 +764,17 @@ EXPERIMENTS["panda_pick"] = _arm(
 EXPERIMENTS["pendulum"].methods["adaptive_td3_weak_g2"] = _variant(
     EXPERIMENTS["pendulum"].methods["adaptive_td3_weak"], "g2", "2 gradient steps per env step", gradient_steps=2
 )
+
+
+# The checks (10 episodes of the supervisor alone) became the default's after these rows were measured: every row of the
+# default preset but the default's own keeps ``supervisor_checks=0``, so that its command repeats its committed data
+for _table in EXPERIMENTS.values():
+    for _row, _method in _table.methods.items():
+        if (
+            _method.algo is not None
+            and _method.algo.startswith("Supervised")
+            and _method.kwargs.get("preset", "adaptive") == "adaptive"
+            and "supervisor_checks" not in _method.kwargs
+            and _row not in ("adaptive", "adaptive_td3", "adaptive_weak", "adaptive_td3_weak")
+        ):
+            _table.methods[_row] = dataclasses.replace(_method, kwargs={**_method.kwargs, "supervisor_checks": 0})

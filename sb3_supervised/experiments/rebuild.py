@@ -85,10 +85,20 @@ GATE_NOTE = (
 
 
 CHECKS_NOTE = (
-    "The rows with 10 episodes of the supervisor alone (`supervisor_checks=10`, an option) ran on one machine at ef084bc "
-    "and b9e2b7f (the same code for them, `k_step_back=0.5`); the soft supervisor's seed 0 at 63c2eaf, whose binomial "
-    "one-step form fired no step back there (Fisher's test, replayed on its CSV, fires at none of its episodes: the same "
-    "run). The weak heuristic's seed 0 in that form: `adaptive_td3_weak_checks/binomial_step/`."
+    "The default has 10 episodes of the supervisor alone (`supervisor_checks=10`) since the session of 2026-12-22; the "
+    "`_no_checks` rows are the default before, at the commits named above. The default's rows with "
+    "them ran as the option "
+    "`<row>_checks` (the same code as today's default, `k_step_back=0.5`): LunarLander's soft, "
+    "weak-heuristic and partly "
+    "wrong supervisors and the good heuristic's seed 0 at ef084bc and b9e2b7f, one machine; the soft "
+    "supervisor's seed 0 at "
+    "63c2eaf, whose binomial one-step form fired no step back there (Fisher's test, replayed on its "
+    "CSV, fires at none of "
+    "its episodes: the same run); SupervisedDDPG's weak heuristic at dc36666; the rest (the good "
+    "heuristic's seeds 1 and 2, "
+    "lunar_net, Reacher, InvertedPendulum, HalfCheetah, SupervisedDDPG's good heuristic and "
+    "lunar_net) at 930a389, 5-7 runs "
+    "at once. The weak heuristic's seed 0 in the binomial form: `adaptive_td3_weak/binomial_step/`."
 )
 
 
@@ -111,20 +121,25 @@ REPORTS = [
             "jsrl_weak",
             "residual_weak",
             "residual_start_weak",
-            "adaptive_td3_checks",
-            "adaptive_td3_weak_checks",
-            "adaptive_weak_checks",
+            "adaptive_td3_no_checks",
+            "adaptive_no_checks",
+            "adaptive_td3_weak_no_checks",
+            "adaptive_weak_no_checks",
         ],
         compact=True,
-        note="SupervisedDDPG's default (the DDPG rows) ran at dc36666 (the weak heuristic's seeds 0 and 1, the good one's "
+        note="Without the checks: SupervisedDDPG's rows ran at dc36666 (the weak heuristic's seeds 0 "
+        "and 1, the good one's "
         "seeds 0 and 1) and deb3212 (the weak heuristic's seed 2), the same code for one env, 4-5 runs at once on one "
-        "machine, with 10 episodes of the supervisor alone (3 seeds) at dc36666 plus its configs row; "
-        "its weak seed 0 before the critics' calibration of the supervisor's record (76e3906), at 4d9396d: "
-        "`adaptive_weak/before_calibration/`. The TD3 rows of the default ran at 76e3906 or 53b9a6d, whose default is "
-        "today's. Residual RL with Silver et al.'s start (ResidualTD3's options): 06fc6e7, two runs beside it. "
+        "machine; its weak seed 0 before the critics' calibration of the supervisor's record (76e3906), at 4d9396d: "
+        "`adaptive_weak_no_checks/before_calibration/`. The TD3 rows ran at 76e3906 or 53b9a6d. "
+        "Residual RL with Silver et "
+        "al.'s start (ResidualTD3's options): 06fc6e7, two runs beside it. "
         + GATE_NOTE.format(
-            rows="The weak heuristic's default row ran at 72563cf, 3 seeds on one machine; its earlier runs, at the "
-            "posterior: `adaptive_td3_weak/gate_posterior/`. The good heuristic's runs are the same under either rate "
+            rows="The weak heuristic's row without the checks ran at 72563cf, 3 seeds on one "
+            "machine; its earlier runs, at "
+            "the posterior: `adaptive_td3_weak_no_checks/gate_posterior/`. The good heuristic's runs "
+            "are the same under "
+            "either rate "
             "(`python scripts/gate_replay.py`: the verdicts never differ)."
         )
         + " "
@@ -133,13 +148,27 @@ REPORTS = [
     Report(
         "lunar_net",
         "default",
-        ["weak_supervisor", "adaptive_td3_weak", "jsrl_weak", "residual_weak", "adaptive_td3_weak_no_gate"],
+        [
+            "weak_supervisor",
+            "adaptive_td3_weak",
+            "adaptive_weak",
+            "jsrl_weak",
+            "residual_weak",
+            "adaptive_td3_weak_no_checks",
+            "adaptive_weak_no_checks",
+            "adaptive_td3_weak_no_gate",
+        ],
         compact=True,
-        note="The default's row ran at commit 53b9a6d; the default without the no-worse gate at 3d43e11 (seed 0). "
+        note="The default's row without the checks ran at commit 53b9a6d; the default without the "
+        "no-worse gate at 3d43e11 "
+        "(seed 0). "
         + GATE_NOTE.format(
-            rows="Seed 0 of the default is the same run under either rate (`python scripts/gate_replay.py`); seeds 1 and 2 "
-            "ran at the posterior and would differ from episodes 37 and 24: not rerun."
-        ),
+            rows="Seed 0 of the default without the checks is the same run under either rate (`python "
+            "scripts/gate_replay.py`); seeds 1 and 2 ran at the posterior and would differ from "
+            "episodes 37 and 24: not rerun."
+        )
+        + " "
+        + CHECKS_NOTE,
     ),
     Report(
         "lunar_check",
@@ -154,8 +183,9 @@ REPORTS = [
             "adaptive_td3_weak",
             "jsrl_weak",
             "residual_weak",
-            "adaptive_td3_checks",
-            "adaptive_td3_weak_checks",
+            "adaptive_td3_no_checks",
+            "adaptive_no_checks",
+            "adaptive_td3_weak_no_checks",
             "adaptive_td3_weak_checks_back1",
             "adaptive_td3_weak_checks_back0",
         ],
@@ -163,10 +193,12 @@ REPORTS = [
         note=BEFORE_CALIBRATION.format(rows="the DDPG row")
         + " "
         + GATE_NOTE.format(
-            rows="The default's rows ran at 72563cf on one machine (the weak one, `builtin:lunar_lander_soft`, first "
-            "measured there); the partly wrong supervisor's earlier runs, at the posterior: `adaptive_td3/gate_posterior/` "
-            "(and `adaptive_td3/rerun_2026-12-21/`), the weak one's seeds 0 and 1 at the posterior on the same machine "
-            "(49b3a17): `adaptive_td3_weak/gate_posterior/`. JSRL and residual RL with the weak one ran at 993747c, one "
+            rows="The default's rows without the checks ran at 72563cf on one machine (the weak one, "
+            "`builtin:lunar_lander_soft`, first measured there); the partly wrong supervisor's earlier runs, at the "
+            "posterior: `adaptive_td3_no_checks/gate_posterior/` (and "
+            "`adaptive_td3_no_checks/rerun_2026-12-21/`), the weak "
+            "one's seeds 0 and 1 at the posterior on the same machine (49b3a17): "
+            "`adaptive_td3_weak_no_checks/gate_posterior/`. JSRL and residual RL with the weak one ran at 993747c, one "
             "machine."
         )
         + " "
@@ -175,9 +207,10 @@ REPORTS = [
     Report(
         "reacher",
         "default",
-        ["td3", "supervisor", "adaptive_td3", "jsrl", "residual", "choice_td3", "paced_choice_td3"],
+        ["td3", "supervisor", "adaptive_td3", "jsrl", "residual", "adaptive_td3_no_checks", "choice_td3", "paced_choice_td3"],
         compact=True,
-        note='The choice preset\'s row (issue "The robot arm") ran at commit 6ddfcea, the paced choice at 39adb71.',
+        note='The choice preset\'s row (issue "The robot arm") ran at commit 6ddfcea, the paced choice at 39adb71. '
+        + CHECKS_NOTE,
     ),
     # the per-state arbitration before the default (README of that time: "Per-state arbitration")
     Report(
@@ -218,6 +251,8 @@ REPORTS = [
             "td3",
             "adaptive_td3",
             "adaptive_td3_weak",
+            "adaptive_td3_no_checks",
+            "adaptive_td3_weak_no_checks",
             "adaptive_td3_weak_no_gate",
             "jsrl",
             "residual",
@@ -225,8 +260,9 @@ REPORTS = [
             "jsrl_weak",
             "residual_weak",
         ],
-        note="The default with the weak PD ran at 83f7395 (seed 0), a9b7758 (seed 1) and 0c141dc (seed 2), with the LQR at "
-        "0c141dc (seeds 0 and 1) and cf0cb93 (seed 2), without the no-worse gate at 6b92946 (seeds 0 and 1), the "
+        note="Without the checks: the default with the weak PD ran at 83f7395 (seed 0), a9b7758 (seed 1) and 0c141dc "
+        "(seed 2), with the LQR at 0c141dc (seeds 0 and 1) and cf0cb93 (seed 2), without the "
+        "no-worse gate at 6b92946 (seeds 0 and 1), the "
         "supervisors alone at 8ad70dd (the same code for them). JSRL and residual RL ran at cf0cb93 with the weak PD, at "
         "da36c50 with the LQR (the same code for them), 2-3 runs at once on one machine; residual RL with Silver et al.'s "
         "start (ResidualTD3's options) at 06fc6e7. TD3 from scratch at 993747c. "
@@ -234,17 +270,21 @@ REPORTS = [
             rows="Every row of the default here ran at the posterior but the LQR's seed 2 (at the observed rate). The "
             "LQR's are the same runs under either rate; the weak PD's would differ from episode 5 on every seed "
             "(`python scripts/gate_replay.py`): not rerun."
-        ),
+        )
+        + " The default with the checks, the weak PD's first 100 episodes (`--episodes 100`): "
+        "`adaptive_td3_weak/first_100ep/`; the LQR's: not run. " + CHECKS_NOTE,
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
     Report(
         "cheetah",
         "default",
-        ["supervisor", "ddpg", "td3", "adaptive_td3", "jsrl", "residual"],
-        note="The default, the weak TD3 alone and DDPG from scratch ran at 2bc215d on one 2-core machine, 5 runs at once: "
-        "the default's 3 seeds, the others seed 0 each. JSRL and residual RL ran at 993747c in a later session, 3 runs at "
+        ["supervisor", "ddpg", "td3", "adaptive_td3", "jsrl", "residual", "adaptive_td3_no_checks"],
+        note="The default without the checks, the weak TD3 alone and DDPG from scratch ran at 2bc215d on one 2-core "
+        "machine, 5 runs at once: the default's 3 seeds, the others seed 0 each. JSRL and residual "
+        "RL ran at 993747c in a later session, 3 runs at "
         "once; TD3 from scratch (seed 0) at 993747c, 1-3 runs beside it. DDPG from scratch seeds 1-2, TD3 from scratch "
-        "seed 1 and the weak TD3 alone seeds 1-2 at dc36666 (no code they run changed since 2bc215d), 2-5 runs at once.",
+        "seed 1 and the weak TD3 alone seeds 1-2 at dc36666 (no code they run changed since "
+        "2bc215d), 2-5 runs at once. " + CHECKS_NOTE,
     ),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
     Report(
@@ -272,7 +312,7 @@ REPORTS = [
             "supervisor_noise",
             "jsrl",
             "residual",
-            "adaptive_td3",
+            "adaptive_td3_no_checks",
             "choice_td3",
             "choice_td3_hold_m2.0",
             "td3_her",
@@ -312,7 +352,7 @@ REPORTS = [
         [
             "supervisor",
             "supervisor_noise",
-            "adaptive_td3",
+            "adaptive_td3_no_checks",
             "choice_td3",
             "choice_td3_hold_m2.0",
             "blend_choice_td3",
@@ -329,7 +369,7 @@ REPORTS = [
         note=PICK_NOTE,
         drawn=(
             "supervisor",
-            "adaptive_td3",
+            "adaptive_td3_no_checks",
             "choice_td3_hold_m2.0",
             "choice_td3_hold_m2.0_il100_g2_fit2",
             "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
@@ -342,12 +382,12 @@ REPORTS = [
         "choice",
         [
             "supervisor",
-            "adaptive_td3",
+            "adaptive_td3_no_checks",
             "choice_td3",
             "paced_choice_td3",
             "relative_td3",
             "weak_supervisor",
-            "adaptive_td3_weak",
+            "adaptive_td3_weak_no_checks",
             "choice_td3_weak",
             "paced_choice_td3_weak",
             "blend_choice_td3_weak",
@@ -363,7 +403,7 @@ REPORTS = [
         "choice",
         [
             "supervisor",
-            "adaptive_td3",
+            "adaptive_td3_no_checks",
             "paced_choice_td3",
             "blend_choice_td3",
             "relative_td3",
@@ -371,7 +411,7 @@ REPORTS = [
             "residual",
             "adaptive_td3_no_gate",
             "weak_supervisor",
-            "adaptive_td3_weak",
+            "adaptive_td3_weak_no_checks",
             "relative_td3_weak",
         ],
         compact=True,

@@ -504,7 +504,14 @@ def write_report(
 
 
 # the README's headline table: per task and supervisor, what each method did (experiment, method per column)
-OVERVIEW_COLUMNS = ("supervisor alone", "TD3, no supervisor", "JSRL (TD3)", "residual RL (TD3)", "ours: the default (TD3)")
+OVERVIEW_COLUMNS = (
+    "supervisor alone",
+    "TD3, no supervisor",
+    "JSRL (TD3)",
+    "residual RL (TD3)",
+    "ours: the default (TD3)",
+    "the default without the checks (before)",
+)
 
 
 def _overview_row(
@@ -512,7 +519,8 @@ def _overview_row(
 ) -> tuple[str, list[tuple[str, str]]]:
     """
     One row of the headline table: ``experiment``'s good (or ``weak``) supervisor, TD3 from scratch on ``scratch``'s
-    runs (default: the same experiment's; the LunarLander experiments share ``lunar``'s), the peers and the default.
+    runs (default: the same experiment's; the LunarLander experiments share ``lunar``'s), the peers, the default and the
+    default before its 10 episodes of the supervisor alone.
     """
     suffix = "_weak" if weak else ""
     methods = (
@@ -521,6 +529,7 @@ def _overview_row(
         f"jsrl{suffix}",
         f"residual{suffix}",
         f"adaptive_td3{suffix}",
+        f"adaptive_td3{suffix}_no_checks",
     )
     return label, [(scratch or experiment if method == "td3" else experiment, method) for method in methods]
 
