@@ -47,8 +47,8 @@ def towards_goal(obs: dict) -> np.ndarray:
 @pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedTD3])
 def test_supervised_on_dict_observations(algo, tmp_path):
     model = algo("MultiInputPolicy", GoalEnv(), supervisor=towards_goal, k_decay=0.2, k_decay_every=2, seed=0, **SMALL)
-    model.learn(60)  # 10 episodes: 5 decays
-    assert model.k == pytest.approx(0.8**5) and model.supervision_state.handovers == 5
+    model.learn(60)  # 10 episodes: decays after 2, 5 and 8; 3, 6 and 9 are the default's checks (the supervisor alone)
+    assert model.k == pytest.approx(0.8**3) and model.supervision_state.handovers == 3
     rb = model.replay_buffer
     obs = {key: value[:60, 0] for key, value in rb.observations.items()}
     np.testing.assert_allclose(rb.supervisor_actions[:60, 0], towards_goal(obs), atol=1e-6)  # Box [-1, 1]: scaled = raw

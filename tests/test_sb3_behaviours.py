@@ -56,7 +56,7 @@ def test_float64_action_space(algo):
     assert action.dtype == np.float64 and action.shape == (2,)  # SB3's test: the env's dtype back
     rb = model.replay_buffer
     np.testing.assert_allclose(rb.supervisor_actions[:64, 0], towards_one(rb.observations[:64, 0]) / 2.0, atol=1e-6)
-    assert model.k == pytest.approx(0.8**4)
+    assert model.k == pytest.approx(0.8**3)  # 8 episodes: decays after 2, 5, 8 (3 and 6: the default's checks)
 
 
 class SeveralKindsEnv(gym.Env):
