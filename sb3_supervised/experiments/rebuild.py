@@ -97,7 +97,7 @@ CHECKS_NOTE = (
     "its episodes: the same run); SupervisedDDPG's weak heuristic at dc36666; the rest (the good "
     "heuristic's seeds 1 and 2, "
     "lunar_net, Reacher, InvertedPendulum, HalfCheetah, SupervisedDDPG's good heuristic and "
-    "lunar_net) at 930a389, 5-7 runs "
+    "lunar_net) at 897555c and 930a389 (the same code for them), 5-7 runs "
     "at once. The weak heuristic's seed 0 in the binomial form: `adaptive_td3_weak/binomial_step/`."
 )
 
