@@ -29,76 +29,70 @@ class Report(NamedTuple):
 
 
 BEFORE_CALIBRATION = (
-    "Rows of the default measured before the critics' calibration of the supervisor's record (commit 76e3906) "
-    "ran at commit 4d9396d: {rows}. The other rows of the default ran at 76e3906 or 53b9a6d, whose default is today's."
+    "Rows of the default measured before the critics' calibration of the supervisor's record (commit 76e3906) ran at "
+    "commit 4d9396d: {rows}. The other rows of the default ran at 76e3906 or 53b9a6d, whose default is today's."
 )
 
 
 PANDA_NOTE = (
-    "Commits, seed 0: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's record 7c70af2 "
-    "(margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the choice with it "
-    "a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but residual RL's "
-    "and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, seeds 1 and 2 at "
-    "8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds), and 2 gradient steps per env step: cae5fd5 "
-    "(3 seeds), 4 gradient steps: fd9253e (seed 0), c1e802f (seeds 1 and 2), and the noise on the learner's share only: "
-    "450f110 (seeds 0 and 1), c1e802f (seed 2); the 2-step hold with 4 cloning steps of the actor alone per gradient "
-    "step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 seeds); the 2-step hold "
-    "with learning_starts=100 alone: 256899a (3 seeds); with both and the paced choice at k_decay 0.02: f32872c (seeds "
-    "0-2), 9b66c96 (seeds 3-5, the same code for it); with the learner alone every 10th episode: fbc3c6d (3 seeds); "
-    "with the observations standardised and the cloning steps on the episodes' own goals: da36c50 (3 seeds). "
-    "The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 after "
-    "training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before 606323e "
-    "drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded reset): they "
-    "do not repeat exactly; runs from it on do."
+    "Commits, seed 0: the default 69461c9, JSRL and residual RL b70d44d, the choice without the learner's record "
+    "7c70af2 (margin 1 and 2: a1d4a37), before the record existed: `check_learner=False` reproduces them; the choice "
+    "with it a11beb9; the hold rows 6ddfcea. Seeds 1 and 2 of every row: 6ddfcea (the same code for each row), but "
+    "residual RL's and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, "
+    "seeds 1 and 2 at 8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds), and 2 gradient steps per env "
+    "step: cae5fd5 (3 seeds), 4 gradient steps: fd9253e (seed 0), c1e802f (seeds 1 and 2), and the noise on the "
+    "learner's share only: 450f110 (seeds 0 and 1), c1e802f (seed 2); the 2-step hold with 4 cloning steps of the "
+    "actor alone per gradient step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 "
+    "seeds); the 2-step hold with learning_starts=100 alone: 256899a (3 seeds); with both and the paced choice at "
+    "k_decay 0.02: f32872c (seeds 0-2), 9b66c96 (seeds 3-5, the same code for it); with the learner alone every 10th "
+    "episode: fbc3c6d (3 seeds); with the observations standardised and the cloning steps on the episodes' own goals: "
+    "da36c50 (3 seeds). The push alone with the training's noise: 18caed7. The learner alone: 20 episodes at k = 0 "
+    "after training (residual RL: the push plus its correction); 50 in the runs at 803a627 and later. Runs before "
+    "606323e drew every episode's cube and goal after the first from the OS (panda-gym re-seeds on each unseeded "
+    "reset): they do not repeat exactly; runs from it on do."
 )
 
 PICK_NOTE = (
     "Every row ran at defe096 (the pick alone and the choice with margin 2 and the hold: 3 seeds; the default and the "
-    "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd, seed 0) and "
-    "λ = 100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it), with 2 gradient steps per env step "
-    "at cae5fd5, with 4: seed 0 at 915b300, seeds 1 and 2 at fd9253e (the same code for it). The pick alone with the "
+    "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd, seed 0) and λ = "
+    "100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it), with 2 gradient steps per env step at "
+    "cae5fd5, with 4: seed 0 at 915b300, seeds 1 and 2 at fd9253e (the same code for it). The pick alone with the "
     "training's noise: 18caed7. The 2-gradient-step hold with the noise on the learner's share only: 7ce81cb (seed 0), "
     "450f110 (seeds 1 and 2); with imitation in every state: 00543dc (seed 0); with 2 cloning steps of the actor alone "
     "per gradient step (imitation_steps=2): a4a91ff (3 seeds); the push's zoo entry (paced): fa0c34f (3 seeds), with "
-    "the learner alone every 10th episode: fbc3c6d. "
-    "The learner alone: 20 episodes at "
-    "k = 0 after training (50 at 8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the "
-    "first from the OS (panda-gym re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
+    "the learner alone every 10th episode: fbc3c6d. The learner alone: 20 episodes at k = 0 after training (50 at "
+    "8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the first from the OS (panda-gym "
+    "re-seeds on each unseeded reset): they do not repeat exactly; runs from it on do."
 )
 
 
 CHOICE_NOTE = (
-    "The choice rows ran at 7daffbe (seeds 0 and 1 of the good heuristic, seed 0 of the weak one; the other seeds "
-    "were stopped unfinished for the paced rows), the paced choice at 0d886cc (the weak heuristic's seeds 1 and 2 at "
+    "The choice rows ran at 7daffbe (seeds 0 and 1 of the good heuristic, seed 0 of the weak one; the other seeds were "
+    "stopped unfinished for the paced rows), the paced choice at 0d886cc (the weak heuristic's seeds 1 and 2 at "
     "469b2ce, the same code for it), the blend-paced choice at c62a1df (seed 0), the default with the relative trust "
-    "at 3306945 (the weak heuristic, seed 0), 00543dc (the good heuristic, seed 0), a4a91ff (the weak heuristic, "
-    "seed 1), 5ce2f63 (the weak heuristic's seed 2, the good one's seed 1) and 4123560 (the good heuristic, seed 2). "
-    "The default without the no-worse gate: 3d43e11 (the weak heuristic, seed 0). The default's rows are the default "
+    "at 3306945 (the weak heuristic, seed 0), 00543dc (the good heuristic, seed 0), a4a91ff (the weak heuristic, seed "
+    "1), 5ce2f63 (the weak heuristic's seed 2, the good one's seed 1) and 4123560 (the good heuristic, seed 2). The "
+    "default without the no-worse gate: 3d43e11 (the weak heuristic, seed 0). The default's rows are the default "
     "report's."
 )
 
 
 GATE_NOTE = (
-    "The no-worse gate tests against the supervisor's observed failure rate since 72563cf (before: its posterior, whose "
-    "prior held k at 1 through episode 26 on a supervisor failing every episode). {rows}"
+    "The no-worse gate tests against the supervisor's observed failure rate since 72563cf (before: its posterior, "
+    "whose prior held k at 1 through episode 26 on a supervisor failing every episode). {rows}"
 )
 
 
 CHECKS_NOTE = (
     "The default has 10 episodes of the supervisor alone (`supervisor_checks=10`) since the session of 2026-12-22; the "
-    "`_no_checks` rows are the default before, at the commits named above. The default's rows with "
-    "them ran as the option "
-    "`<row>_checks` (the same code as today's default, `k_step_back=0.5`): LunarLander's soft, "
-    "weak-heuristic and partly "
-    "wrong supervisors and the good heuristic's seed 0 at ef084bc and b9e2b7f, one machine; the soft "
-    "supervisor's seed 0 at "
-    "63c2eaf, whose binomial one-step form fired no step back there (Fisher's test, replayed on its "
-    "CSV, fires at none of "
-    "its episodes: the same run); SupervisedDDPG's weak heuristic at dc36666; the rest (the good "
-    "heuristic's seeds 1 and 2, "
-    "lunar_net, Reacher, InvertedPendulum, HalfCheetah, SupervisedDDPG's good heuristic and "
-    "lunar_net) at 897555c and 930a389 (the same code for them), 5-7 runs "
-    "at once. The weak heuristic's seed 0 in the binomial form: `adaptive_td3_weak/binomial_step/`."
+    "`_no_checks` rows are the default before, at the commits named above. The default's rows with them ran as the "
+    "option `<row>_checks` (the same code as today's default, `k_step_back=0.5`): LunarLander's soft, weak-heuristic "
+    "and partly wrong supervisors and the good heuristic's seed 0 at ef084bc and b9e2b7f, one machine; the soft "
+    "supervisor's seed 0 at 63c2eaf, whose binomial one-step form fired no step back there (Fisher's test, replayed on "
+    "its CSV, fires at none of its episodes: the same run); SupervisedDDPG's weak heuristic at dc36666; the rest (the "
+    "good heuristic's seeds 1 and 2, lunar_net, Reacher, InvertedPendulum, HalfCheetah, SupervisedDDPG's good "
+    "heuristic and lunar_net) at 897555c and 930a389 (the same code for them), 5-7 runs at once. The weak heuristic's "
+    "seed 0 in the binomial form: `adaptive_td3_weak/binomial_step/`."
 )
 
 
@@ -127,20 +121,15 @@ REPORTS = [
             "adaptive_weak_no_checks",
         ],
         compact=True,
-        note="Without the checks: SupervisedDDPG's rows ran at dc36666 (the weak heuristic's seeds 0 "
-        "and 1, the good one's "
-        "seeds 0 and 1) and deb3212 (the weak heuristic's seed 2), the same code for one env, 4-5 runs at once on one "
-        "machine; its weak seed 0 before the critics' calibration of the supervisor's record (76e3906), at 4d9396d: "
-        "`adaptive_weak_no_checks/before_calibration/`. The TD3 rows ran at 76e3906 or 53b9a6d. "
-        "Residual RL with Silver et "
-        "al.'s start (ResidualTD3's options): 06fc6e7, two runs beside it. "
+        note="Without the checks: SupervisedDDPG's rows ran at dc36666 (the weak heuristic's seeds 0 and 1, the good "
+        "one's seeds 0 and 1) and deb3212 (the weak heuristic's seed 2), the same code for one env, 4-5 runs at once "
+        "on one machine; its weak seed 0 before the critics' calibration of the supervisor's record (76e3906), at "
+        "4d9396d: `adaptive_weak_no_checks/before_calibration/`. The TD3 rows ran at 76e3906 or 53b9a6d. Residual RL "
+        "with Silver et al.'s start (ResidualTD3's options): 06fc6e7, two runs beside it. "
         + GATE_NOTE.format(
-            rows="The weak heuristic's row without the checks ran at 72563cf, 3 seeds on one "
-            "machine; its earlier runs, at "
-            "the posterior: `adaptive_td3_weak_no_checks/gate_posterior/`. The good heuristic's runs "
-            "are the same under "
-            "either rate "
-            "(`python scripts/gate_replay.py`: the verdicts never differ)."
+            rows="The weak heuristic's row without the checks ran at 72563cf, 3 seeds on one machine; its earlier "
+            "runs, at the posterior: `adaptive_td3_weak_no_checks/gate_posterior/`. The good heuristic's runs are the "
+            "same under either rate (`python scripts/gate_replay.py`: the verdicts never differ)."
         )
         + " "
         + CHECKS_NOTE,
@@ -159,13 +148,12 @@ REPORTS = [
             "adaptive_td3_weak_no_gate",
         ],
         compact=True,
-        note="The default's row without the checks ran at commit 53b9a6d; the default without the "
-        "no-worse gate at 3d43e11 "
-        "(seed 0). "
+        note="The default's row without the checks ran at commit 53b9a6d; the default without the no-worse gate at "
+        "3d43e11 (seed 0). "
         + GATE_NOTE.format(
             rows="Seed 0 of the default without the checks is the same run under either rate (`python "
-            "scripts/gate_replay.py`); seeds 1 and 2 ran at the posterior and would differ from "
-            "episodes 37 and 24: not rerun."
+            "scripts/gate_replay.py`); seeds 1 and 2 ran at the posterior and would differ from episodes 37 and 24: "
+            "not rerun."
         )
         + " "
         + CHECKS_NOTE,
@@ -195,9 +183,8 @@ REPORTS = [
         + GATE_NOTE.format(
             rows="The default's rows without the checks ran at 72563cf on one machine (the weak one, "
             "`builtin:lunar_lander_soft`, first measured there); the partly wrong supervisor's earlier runs, at the "
-            "posterior: `adaptive_td3_no_checks/gate_posterior/` (and "
-            "`adaptive_td3_no_checks/rerun_2026-12-21/`), the weak "
-            "one's seeds 0 and 1 at the posterior on the same machine (49b3a17): "
+            "posterior: `adaptive_td3_no_checks/gate_posterior/` (and `adaptive_td3_no_checks/rerun_2026-12-21/`), the "
+            "weak one's seeds 0 and 1 at the posterior on the same machine (49b3a17): "
             "`adaptive_td3_weak_no_checks/gate_posterior/`. JSRL and residual RL with the weak one ran at 993747c, one "
             "machine."
         )
@@ -261,11 +248,10 @@ REPORTS = [
             "residual_weak",
         ],
         note="Without the checks: the default with the weak PD ran at 83f7395 (seed 0), a9b7758 (seed 1) and 0c141dc "
-        "(seed 2), with the LQR at 0c141dc (seeds 0 and 1) and cf0cb93 (seed 2), without the "
-        "no-worse gate at 6b92946 (seeds 0 and 1), the "
-        "supervisors alone at 8ad70dd (the same code for them). JSRL and residual RL ran at cf0cb93 with the weak PD, at "
-        "da36c50 with the LQR (the same code for them), 2-3 runs at once on one machine; residual RL with Silver et al.'s "
-        "start (ResidualTD3's options) at 06fc6e7. TD3 from scratch at 993747c. "
+        "(seed 2), with the LQR at 0c141dc (seeds 0 and 1) and cf0cb93 (seed 2), without the no-worse gate at 6b92946 "
+        "(seeds 0 and 1), the supervisors alone at 8ad70dd (the same code for them). JSRL and residual RL ran at "
+        "cf0cb93 with the weak PD, at da36c50 with the LQR (the same code for them), 2-3 runs at once on one machine; "
+        "residual RL with Silver et al.'s start (ResidualTD3's options) at 06fc6e7. TD3 from scratch at 993747c. "
         + GATE_NOTE.format(
             rows="Every row of the default here ran at the posterior but the LQR's seed 2 (at the observed rate). The "
             "LQR's are the same runs under either rate; the weak PD's would differ from episode 5 on every seed "
@@ -280,10 +266,10 @@ REPORTS = [
         "default",
         ["supervisor", "ddpg", "td3", "adaptive_td3", "jsrl", "residual", "adaptive_td3_no_checks"],
         note="The default without the checks, the weak TD3 alone and DDPG from scratch ran at 2bc215d on one 2-core "
-        "machine, 5 runs at once: the default's 3 seeds, the others seed 0 each. JSRL and residual "
-        "RL ran at 993747c in a later session, 3 runs at "
-        "once; TD3 from scratch (seed 0) at 993747c, 1-3 runs beside it. DDPG from scratch seeds 1-2, TD3 from scratch "
-        "seed 1 and the weak TD3 alone seeds 1-2 at dc36666 (no code they run changed since "
+        "machine, 5 runs at once: the default's 3 seeds, the others seed 0 each. JSRL and residual RL ran at 993747c "
+        "in a later session, 3 runs at once; TD3 from scratch (seed 0) at 993747c, 1-3 runs beside it. DDPG from "
+        "scratch seeds 1-2, TD3 from scratch seed 1 and the weak TD3 alone seeds 1-2 at dc36666 (no code they run "
+        "changed since "
         "2bc215d), 2-5 runs at once. " + CHECKS_NOTE,
     ),
     # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
@@ -416,11 +402,11 @@ REPORTS = [
         ],
         compact=True,
         note=(
-            "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it), the blend-paced choice at "
-            "c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0), 00543dc (seed 1) and "
-            "5ce2f63 (seed 2), the default without the no-worse gate at 3d43e11 (seed 0); the other rows are the default "
-            "report's. The soft supervisor's rows (weak): the default at 72563cf, with the relative trust at fbc3c6d "
-            "(3 seeds, one machine, the same default as 72563cf's)."
+            "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it), the blend-paced choice "
+            "at c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0), 00543dc (seed 1) and "
+            "5ce2f63 (seed 2), the default without the no-worse gate at 3d43e11 (seed 0); the other rows are the "
+            "default report's. The soft supervisor's rows (weak): the default at 72563cf, with the relative trust at "
+            "fbc3c6d (3 seeds, one machine, the same default as 72563cf's)."
         ),
     ),
     Report(
