@@ -90,8 +90,8 @@ CHECKS_NOTE = (
     "and partly wrong supervisors and the good heuristic's seed 0 at ef084bc and b9e2b7f, one machine; the soft "
     "supervisor's seed 0 at 63c2eaf, whose binomial one-step form fired no step back there (Fisher's test, replayed on "
     "its CSV, fires at none of its episodes: the same run); SupervisedDDPG's weak heuristic at dc36666; the rest (the "
-    "good heuristic's seeds 1 and 2, lunar_net, Reacher, InvertedPendulum, SupervisedDDPG's good heuristic) "
-    "at 897555c and 930a389 (the same code for them), 5-7 runs at once. The weak heuristic's "
+    "good heuristic's seeds 1 and 2, lunar_net, Reacher, InvertedPendulum, HalfCheetah's seed 0, SupervisedDDPG's good "
+    "heuristic) at 897555c and 930a389 (the same code for them), 5-7 runs at once. The weak heuristic's "
     "seed 0 in the binomial form: `adaptive_td3_weak/binomial_step/`."
 )
 
