@@ -410,6 +410,13 @@ def _variant(method: Method, suffix: str, what: str, **kwargs: Any) -> Method:
     )
 
 
+def _without_checks(method: Method) -> Method:
+    """A default row as it ran before the checks were the default's: ``<its name>_no_checks``, ``supervisor_checks=0``."""
+    return _variant(
+        method, "no_checks", "without the 10 episodes of the supervisor alone (the default before them)", supervisor_checks=0
+    )
+
+
 def _panda_methods(schedule: dict[str, Any], controller: str = "builtin:panda_push", what: str = "push") -> dict[str, Method]:
     """
     A panda-gym task with HER: the scripted controller ``controller`` (``what`` names it: push, pick), the default
@@ -679,12 +686,7 @@ for _name, _base in (
     ("reacher", "adaptive_td3"),
     ("cheetah", "adaptive_td3"),
 ):
-    EXPERIMENTS[_name].methods[f"{_base}_no_checks"] = _variant(
-        EXPERIMENTS[_name].methods[_base],
-        "no_checks",
-        "without the 10 episodes of the supervisor alone (the default before them)",
-        supervisor_checks=0,
-    )
+    EXPERIMENTS[_name].methods[f"{_base}_no_checks"] = _without_checks(EXPERIMENTS[_name].methods[_base])
 # how far the gate raises k when the window fails more than the checks: halfway (the default), all the way, not at all
 for _name, _base in (
     ("lunar_check", "adaptive_td3_weak"),
@@ -750,12 +752,7 @@ EXPERIMENTS["panda_pick"] = _arm(
     "panda_pick", "PandaPickAndPlace-v3", make_panda_pick_and_place, "builtin:panda_pick_and_place", "pick"
 )
 for _name in ("panda", "panda_pick"):  # the arm's default rows ran before the checks were the default's
-    EXPERIMENTS[_name].methods["adaptive_td3_no_checks"] = _variant(
-        EXPERIMENTS[_name].methods["adaptive_td3"],
-        "no_checks",
-        "without the 10 episodes of the supervisor alone (the default before them)",
-        supervisor_checks=0,
-    )
+    EXPERIMENTS[_name].methods["adaptive_td3_no_checks"] = _without_checks(EXPERIMENTS[_name].methods["adaptive_td3"])
 
 
 # InvertedPendulum's weak PD falls in every episode it leads, so the falls count the episodes before the learner holds the
