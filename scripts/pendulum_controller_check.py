@@ -1,0 +1,126 @@
+"""The README's quick start with a controller of our own, good and weak: does the default beat the controller alone?
+
+The controller is ``examples/pendulum_controller.py``'s ``swing_up_pd`` on Pendulum-v1; its PD gains make it good
+(``kp=10, kd=2``: about -145 per episode, no failure) or weak (``kp=8, kd=1``: the pole often swings through the top,
+a failure in about 4 episodes of 10). A failure is the example's: a return below -400. Each run is the quick start as
+a user writes it (``SupervisedTD3("MlpPolicy", "Pendulum-v1", supervisor=..., failure=fell)``, 64x64 nets, nothing
+else), 100 episodes; then the learner alone (k = 0), 20 deterministic episodes.
+
+    python scripts/pendulum_controller_check.py --kp 8 --kd 1 --seeds 0 1 2     # the default's runs
+    python scripts/pendulum_controller_check.py --kp 8 --kd 1 --seeds 0 1 2 --alone  # the controller alone
+    python scripts/pendulum_controller_check.py --report                          # the table from the CSVs
+
+Writes ``docs/results/pendulum_v1/kp<kp>_kd<kd>/seed<seed>.csv`` (one row per episode, ``SupervisionMonitor``'s
+columns) and ``.json``; ``--alone`` writes ``alone_seed<seed>.csv`` there (episode ``i`` from ``reset(seed=1000 seed +
+i)``).
+"""
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.evaluation import evaluate_policy
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+from pendulum_controller import fell, swing_up_pd
+
+from sb3_supervised import SupervisedTD3, SupervisionMonitor
+
+EPISODES = 100
+OUT = Path("docs/results/pendulum_v1")
+
+
+def _folder(kp: float, kd: float) -> Path:
+    return OUT / f"kp{kp:g}_kd{kd:g}"
+
+
+def train(kp: float, kd: float, seed: int) -> dict:
+    """One run of the quick start; returns its summary (also written as ``seed<seed>.json``)."""
+    th.set_num_threads(1)
+    model = SupervisedTD3(
+        "MlpPolicy",
+        "Pendulum-v1",
+        supervisor=lambda obs: swing_up_pd(obs, kp=kp, kd=kd),
+        failure=fell,
+        policy_kwargs=dict(net_arch=[64, 64]),
+        seed=seed,
+    )
+    monitor = SupervisionMonitor(str(_folder(kp, kd) / f"seed{seed}"))
+    model.learn(200 * EPISODES, callback=monitor)
+    rows = monitor.rows
+    learner, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=20, deterministic=True, return_episode_rewards=True)
+    summary = {
+        "kp": kp,
+        "kd": kd,
+        "seed": seed,
+        "failures": int(sum(row["failure"] for row in rows)),
+        "episodes": len(rows),
+        "learner_mean": float(np.mean(learner)),
+        "learner_fails": int(sum(value < -400 for value in learner)),  # type: ignore[union-attr]
+        "last10": float(np.mean([row["return"] for row in rows[-10:]])),
+    }
+    (_folder(kp, kd) / f"seed{seed}.json").write_text(json.dumps(summary))
+    return summary
+
+
+def alone(kp: float, kd: float, seed: int) -> tuple[float, int]:
+    """The controller alone over ``EPISODES`` episodes: mean return and failures (written as ``alone_seed<seed>.csv``)."""
+    env = gym.make("Pendulum-v1")
+    returns = []
+    for episode in range(EPISODES):
+        obs, _ = env.reset(seed=1000 * seed + episode)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(swing_up_pd(obs[None], kp=kp, kd=kd)[0])
+            total, done = total + float(reward), terminated or truncated
+        returns.append(total)
+    folder = _folder(kp, kd)
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / f"alone_seed{seed}.csv", "w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(["episode", "return", "failure"])
+        writer.writerows([i + 1, f"{value:.4f}", int(value < -400)] for i, value in enumerate(returns))
+    return float(np.mean(returns)), sum(value < -400 for value in returns)
+
+
+def report() -> str:
+    """The markdown table of every controller's runs under ``OUT``."""
+    lines = [
+        "| controller | failures alone (100 ep.) | the default: failures (100 ep.) | learner alone (20 ep.) | last 10 |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for folder in sorted(OUT.glob("kp*")):
+        runs = [json.loads(path.read_text()) for path in sorted(folder.glob("seed*.json"))]
+        alone_csvs = sorted(folder.glob("alone_seed*.csv"))
+        lone = [sum(int(row["failure"]) for row in csv.DictReader(open(path))) for path in alone_csvs]
+
+        def each(key: str, runs: list[dict] = runs) -> str:
+            return ", ".join(f"{run[key]:.0f}" for run in runs)
+
+        lines.append(
+            f"| {folder.name} | {', '.join(map(str, lone))} | {each('failures')} | {each('learner_mean')} | {each('last10')} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--kp", type=float, default=8.0)
+    parser.add_argument("--kd", type=float, default=1.0)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--alone", action="store_true", help="the controller alone instead of training")
+    parser.add_argument("--report", action="store_true", help="only print the table from the committed CSVs")
+    args = parser.parse_args(argv)
+    if not args.report:
+        for seed in args.seeds:
+            print(alone(args.kp, args.kd, seed) if args.alone else train(args.kp, args.kd, seed))
+    print(report())
+
+
+if __name__ == "__main__":
+    main()
