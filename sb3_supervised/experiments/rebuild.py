@@ -90,9 +90,11 @@ CHECKS_NOTE = (
     "and partly wrong supervisors and the good heuristic's seed 0 at ef084bc and b9e2b7f, one machine; the soft "
     "supervisor's seed 0 at 63c2eaf, whose binomial one-step form fired no step back there (Fisher's test, replayed on "
     "its CSV, fires at none of its episodes: the same run); SupervisedDDPG's weak heuristic at dc36666; the rest (the "
-    "good heuristic's seeds 1 and 2, lunar_net, Reacher, InvertedPendulum, HalfCheetah's seed 0, SupervisedDDPG's good "
-    "heuristic) at 897555c and 930a389 (the same code for them), 5-7 runs at once. The weak heuristic's "
-    "seed 0 in the binomial form: `adaptive_td3_weak/binomial_step/`."
+    "good heuristic's seeds 1 and 2, lunar_net, Reacher, InvertedPendulum's first 100 episodes, HalfCheetah's seed 0, "
+    "SupervisedDDPG's good heuristic seeds 0 and 1) at 897555c and 930a389 (the same code for them), 5-7 runs at "
+    "once; HalfCheetah's seeds 1 and 2, InvertedPendulum's weak PD over 250 episodes and SupervisedDDPG's good "
+    "heuristic seed 2 at 25a6b78 (the same code for them), 6-7 runs at once. The weak heuristic's seed 0 in the "
+    "binomial form: `adaptive_td3_weak/binomial_step/`."
 )
 
 
@@ -257,7 +259,7 @@ REPORTS = [
             "LQR's are the same runs under either rate; the weak PD's would differ from episode 5 on every seed "
             "(`python scripts/gate_replay.py`): not rerun."
         )
-        + " The default with the checks, the weak PD's first 100 episodes (`--episodes 100`): "
+        + " The default with the checks, the weak PD's first 100 episodes alone (`--episodes 100`, an earlier run): "
         "`adaptive_td3_weak/first_100ep/`; the LQR's: not run. " + CHECKS_NOTE,
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
