@@ -259,8 +259,9 @@ REPORTS = [
             "LQR's are the same runs under either rate; the weak PD's would differ from episode 5 on every seed "
             "(`python scripts/gate_replay.py`): not rerun."
         )
-        + " The default with the checks, the weak PD's first 100 episodes alone (`--episodes 100`, an earlier run): "
-        "`adaptive_td3_weak/first_100ep/`; the LQR's: not run. " + CHECKS_NOTE,
+        + " The default with the checks, an earlier run of the weak PD's first 100 episodes (`--episodes 100`): "
+        "`adaptive_td3_weak/first_100ep/`, episode for episode the 250-episode runs' first 100; the LQR's: not run. "
+        + CHECKS_NOTE,
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
     Report(
