@@ -10,9 +10,9 @@ else), 100 episodes; then the learner alone (k = 0), 20 deterministic episodes.
     python scripts/pendulum_controller_check.py --kp 8 --kd 1 --seeds 0 1 2 --alone  # the controller alone
     python scripts/pendulum_controller_check.py --report                          # the table from the CSVs
 
-Writes ``docs/results/pendulum_v1/kp<kp>_kd<kd>/seed<seed>.csv`` (one row per episode, ``SupervisionMonitor``'s
-columns) and ``.json``; ``--alone`` writes ``alone_seed<seed>.csv`` there (episode ``i`` from ``reset(seed=1000 seed +
-i)``).
+Writes ``docs/results/pendulum_v1/kp<kp>_kd<kd>/seed<seed>/supervision.csv`` (one row per episode, written by
+``SupervisionMonitor``) and ``seed<seed>.json``; ``--alone`` writes ``alone_seed<seed>.csv`` there (episode ``i``
+from ``reset(seed=1000 seed + i)``).
 """
 
 import argparse
