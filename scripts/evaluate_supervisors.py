@@ -47,9 +47,18 @@ def resolve(name: str) -> Callable[[np.ndarray], np.ndarray]:
 
 
 def run_episodes(
-    controller: Callable[[np.ndarray], np.ndarray], env_id: str, n_episodes: int, failure: str, first_seed: int = 0
+    controller: Callable[[np.ndarray], np.ndarray],
+    env_id: str,
+    n_episodes: int,
+    failure: str | Callable[[float], bool],
+    first_seed: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Returns and failure flags of ``n_episodes`` episodes, episode ``i`` reset with ``seed=first_seed + i``."""
+    """
+    Returns and failure flags of ``n_episodes`` episodes, episode ``i`` reset with ``seed=first_seed + i``.
+
+    :param failure: a kind of :data:`SUPERVISOR_ENVS`, or a rule on the episode's return (a user's own, such as
+        ``examples/pendulum_controller.py``'s return below -400)
+    """
     env = make(env_id)
     returns, failures = [], []
     for i in range(first_seed, first_seed + n_episodes):
@@ -60,7 +69,9 @@ def run_episodes(
             obs, reward, terminated, truncated, info = env.step(action)
             total += float(reward)
         returns.append(total)
-        if failure == "negative_return":
+        if callable(failure):
+            failures.append(failure(total))
+        elif failure == "negative_return":
             failures.append(total < 0)
         else:
             failures.append(not info.get("is_success", False) if failure == "not_success" else terminated)

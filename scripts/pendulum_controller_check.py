@@ -21,12 +21,13 @@ import json
 import sys
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.evaluation import evaluate_policy
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))  # the example's controller
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # evaluate_supervisors.py, also when imported by a test
+from evaluate_supervisors import run_episodes
 from pendulum_controller import fell, swing_up_pd
 
 from sb3_supervised import SupervisedTD3, SupervisionMonitor
@@ -70,22 +71,18 @@ def train(kp: float, kd: float, seed: int) -> dict:
 
 def alone(kp: float, kd: float, seed: int) -> tuple[float, int]:
     """The controller alone over ``EPISODES`` episodes: mean return and failures (written as ``alone_seed<seed>.csv``)."""
-    env = gym.make("Pendulum-v1")
-    returns = []
-    for episode in range(EPISODES):
-        obs, _ = env.reset(seed=1000 * seed + episode)
-        total, done = 0.0, False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(swing_up_pd(obs[None], kp=kp, kd=kd)[0])
-            total, done = total + float(reward), terminated or truncated
-        returns.append(total)
+    returns, failures = run_episodes(
+        lambda obs: swing_up_pd(obs, kp=kp, kd=kd), "Pendulum-v1", EPISODES, lambda value: value < -400, 1000 * seed
+    )
     folder = _folder(kp, kd)
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / f"alone_seed{seed}.csv", "w", newline="") as file:
         writer = csv.writer(file)
         writer.writerow(["episode", "return", "failure"])
-        writer.writerows([i + 1, f"{value:.4f}", int(value < -400)] for i, value in enumerate(returns))
-    return float(np.mean(returns)), sum(value < -400 for value in returns)
+        writer.writerows(
+            [i + 1, f"{value:.4f}", int(failed)] for i, (value, failed) in enumerate(zip(returns, failures, strict=True))
+        )
+    return float(np.mean(returns)), int(failures.sum())
 
 
 def report() -> str:

@@ -660,3 +660,17 @@ def test_clone_check_standardises_and_keeps_the_real_goals_when_asked(monkeypatc
     assert no_relabelling == 0.0 and relabelling == pytest.approx(0.8)  # n_sampled_goal 0 against the experiment's 4
     with pytest.raises(ValueError, match="--real-goals needs an experiment with HER"):
         clone_check.clone_success("lunar", (16,), demos=1, steps=1, episodes=1, seed=0, real_goals=True)
+
+
+def test_pendulum_controller_check_reproduces_the_committed_controller_alone(tmp_path, monkeypatch):
+    """The controller alone: episode ``i`` of seed ``s`` from ``reset(seed=1000 s + i)``, failure = return below -400."""
+    check = _script("pendulum_controller_check")
+    committed = (Path(__file__).parents[1] / check.OUT / "kp8_kd1" / "alone_seed1.csv").read_text().splitlines()
+    monkeypatch.setattr(check, "OUT", tmp_path)
+    monkeypatch.setattr(check, "EPISODES", 6)
+    mean, failures = check.alone(8.0, 1.0, seed=1)
+    written = (tmp_path / "kp8_kd1" / "alone_seed1.csv").read_text().splitlines()
+    assert written == committed[:7]  # the header and the first 6 episodes, digit for digit
+    returns = [float(line.split(",")[1]) for line in written[1:]]
+    assert failures == sum(value < -400 for value in returns) and 0 < failures < 6  # the weak gains: some swing through
+    assert mean == pytest.approx(np.mean(returns), abs=1e-3)
