@@ -674,3 +674,12 @@ def test_pendulum_controller_check_reproduces_the_committed_controller_alone(tmp
     returns = [float(line.split(",")[1]) for line in written[1:]]
     assert failures == sum(value < -400 for value in returns) and 0 < failures < 6  # the weak gains: some swing through
     assert mean == pytest.approx(np.mean(returns), abs=1e-3)
+
+
+def test_results_md_shows_the_pendulum_controller_table_the_committed_csvs_give():
+    """results.md's table of ``scripts/pendulum_controller_check.py`` is pasted by hand: it must be ``--report``'s."""
+    check = _script("pendulum_controller_check")
+    root = Path(__file__).parents[1]
+    check.OUT = root / check.OUT  # the committed folder, whatever the working directory (a fresh module per _script)
+    results = (root / "docs" / "results.md").read_text()
+    assert check.report() in results
