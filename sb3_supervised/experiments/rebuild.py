@@ -93,8 +93,9 @@ CHECKS_NOTE = (
     "good heuristic's seeds 1 and 2, lunar_net, Reacher, InvertedPendulum's first 100 episodes, HalfCheetah's seed 0, "
     "SupervisedDDPG's good heuristic seeds 0 and 1) at 897555c and 930a389 (the same code for them), 5-7 runs at "
     "once; HalfCheetah's seeds 1 and 2, InvertedPendulum's weak PD over 250 episodes and SupervisedDDPG's good "
-    "heuristic seed 2 at 25a6b78 (the same code for them), 6-7 runs at once. The weak heuristic's seed 0 in the "
-    "binomial form: `adaptive_td3_weak/binomial_step/`."
+    "heuristic seed 2 at 25a6b78 (the same code for them), 6-7 runs at once; InvertedPendulum's LQR at 605121a "
+    "(25a6b78's package code), 3 runs at once. The weak heuristic's seed 0 in the binomial form: "
+    "`adaptive_td3_weak/binomial_step/`."
 )
 
 
@@ -260,7 +261,7 @@ REPORTS = [
             "(`python scripts/gate_replay.py`): not rerun."
         )
         + " The default with the checks, an earlier run of the weak PD's first 100 episodes (`--episodes 100`): "
-        "`adaptive_td3_weak/first_100ep/`, episode for episode the 250-episode runs' first 100; the LQR's: not run. "
+        "`adaptive_td3_weak/first_100ep/`, episode for episode the 250-episode runs' first 100. "
         + CHECKS_NOTE,
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
