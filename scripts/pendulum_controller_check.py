@@ -8,12 +8,12 @@ else), 100 episodes; then the learner alone (k = 0), 20 deterministic episodes.
 
     python scripts/pendulum_controller_check.py --kp 8 --kd 1 --seeds 0 1 2     # the default's runs
     python scripts/pendulum_controller_check.py --kp 8 --kd 1 --seeds 0 1 2 --alone  # the controller alone
-    python scripts/pendulum_controller_check.py --kp 10 --kd 2 --trust relative  # an adaptive_trust option instead
+    python scripts/pendulum_controller_check.py --kp 10 --kd 2 --option adaptive_trust=relative  # one keyword set
     python scripts/pendulum_controller_check.py --report                          # the table from the CSVs
 
 Writes ``docs/results/pendulum_v1/kp<kp>_kd<kd>/seed<seed>/supervision.csv`` (one row per episode, written by
 ``SupervisionMonitor``) and ``seed<seed>.json``; ``--alone`` writes ``alone_seed<seed>.csv`` there (episode ``i``
-from ``reset(seed=1000 seed + i)``); ``--trust <option>`` writes into ``trust_<option>/`` there.
+from ``reset(seed=1000 seed + i)``); ``--option key=value`` writes into ``key-value/`` there.
 """
 
 import argparse
@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import torch as th
+import yaml
 from stable_baselines3.common.evaluation import evaluate_policy
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))  # the example's controller
@@ -37,20 +38,22 @@ EPISODES = 100
 OUT = Path("docs/results/pendulum_v1")
 
 
-def _folder(kp: float, kd: float, trust: str | None = None) -> Path:
-    """The gains' folder; an ``adaptive_trust`` option's runs in ``trust_<option>/`` under it."""
+def _folder(kp: float, kd: float, option: str | None = None) -> Path:
+    """The gains' folder; the runs with a keyword set (``option``, ``key=value``) in ``key-value/`` under it."""
     folder = OUT / f"kp{kp:g}_kd{kd:g}"
-    return folder if trust is None else folder / f"trust_{trust}"
+    return folder if option is None else folder / option.replace("=", "-", 1)
 
 
-def train(kp: float, kd: float, seed: int, trust: str | None = None) -> dict:
+def train(kp: float, kd: float, seed: int, option: str | None = None) -> dict:
     """
     One run of the quick start; returns its summary (also written as ``seed<seed>.json``).
 
-    :param trust: ``adaptive_trust`` if not the default's (an option, e.g. ``"relative"``); no other keyword changes
+    :param option: one supervision keyword set, ``key=value`` (the value read as YAML: ``supervisor_checks=20``,
+        ``adaptive_trust=relative``); no other keyword changes
     """
     th.set_num_threads(1)
-    options = {} if trust is None else {"adaptive_trust": trust}
+    key, _, value = (option or "").partition("=")
+    options = {key: yaml.safe_load(value)} if option else {}
     model = SupervisedTD3(
         "MlpPolicy",
         "Pendulum-v1",
@@ -60,7 +63,7 @@ def train(kp: float, kd: float, seed: int, trust: str | None = None) -> dict:
         seed=seed,
         **options,
     )
-    monitor = SupervisionMonitor(str(_folder(kp, kd, trust) / f"seed{seed}"))
+    monitor = SupervisionMonitor(str(_folder(kp, kd, option) / f"seed{seed}"))
     model.learn(200 * EPISODES, callback=monitor)
     rows = monitor.rows
     learner, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=20, deterministic=True, return_episode_rewards=True)
@@ -74,7 +77,7 @@ def train(kp: float, kd: float, seed: int, trust: str | None = None) -> dict:
         "learner_fails": int(sum(value < -400 for value in learner)),  # type: ignore[union-attr]
         "last10": float(np.mean([row["return"] for row in rows[-10:]])),
     }
-    (_folder(kp, kd, trust) / f"seed{seed}.json").write_text(json.dumps(summary))
+    (_folder(kp, kd, option) / f"seed{seed}.json").write_text(json.dumps(summary))
     return summary
 
 
@@ -103,13 +106,13 @@ def report() -> str:
     for folder in sorted(OUT.glob("kp*")):
         alone_csvs = sorted(folder.glob("alone_seed*.csv"))
         lone = ", ".join(str(sum(int(row["failure"]) for row in csv.DictReader(open(path)))) for path in alone_csvs)
-        for runs_folder in [folder, *sorted(folder.glob("trust_*"))]:
+        for runs_folder in [folder, *sorted(path for path in folder.iterdir() if path.is_dir() and "-" in path.name)]:
             runs = [json.loads(path.read_text()) for path in sorted(runs_folder.glob("seed*.json"))]
 
             def each(key: str, runs: list[dict] = runs) -> str:
                 return ", ".join(f"{run[key]:.0f}" for run in runs)
 
-            name = folder.name if runs_folder == folder else f"{folder.name}, adaptive_trust={runs_folder.name[6:]!r}"
+            name = folder.name if runs_folder == folder else f"{folder.name}, {runs_folder.name.replace('-', '=', 1)}"
             lines.append(f"| {name} | {lone} | {each('failures')} | {each('learner_mean')} | {each('last10')} |")
     return "\n".join(lines)
 
@@ -119,13 +122,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kp", type=float, default=8.0)
     parser.add_argument("--kd", type=float, default=1.0)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--trust", help="an adaptive_trust option instead of the default's (e.g. relative)")
+    parser.add_argument("--option", help="one supervision keyword set, key=value (e.g. adaptive_trust=relative)")
     parser.add_argument("--alone", action="store_true", help="the controller alone instead of training")
     parser.add_argument("--report", action="store_true", help="only print the table from the committed CSVs")
     args = parser.parse_args(argv)
     if not args.report:
         for seed in args.seeds:
-            print(alone(args.kp, args.kd, seed) if args.alone else train(args.kp, args.kd, seed, args.trust))
+            print(alone(args.kp, args.kd, seed) if args.alone else train(args.kp, args.kd, seed, args.option))
     print(report())
 
 
