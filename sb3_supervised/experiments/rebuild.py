@@ -261,8 +261,7 @@ REPORTS = [
             "(`python scripts/gate_replay.py`): not rerun."
         )
         + " The default with the checks, an earlier run of the weak PD's first 100 episodes (`--episodes 100`): "
-        "`adaptive_td3_weak/first_100ep/`, episode for episode the 250-episode runs' first 100. "
-        + CHECKS_NOTE,
+        "`adaptive_td3_weak/first_100ep/`, episode for episode the 250-episode runs' first 100. " + CHECKS_NOTE,
     ),
     Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
     Report(
