@@ -126,6 +126,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--alone", action="store_true", help="the controller alone instead of training")
     parser.add_argument("--report", action="store_true", help="only print the table from the committed CSVs")
     args = parser.parse_args(argv)
+    if args.option is not None and "=" not in args.option:
+        parser.error(f"--option takes key=value, e.g. supervisor_checks=20 (got {args.option!r})")
     if not args.report:
         for seed in args.seeds:
             print(alone(args.kp, args.kd, seed) if args.alone else train(args.kp, args.kd, seed, args.option))
