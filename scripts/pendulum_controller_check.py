@@ -9,6 +9,7 @@ else), 100 episodes; then the learner alone (k = 0), 20 deterministic episodes.
     python scripts/pendulum_controller_check.py --kp 8 --kd 1 --seeds 0 1 2     # the default's runs
     python scripts/pendulum_controller_check.py --kp 8 --kd 1 --seeds 0 1 2 --alone  # the controller alone
     python scripts/pendulum_controller_check.py --kp 10 --kd 2 --option adaptive_trust=relative  # one keyword set
+    python scripts/pendulum_controller_check.py --kp 10 --kd 2 --blend 1 0.78 0.6 0.4  # k mu_s + (1 - k) 0, no learning
     python scripts/pendulum_controller_check.py --report                          # the table from the CSVs
 
 Writes ``docs/results/pendulum_v1/kp<kp>_kd<kd>/seed<seed>/supervision.csv`` (one row per episode, written by
@@ -97,6 +98,17 @@ def alone(kp: float, kd: float, seed: int) -> tuple[float, int]:
     return float(np.mean(returns)), int(failures.sum())
 
 
+def blended(kp: float, kd: float, k: float) -> tuple[float, int]:
+    """
+    The controller blended with a learner that outputs 0, ``k mu_s(s)``, over ``EPISODES`` episodes (seeds 0 ..): what
+    a hand-over at ``k`` does to the controller before the learner has learned anything. Mean return and failures.
+    """
+    returns, failures = run_episodes(
+        lambda obs: k * swing_up_pd(obs, kp=kp, kd=kd), "Pendulum-v1", EPISODES, lambda value: value < -400
+    )
+    return float(np.mean(returns)), int(failures.sum())
+
+
 def report() -> str:
     """The markdown table of every controller's runs under ``OUT``, an option's runs below the default's."""
     lines = [
@@ -124,10 +136,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--option", help="one supervision keyword set, key=value (e.g. adaptive_trust=relative)")
     parser.add_argument("--alone", action="store_true", help="the controller alone instead of training")
+    parser.add_argument("--blend", type=float, nargs="+", help="the controller blended with a zero learner at these k")
     parser.add_argument("--report", action="store_true", help="only print the table from the committed CSVs")
     args = parser.parse_args(argv)
     if args.option is not None and "=" not in args.option:
         parser.error(f"--option takes key=value, e.g. supervisor_checks=20 (got {args.option!r})")
+    if args.blend:
+        for k in args.blend:
+            mean, failures = blended(args.kp, args.kd, k)
+            print(f"kp {args.kp:g} kd {args.kd:g}, k {k:g}: {failures} failures in {EPISODES}, mean return {mean:.0f}")
+        return
     if not args.report:
         for seed in args.seeds:
             print(alone(args.kp, args.kd, seed) if args.alone else train(args.kp, args.kd, seed, args.option))

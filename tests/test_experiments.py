@@ -683,3 +683,17 @@ def test_results_md_shows_the_pendulum_controller_table_the_committed_csvs_give(
     check.OUT = root / check.OUT  # the committed folder, whatever the working directory (a fresh module per _script)
     results = (root / "docs" / "results.md").read_text()
     assert check.report() in results
+
+
+def test_pendulum_controller_check_blend_at_k_1_is_the_controller_alone_and_scales_its_torque_below(monkeypatch):
+    check = _script("pendulum_controller_check")
+    committed = (Path(__file__).parents[1] / check.OUT / "kp8_kd1" / "alone_seed0.csv").read_text().splitlines()[1:5]
+    monkeypatch.setattr(check, "EPISODES", 4)
+    mean, failures = check.blended(8.0, 1.0, 1.0)
+    returns = [float(line.split(",")[1]) for line in committed]
+    assert mean == pytest.approx(np.mean(returns), abs=1e-3) and failures == sum(value < -400 for value in returns)
+    scaled = []
+    monkeypatch.setattr(check, "run_episodes", lambda controller, *args: scaled.append(controller) or (np.ones(1), np.ones(1)))
+    check.blended(8.0, 1.0, 0.5)
+    upright = np.array([[1.0, 0.0, 0.5]])  # at the top, turning at 0.5: the PD's -8 * 0 - 1 * 0.5, unsaturated
+    np.testing.assert_allclose(scaled[0](upright), [[0.5 * -0.5]])  # k mu_s + (1 - k) 0
