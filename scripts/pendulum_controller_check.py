@@ -75,18 +75,27 @@ def train(kp: float, kd: float, seed: int, option: str | None = None) -> dict:
         "failures": int(sum(row["failure"] for row in rows)),
         "episodes": len(rows),
         "learner_mean": float(np.mean(learner)),
-        "learner_fails": int(sum(value < -400 for value in learner)),  # type: ignore[union-attr]
+        "learner_fails": int(sum(fell(value, False, {}) for value in learner)),  # type: ignore[union-attr]
         "last10": float(np.mean([row["return"] for row in rows[-10:]])),
     }
     (_folder(kp, kd, option) / f"seed{seed}.json").write_text(json.dumps(summary))
     return summary
 
 
+def _episodes(kp: float, kd: float, k: float, first_seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Returns and failures (the example's ``fell``) of ``k mu_s(s)`` over ``EPISODES`` episodes from ``first_seed`` on."""
+    return run_episodes(
+        lambda obs: k * swing_up_pd(obs, kp=kp, kd=kd),
+        "Pendulum-v1",
+        EPISODES,
+        lambda value: fell(value, False, {}),
+        first_seed,
+    )
+
+
 def alone(kp: float, kd: float, seed: int) -> tuple[float, int]:
     """The controller alone over ``EPISODES`` episodes: mean return and failures (written as ``alone_seed<seed>.csv``)."""
-    returns, failures = run_episodes(
-        lambda obs: swing_up_pd(obs, kp=kp, kd=kd), "Pendulum-v1", EPISODES, lambda value: value < -400, 1000 * seed
-    )
+    returns, failures = _episodes(kp, kd, 1.0, 1000 * seed)
     folder = _folder(kp, kd)
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / f"alone_seed{seed}.csv", "w", newline="") as file:
@@ -103,9 +112,7 @@ def blended(kp: float, kd: float, k: float) -> tuple[float, int]:
     The controller blended with a learner that outputs 0, ``k mu_s(s)``, over ``EPISODES`` episodes (seeds 0 ..): what
     a hand-over at ``k`` does to the controller before the learner has learned anything. Mean return and failures.
     """
-    returns, failures = run_episodes(
-        lambda obs: k * swing_up_pd(obs, kp=kp, kd=kd), "Pendulum-v1", EPISODES, lambda value: value < -400
-    )
+    returns, failures = _episodes(kp, kd, k, 0)
     return float(np.mean(returns)), int(failures.sum())
 
 
