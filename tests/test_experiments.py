@@ -662,18 +662,48 @@ def test_clone_check_standardises_and_keeps_the_real_goals_when_asked(monkeypatc
         clone_check.clone_success("lunar", (16,), demos=1, steps=1, episodes=1, seed=0, real_goals=True)
 
 
+# A Pendulum-v1 swing-up is chaotic: the last bits of numpy's sin/cos (the SIMD kernel a CPU gets) decide the fourth
+# decimal of a return. The committed seed 1, episode 5 reads -833.1044; this kind of machine gives -833.1051 (7e-4).
+# 0.01 is 14x that gap, and a gain 0.1 % off (kp 8.01) moves the same episode by 25 (a test below holds that).
+ROLLOUT_TOLERANCE = 0.01
+
+
+def _committed_alone(seed: int, episodes: int) -> np.ndarray:
+    """The first ``episodes`` returns of the committed ``kp8_kd1/alone_seed<seed>.csv``."""
+    check = _script("pendulum_controller_check")
+    lines = (Path(__file__).parents[1] / check.OUT / "kp8_kd1" / f"alone_seed{seed}.csv").read_text().splitlines()
+    assert lines[0] == "episode,return,failure"
+    return np.array([float(line.split(",")[1]) for line in lines[1 : episodes + 1]])
+
+
+def _alone_returns(tmp_path, monkeypatch, kp: float, kd: float, seed: int, episodes: int):
+    """The script's ``alone`` over ``episodes`` episodes into ``tmp_path``: (returns as written, mean, failures)."""
+    check = _script("pendulum_controller_check")
+    monkeypatch.setattr(check, "OUT", tmp_path)
+    monkeypatch.setattr(check, "EPISODES", episodes)
+    mean, failures = check.alone(kp, kd, seed=seed)
+    written = (tmp_path / f"kp{kp:g}_kd{kd:g}" / f"alone_seed{seed}.csv").read_text().splitlines()
+    assert written[0] == "episode,return,failure" and [line.split(",")[0] for line in written[1:]] == [
+        str(i + 1) for i in range(episodes)
+    ]
+    returns = np.array([float(line.split(",")[1]) for line in written[1:]])
+    assert [int(line.split(",")[2]) for line in written[1:]] == [int(value < -400) for value in returns]
+    return returns, mean, failures
+
+
 def test_pendulum_controller_check_reproduces_the_committed_controller_alone(tmp_path, monkeypatch):
     """The controller alone: episode ``i`` of seed ``s`` from ``reset(seed=1000 s + i)``, failure = return below -400."""
-    check = _script("pendulum_controller_check")
-    committed = (Path(__file__).parents[1] / check.OUT / "kp8_kd1" / "alone_seed1.csv").read_text().splitlines()
-    monkeypatch.setattr(check, "OUT", tmp_path)
-    monkeypatch.setattr(check, "EPISODES", 6)
-    mean, failures = check.alone(8.0, 1.0, seed=1)
-    written = (tmp_path / "kp8_kd1" / "alone_seed1.csv").read_text().splitlines()
-    assert written == committed[:7]  # the header and the first 6 episodes, digit for digit
-    returns = [float(line.split(",")[1]) for line in written[1:]]
-    assert failures == sum(value < -400 for value in returns) and 0 < failures < 6  # the weak gains: some swing through
+    returns, mean, failures = _alone_returns(tmp_path, monkeypatch, 8.0, 1.0, seed=1, episodes=6)
+    np.testing.assert_allclose(returns, _committed_alone(1, 6), rtol=0, atol=ROLLOUT_TOLERANCE)
+    assert failures == sum(value < -400 for value in returns) == 3  # the weak gains: some swing through
     assert mean == pytest.approx(np.mean(returns), abs=1e-3)
+
+
+@pytest.mark.parametrize("kp, kd", [(8.01, 1.0), (8.0, 1.01)])
+def test_the_rollout_tolerance_still_catches_another_gain(tmp_path, monkeypatch, kp, kd):
+    """A controller 0.1 % off in one gain is not the committed one: its returns leave the tolerance."""
+    returns, _, _ = _alone_returns(tmp_path, monkeypatch, kp, kd, seed=1, episodes=6)
+    assert np.abs(returns - _committed_alone(1, 6)).max() > 10 * ROLLOUT_TOLERANCE
 
 
 def test_results_md_shows_the_pendulum_controller_table_the_committed_csvs_give():
@@ -687,11 +717,10 @@ def test_results_md_shows_the_pendulum_controller_table_the_committed_csvs_give(
 
 def test_pendulum_controller_check_blend_at_k_1_is_the_controller_alone_and_scales_its_torque_below(monkeypatch):
     check = _script("pendulum_controller_check")
-    committed = (Path(__file__).parents[1] / check.OUT / "kp8_kd1" / "alone_seed0.csv").read_text().splitlines()[1:5]
+    returns = _committed_alone(0, 4)
     monkeypatch.setattr(check, "EPISODES", 4)
     mean, failures = check.blended(8.0, 1.0, 1.0)
-    returns = [float(line.split(",")[1]) for line in committed]
-    assert mean == pytest.approx(np.mean(returns), abs=1e-3) and failures == sum(value < -400 for value in returns)
+    assert mean == pytest.approx(np.mean(returns), abs=ROLLOUT_TOLERANCE) and failures == sum(value < -400 for value in returns)
     scaled = []
     monkeypatch.setattr(check, "run_episodes", lambda controller, *args: scaled.append(controller) or (np.ones(1), np.ones(1)))
     check.blended(8.0, 1.0, 0.5)
