@@ -720,7 +720,8 @@ def test_pendulum_controller_check_blend_at_k_1_is_the_controller_alone_and_scal
     returns = _committed_alone(0, 4)
     monkeypatch.setattr(check, "EPISODES", 4)
     mean, failures = check.blended(8.0, 1.0, 1.0)
-    assert mean == pytest.approx(np.mean(returns), abs=ROLLOUT_TOLERANCE) and failures == sum(value < -400 for value in returns)
+    assert mean == pytest.approx(np.mean(returns), abs=ROLLOUT_TOLERANCE)
+    assert failures == sum(value < -400 for value in returns)
     scaled = []
     monkeypatch.setattr(check, "run_episodes", lambda controller, *args: scaled.append(controller) or (np.ones(1), np.ones(1)))
     check.blended(8.0, 1.0, 0.5)

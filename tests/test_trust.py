@@ -266,3 +266,107 @@ def test_a_supervisor_that_fails_every_episode_does_not_hold_k_by_its_own_failur
         assert state.failures == 30 and state.handovers == decays and state.holds == 0
         assert model.k == pytest.approx(0.94**decays)
         assert state.record.alone == (10 if checks is None else 5)  # the checks, or the episodes at k = 1
+
+
+def test_a_blends_failures_do_not_lower_the_trust_in_a_supervisor_whose_own_episodes_never_fail():
+    """Review item 12: the failures' trust reads the supervisor's own episodes (w̄ = 1) once MIN_ACTED are in."""
+    record = SupervisorRecord()
+    for _ in range(10):  # alone: at k = 1 or a check, never failing
+        record.record_episode(share=1.0, failed=False, discounted_return=5.0, learner_value=None)
+    for _ in range(20):  # the blend at share 0.7 fails every time (a saturating controller under-driven)
+        record.record_episode(share=0.7, failed=True, discounted_return=-50.0, learner_value=None)
+    assert record.clean and record.failure_rate == pytest.approx(0.5 / 20)  # 0 failures in 10 alone, the prior's 0.5 / 10
+    assert record.trust_failures == 1.0  # share-weighted: (14 + 0.5) / (24 + 10) = 43 %, no trust
+    assert record.supervisor_return == pytest.approx((5.0, 0.0))  # the blend's -50 is not the supervisor's return
+    assert record.gate_failure_rate == pytest.approx(14 / 24)  # the gate without checks keeps the share-weighted rate
+    weak = SupervisorRecord()
+    for episode in range(10):  # a supervisor failing 3 in 10 alone still loses its trust
+        weak.record_episode(share=1.0, failed=episode < 3, discounted_return=0.0, learner_value=None)
+    assert weak.failure_rate == pytest.approx(3.5 / 20) and weak.trust_failures == 0.0
+    few = SupervisorRecord()  # fewer than MIN_ACTED episodes alone: every episode by its share, as before
+    for _ in range(4):
+        few.record_episode(share=1.0, failed=False, discounted_return=0.0, learner_value=None)
+    few.record_episode(share=0.5, failed=True, discounted_return=0.0, learner_value=None)
+    assert not few.clean and few.failure_rate == pytest.approx(1.0 / 14.5)
+
+
+def test_the_returns_factor_is_continuous_where_the_supervisors_returns_do_not_vary():
+    """Review item 10: an LQR that never falls has σ_G = 0; the bar is then RETURN_FLOOR of |G|, not a step at 1e-6 |G|."""
+    from sb3_supervised.common.trust import RETURN_FLOOR
+
+    def trust_at(gap: float) -> float:
+        record = SupervisorRecord()
+        for _ in range(10):
+            record.record_episode(share=1.0, failed=False, discounted_return=100.0, learner_value=100.0 + gap)
+        assert record.supervisor_return == (100.0, 0.0)
+        return record.trust_returns
+
+    assert RETURN_FLOOR == 0.01  # the bar: V - C one point above G = 100 leaves no trust
+    assert trust_at(1e-5) == pytest.approx(1 - 1e-5, abs=1e-9)  # was 0.9
+    assert trust_at(1e-4) == pytest.approx(1 - 1e-4, abs=1e-9)  # was 0
+    assert trust_at(0.25) == pytest.approx(0.75) and trust_at(0.5) == pytest.approx(0.5)
+    assert trust_at(-3.0) == 1.0 and trust_at(1.0) == 0.0 and trust_at(2.0) == 0.0
+    near_zero = SupervisorRecord()  # |G| below 1: the bar is 1 % of 1
+    for _ in range(10):
+        near_zero.record_episode(share=1.0, failed=False, discounted_return=0.0, learner_value=0.004)
+    assert near_zero.trust_returns == pytest.approx(0.6)
+
+
+def _ensemble_model(env):
+    """The default (an ensemble of 5 critics), tiny."""
+    tiny = {key: value for key, value in TINY.items() if key != "preset"}
+    return SupervisedTD3("MlpPolicy", env, supervisor=half_supervisor, seed=0, failure=lambda *episode: False, **tiny)
+
+
+def test_the_critics_values_are_in_the_envs_reward_units_under_a_normalised_reward():
+    """Review item 9: VecNormalize(norm_reward=True) trains the critics on r / sqrt(var + ε); the record has raw returns."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_supervised.common.arbitration import ensemble_q
+    from sb3_supervised.common.pioneer import mean_action
+
+    env = VecNormalize(make_vec_env(FixedLengthEnv, n_envs=1), norm_obs=False, norm_reward=True)
+    model = _ensemble_model(env)
+    assert model.critic.n_critics == 5
+    env.ret_rms.var = np.array(99.0)  # sqrt(99 + 1e-8): the critics' values are about 10x smaller than the returns
+    scale = np.sqrt(99.0 + env.epsilon)
+    assert model.value_scale() == pytest.approx(scale)
+    raw = np.full(3, 0.3, dtype=np.float32)
+    obs = th.as_tensor(raw[None])
+    with th.no_grad():
+        q_learner = ensemble_q(model.critic, obs, mean_action(model.actor, obs))[:, 0]
+        q_supervisor = ensemble_q(model.critic, obs, th.full((1, 2), 0.5))[:, 0]
+    bound = float(q_learner.mean() - model.arbitration_margin * q_learner.std(unbiased=False))
+    assert model.learner_value_bound(raw) == pytest.approx(scale * bound, rel=1e-5)
+    alone = model.executed_value(raw, np.full(2, 0.5, dtype=np.float32), supervisor_alone=True)
+    assert alone == pytest.approx(scale * float(q_supervisor.mean()), rel=1e-5)
+    plain = _ensemble_model(make_vec_env(FixedLengthEnv, n_envs=1))
+    assert plain.value_scale() == 1.0
+    unnormalised = VecNormalize(make_vec_env(FixedLengthEnv, n_envs=1), norm_reward=False)
+    assert _ensemble_model(unnormalised).value_scale() == 1.0
+
+
+def test_a_check_is_calibrated_against_the_value_of_the_supervisors_own_action():
+    """Review item 11: in a check the supervisor acted alone: C compares its return with Q(s_0, μ_s(s_0)), not the blend's."""
+    model = _ensemble_model(FixedLengthEnv(length=20))
+    model.k = 0.5
+    raw, supervisor_action = np.full(3, 0.3, dtype=np.float32), np.full(2, 0.5, dtype=np.float32)
+    alone = model.executed_value(raw, supervisor_action, supervisor_alone=True)
+    with th.no_grad():
+        q = model.critic(th.as_tensor(raw[None]), th.full((1, 2), 0.5))
+    assert alone == pytest.approx(float(th.cat(q).mean()), rel=1e-5)
+    assert alone != pytest.approx(model.executed_value(raw, supervisor_action), rel=1e-3)  # the blend's action differs
+    seen = []
+    executed_value = model.executed_value
+    model.executed_value = lambda obs, action, supervisor_alone=False: (  # type: ignore[method-assign]
+        seen.append((model.k, supervisor_alone)) or executed_value(obs, action, supervisor_alone)
+    )
+    model.k = 1.0
+    model.learn(400)  # 20 episodes of 20 steps: k = 1 at first, then a check after each decay point
+    record = model.supervision_state.record
+    assert len(seen) == record.episodes == 20
+    at_one = sum(k == 1.0 for k, _ in seen)
+    checks = [k for k, flag in seen if flag]
+    assert at_one >= 1 and len(checks) >= 3 and all(k < 1.0 for k in checks)
+    assert len(checks) == record.alone - at_one  # every check, and only the checks

@@ -243,30 +243,46 @@ class ActingMixin(_MixedInto):
         )
         return weight, found
 
+    def value_scale(self) -> float:
+        """
+        What turns the critics' values into the env's own reward units: ``sqrt(var + ε)`` of ``VecNormalize``'s return
+        statistics under ``norm_reward`` (the critics learn on rewards divided by it), else 1. The record compares values
+        with measured returns, which are the env's own.
+        """
+        env = self._vec_normalize_env
+        if env is None or not env.norm_reward:
+            return 1.0
+        return float(np.sqrt(env.ret_rms.var + env.epsilon))
+
     def learner_value_bound(self, raw_obs: Observations) -> float | None:
         """
         The ensemble's lower bound on the learner's value at one raw observation, ``mean_i Q_i(s, μ_a(s)) - β std_i``
-        (β = ``arbitration_margin``): what the critics expect of it, for the supervisor's record. None without an ensemble.
+        (β = ``arbitration_margin``), in reward units (:meth:`value_scale`): what the critics expect of it, for the
+        supervisor's record. None without an ensemble.
         """
         if self.critic.n_critics < 2:
             return None
         obs = to_tensor(self._normalize_obs(stack([raw_obs])), self.device)  # type: ignore[arg-type]
         with th.no_grad():
             q_values = ensemble_q(self.critic, obs, mean_action(self.actor, obs))[:, 0]
-        return float(q_values.mean() - self.arbitration_margin * q_values.std(unbiased=False))
+        return self.value_scale() * float(q_values.mean() - self.arbitration_margin * q_values.std(unbiased=False))
 
-    def executed_value(self, raw_obs: Observations, supervisor_action: np.ndarray) -> float:
+    def executed_value(self, raw_obs: Observations, supervisor_action: np.ndarray, supervisor_alone: bool = False) -> float:
         """
-        The ensemble's mean value of the noise-free combined action ``mean_i Q_i(s, μ_c(s))`` at one raw observation,
-        ``supervisor_action`` its ``μ_s(s)`` (scaled): what the critics expect of what acts, to calibrate against the return.
+        The ensemble's mean value of what acted at one raw observation, in reward units (:meth:`value_scale`): the
+        noise-free combined action ``mean_i Q_i(s, μ_c(s))``, or ``mean_i Q_i(s, μ_s(s))`` where the supervisor acted alone
+        (a check); ``supervisor_action`` is its ``μ_s(s)`` (scaled). What the critics expect, to calibrate against the return.
         """
         obs_np = self._normalize_obs(stack([raw_obs]))  # type: ignore[arg-type]
         obs = to_tensor(obs_np, self.device)  # type: ignore[arg-type]
         with th.no_grad():
-            learner_action = mean_action(self.actor, obs).cpu().numpy()
-            combined, _, _ = self.combine(obs_np, supervisor_action[None], learner_action)
-            action = th.as_tensor(combined, dtype=th.float32, device=self.device)
-            return float(ensemble_q(self.critic, obs, action).mean())
+            if supervisor_alone:
+                acted = supervisor_action[None]
+            else:
+                learner_action = mean_action(self.actor, obs).cpu().numpy()
+                acted, _, _ = self.combine(obs_np, supervisor_action[None], learner_action)
+            action = th.as_tensor(acted, dtype=th.float32, device=self.device)
+            return self.value_scale() * float(ensemble_q(self.critic, obs, action).mean())
 
     def learner_surely_better(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor

@@ -63,7 +63,7 @@ class SupervisedModel(Protocol):
 
     def learner_value_bound(self, raw_obs: Any) -> float | None: ...
 
-    def executed_value(self, raw_obs: Any, supervisor_action: np.ndarray) -> float: ...
+    def executed_value(self, raw_obs: Any, supervisor_action: np.ndarray, supervisor_alone: bool = False) -> float: ...
 
     @property
     def trust(self) -> float: ...
@@ -159,7 +159,7 @@ class SupervisionCallback(BaseCallback):
             if episode.start is not None:
                 value = model.learner_value_bound(episode.start)
                 if value is not None and episode.start_supervisor_action is not None:
-                    executed = model.executed_value(episode.start, episode.start_supervisor_action)
+                    executed = model.executed_value(episode.start, episode.start_supervisor_action, check)
             share = 1.0 if check else means["supervisor_share"]  # a check is the supervisor's alone
             state.record.record_episode(share, failed, episode.discounted, value, executed)
             state.learner_record.record_episode(share, episode.discounted)

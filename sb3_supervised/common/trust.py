@@ -1,7 +1,10 @@
 """How far to trust the supervisor overall, from what it has shown: the record behind ``adaptive_trust``.
 
 A user does not know how good their controller is, so the model measures it while training. After
-every episode the record takes two kinds of evidence, each episode counted with the supervisor's share
+every episode the record takes two kinds of evidence. Both are read from the supervisor's own episodes (``w̄ = 1``: at
+``k = 1``, or a check, ``supervisor_checks``) once ``MIN_ACTED`` of them are in: a blended episode's failure is the
+blend's, and charging it to a controller whose own episodes never fail took the README swing-up's trust to 0.18 by
+episode 28 with 0 failures in its 10 episodes alone. Before that, every episode counts with the supervisor's share
 ``w̄`` of its executed action (the mean of ``w(s)``):
 
 - **failures while it acted**: the supervisor's failure rate is estimated as
@@ -10,16 +13,19 @@ every episode the record takes two kinds of evidence, each episode counted with 
 - **returns while it acted, against what the critics expect of the learner**: the supervisor's mean
   discounted return from the episodes' start states ``G`` (and its spread ``σ_G``), share-weighted, against
   a recent average ``V`` of the ensemble's lower bound on the learner's value at those states,
-  ``mean_i Q_i(s_0, μ_a(s_0)) - std_i Q_i(s_0, μ_a(s_0))``. ``trust_returns`` falls linearly from 1 at
-  ``V - C ≤ G`` to 0 at ``V - C ≥ G + RETURN_TOLERANCE · σ_G``: a supervisor that never fails still loses trust when
+  ``mean_i Q_i(s_0, μ_a(s_0)) - std_i Q_i(s_0, μ_a(s_0))``, in the env's own reward units (under
+  ``VecNormalize(norm_reward=True)`` the model scales the critics' values back). ``trust_returns`` falls linearly from 1
+  at ``V - C ≤ G`` to 0 at ``V - C ≥ G + RETURN_TOLERANCE · max(σ_G, RETURN_FLOOR · max(|G|, 1))``: the floor keeps it
+  continuous where the returns do not vary (an LQR that never falls). A supervisor that never fails still loses trust when
   the critics are sure the learner does better from where episodes start (HalfCheetah's weak gait never
   falls: its returns are what is weak). Nothing is concluded before ``MIN_ACTED`` episodes' worth of it.
 
   The critics' values are calibrated against what was measured first (Cal-QL grounds Q in Monte Carlo
   returns for the same reason): ``C``, a recent average over every episode of ``mean_i Q_i(s_0, μ_c(s_0)) - G``
-  (the critics' value of what acted against the return it got), is taken off ``V``. An untrained critic near 0
-  above returns of -5 (Reacher) would otherwise read as a learner far better than the supervisor; with ``C``,
-  ``V - C`` is the return measured plus the advantage the critics see of the learner over what acted.
+  (the critics' value of what acted, the supervisor's own action in a check, against the return it got), is taken off
+  ``V``. An untrained critic near 0 above returns of -5 (Reacher) would otherwise read as a learner far better than the
+  supervisor; with ``C``, ``V - C`` is the return measured plus the advantage the critics see of the learner over what
+  acted.
 
 ``adaptive_trust="relative"`` measures the failures against the learner's instead of against fixed rates: a supervisor
 that fails is still the better one to follow while the learner fails more. The learner's failure rate ``p_l`` is
@@ -41,6 +47,7 @@ from dataclasses import dataclass
 FAILURE_PRIOR = (0.5, 9.5)  # Beta(a, b): mean 5 %, the weight of 10 episodes
 FAILURE_OK, FAILURE_BAD = 0.05, 0.15  # failure rates of full trust and of none
 RETURN_TOLERANCE = 1.0  # in the supervisor's own spread of returns: V this far above G leaves no trust
+RETURN_FLOOR = 0.01  # the least spread, as a fraction of |G| (at least 1): returns that never vary are no exact bar
 VALUE_MEMORY = 0.9  # per episode: the exponential averages of the learner's value bound and of the critics' error
 MIN_ACTED = 5.0  # Σ w̄ before the returns are compared
 ALONE_SHARE = 1.0 - 1e-6  # w̄ of an episode the supervisor acted alone in
@@ -76,10 +83,18 @@ class SupervisorRecord:
     learner_failed: float = 0.0  # the same over the failed episodes
     alone: int = 0  # episodes the supervisor acted alone in (w̄ = 1: at k = 1, or a check episode)
     alone_failed: int = 0  # those of them that failed
+    alone_returns: float = 0.0  # Σ G over them
+    alone_squares: float = 0.0  # Σ G² over them
 
     def __setstate__(self, state: dict) -> None:
-        """A record saved before the episodes alone were counted starts counting them now."""
+        """
+        A record saved before the episodes alone were counted starts counting them now; one saved before their returns
+        were summed takes the share-weighted mean and spread for them (an estimate: the sums were not kept).
+        """
         self.__dict__.update({"alone": 0, "alone_failed": 0, **state})
+        if "alone_returns" not in state:
+            mean, spread = (0.0, 0.0) if self.acted <= 0 else _mean_spread(self.returns, self.squares, self.acted)
+            self.alone_returns, self.alone_squares = self.alone * mean, self.alone * (mean**2 + spread**2)
 
     def record_episode(
         self,
@@ -103,6 +118,8 @@ class SupervisorRecord:
         if share >= ALONE_SHARE:
             self.alone += 1
             self.alone_failed += int(failed)
+            self.alone_returns += discounted_return
+            self.alone_squares += discounted_return**2
         self.learner_acted = LEARNER_MEMORY * self.learner_acted + (1.0 - share)
         self.learner_failed = LEARNER_MEMORY * self.learner_failed + (1.0 - share) * float(failed)
         self.returns += share * discounted_return
@@ -125,8 +142,18 @@ class SupervisorRecord:
         return self.learner_value - (self.bias if self.bias is not None else 0.0)
 
     @property
+    def clean(self) -> bool:
+        """Whether the evidence is the supervisor's own episodes (``MIN_ACTED`` of them in), not every episode by share."""
+        return self.alone >= MIN_ACTED
+
+    @property
     def failure_rate(self) -> float:
-        """The supervisor's estimated failure rate while it acts (the posterior mean)."""
+        """
+        The supervisor's estimated failure rate (the posterior mean): over its own episodes once :attr:`clean`, else over
+        every episode by its share.
+        """
+        if self.clean:
+            return posterior_rate(self.alone_failed, self.alone)
         return posterior_rate(self.failed, self.acted)
 
     @property
@@ -177,19 +204,24 @@ class SupervisorRecord:
 
     @property
     def supervisor_return(self) -> tuple[float, float]:
-        """``(G, σ_G)``: the share-weighted mean and spread of the supervisor's discounted returns (nan before any)."""
+        """
+        ``(G, σ_G)``: the mean and spread of the supervisor's discounted returns, over its own episodes once :attr:`clean`,
+        else share-weighted over every episode (nan before any).
+        """
+        if self.clean:
+            return _mean_spread(self.alone_returns, self.alone_squares, self.alone)
         if self.acted <= 0:
             return float("nan"), float("nan")
-        mean = self.returns / self.acted
-        return mean, math.sqrt(max(self.squares / self.acted - mean**2, 0.0))
+        return _mean_spread(self.returns, self.squares, self.acted)
 
     @property
     def trust_returns(self) -> float:
+        """1 at ``V - C ≤ G``, falling linearly to 0 a tolerance above: ``RETURN_TOLERANCE · max(σ_G, RETURN_FLOOR · |G|)``."""
         value = self.calibrated_learner_value
         if self.acted < MIN_ACTED or value is None:
             return 1.0
         mean, spread = self.supervisor_return
-        gap = (value - mean) / (RETURN_TOLERANCE * max(spread, 1e-6 * max(abs(mean), 1.0)))
+        gap = (value - mean) / (RETURN_TOLERANCE * max(spread, RETURN_FLOOR * max(abs(mean), 1.0)))
         return min(1.0, max(0.0, 1.0 - gap))
 
     @property
@@ -201,3 +233,9 @@ class SupervisorRecord:
     def relative_trust(self) -> float:
         """``trust`` with the failures measured against the learner's (``adaptive_trust="relative"``)."""
         return self.trust_failures_relative * self.trust_returns
+
+
+def _mean_spread(total: float, squares: float, weight: float) -> tuple[float, float]:
+    """The weighted mean and standard deviation from ``Σ w x``, ``Σ w x²`` and ``Σ w`` (``weight > 0``)."""
+    mean = total / weight
+    return mean, math.sqrt(max(squares / weight - mean**2, 0.0))
