@@ -217,3 +217,5 @@ class SupervisionCallback(BaseCallback):
         self.logger.record("safety/fallbacks", state.fallbacks)
         self.logger.record("supervision/holds", state.holds)
         self.logger.record("supervision/step_backs", state.step_backs)
+        trust = model.trust if model.adaptive_trust else None  # SupervisionMonitor's row: this episode's verdict
+        state.record_verdict(env_idx, failed, state.last_handover_jump if due else None, trust)

@@ -8,6 +8,7 @@ episodes reaches ``k_target_return`` (the paper's "decrease k if a target score 
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from sb3_supervised.common.readiness import LearnerRecord
 from sb3_supervised.common.trust import SupervisorRecord
@@ -59,6 +60,20 @@ class StepTally:
         }
 
 
+class EpisodeVerdict(NamedTuple):
+    """
+    What the schedule made of one env's finished episode, right after that episode's update: the monitor's row
+    reads it, as several envs that end at the same step are updated one after the other.
+    """
+
+    failure: bool  # the schedule's failure rule, the cost summed over the whole episode
+    k: float
+    trust: float | None  # None without adaptive_trust (None, not nan: a saved state compares equal)
+    handover_jump: float | None  # None unless this very episode's update handed over
+    fallbacks: int  # so far
+    supervisor_share: float  # the supervisor's mean weight in the episode's executed actions
+
+
 @dataclass
 class SupervisionState:
     """Everything the schedule has counted so far; saved with the model."""
@@ -80,6 +95,7 @@ class SupervisionState:
     tallies: list[StepTally] = field(default_factory=list)  # per env: the steps of its episode in progress
     last_supervisor_share: float = float("nan")  # the supervisor's mean weight in the last finished episode
     finished_shares: list[float] = field(default_factory=list)  # per env: the same, of that env's last finished episode
+    verdicts: list[EpisodeVerdict | None] = field(default_factory=list)  # per env: its last finished episode's
     record: SupervisorRecord = field(default_factory=SupervisorRecord)  # what the supervisor has shown (common/trust.py)
     learner_record: LearnerRecord = field(default_factory=LearnerRecord)  # shares against returns (common/readiness.py)
 
@@ -97,6 +113,7 @@ class SupervisionState:
             "learner_alone": [],
             "tallies": [StepTally(*pooled)] if pooled[0] else [],
             "finished_shares": [],
+            "verdicts": [],
         }
         self.__dict__.update({**defaults, **state})
 
@@ -136,6 +153,13 @@ class SupervisionState:
         if env_idx < len(self.tallies):
             self.tallies[env_idx] = StepTally()
         return means
+
+    def record_verdict(self, env_idx: int, failed: bool, handover_jump: float | None, trust: float | None) -> None:
+        """Keep env ``env_idx``'s :class:`EpisodeVerdict`, after its episode's update (and :meth:`close_steps`)."""
+        while len(self.verdicts) <= env_idx:
+            self.verdicts.append(None)
+        share = self.finished_shares[env_idx] if env_idx < len(self.finished_shares) else float("nan")
+        self.verdicts[env_idx] = EpisodeVerdict(bool(failed), self.k, trust, handover_jump, self.fallbacks, share)
 
     def clear_steps(self) -> None:
         """Forget the steps of the episodes in progress: the envs restart (``learn`` with ``reset_num_timesteps``)."""
