@@ -28,13 +28,22 @@ class SupervisionMonitor(BaseCallback):
     Per finished episode: return, length, failure, ``k``, hand-over jump, fallbacks, supervisor share and trust,
     kept in :attr:`rows` and appended to a CSV as it happens (an interrupted run keeps what it logged).
 
+    On a supervised model a row is the schedule's verdict on its own episode, as it stood right after that episode's
+    update (:class:`~sb3_supervised.common.schedule.EpisodeVerdict`; envs that end at the same step are updated one after
+    the other): its failure, ``k``, trust, and the jump of a hand-over at that very episode (else nan).
+
+    One monitor, one run: a ``learn()`` that continues the model (``reset_num_timesteps=False``, its timesteps at or past
+    the last row's) appends to the CSV and goes on counting episodes; any other run starts the CSV afresh, overwriting
+    it as SB3's ``Monitor`` does (give each run its own path to keep both), and :attr:`rows` with it.
+
     The environments must be wrapped in SB3's ``Monitor`` (``make_vec_env`` and the zoo do it): the return
     and length are its ``info["episode"]``.
 
     :param path: the CSV file, or a folder to write ``supervision.csv`` in; None: the SB3 logger's folder
         (``tensorboard_log`` or a configured logger), else the rows are only kept in memory
-    :param failure: the failure rule (a name of :mod:`~sb3_supervised.common.safety` or a callable); None: the
-        model's own ``failure``, or ``"auto"``
+    :param failure: the failure rule (a name of :mod:`~sb3_supervised.common.safety` or a callable), applied by the
+        monitor to each episode (the cost summed over the episode); None: the schedule's own verdict on a supervised
+        model, the model's ``failure`` or ``"auto"`` on any other
     :param verbose: SB3's verbosity
     """
 
@@ -45,8 +54,9 @@ class SupervisionMonitor(BaseCallback):
         self.path = None if path is None else Path(path)
         self.failure = failure
         self.rows: list[dict[str, Any]] = []
-        self._handovers = 0
-        self._costs: np.ndarray | None = None
+        self._costs = np.zeros(0)  # per env: the summed info["cost"] of the episode in progress
+        self._reports_cost = np.zeros(0, dtype=bool)  # per env: whether that episode reported a cost yet
+        self._obs_at_end: Any = None  # the model's last observation when the previous learn() ended
         self._file: Any = None
         self._writer: Any = None
         self._offset = 0  # rows already in the file from an earlier run (a continued one): episodes go on counting
@@ -60,71 +70,98 @@ class SupervisionMonitor(BaseCallback):
         folder = self.logger.get_dir() if chosen else None
         return Path(folder) / FILE_NAME if folder else None
 
+    def _continues(self, last: dict[str, Any] | None) -> bool:
+        """
+        Whether this ``learn()`` continues the run whose last row is ``last``: SB3 kept the model's timesteps
+        (``reset_num_timesteps=False``; else they restart at 0) and they are at or past the row's.
+        """
+        try:
+            return last is not None and 0 < int(last["timesteps"]) <= self.model.num_timesteps
+        except (KeyError, TypeError, ValueError):  # not a row of ours
+            return False
+
     def _init_callback(self) -> None:
+        self._offset = 0
         rule = self.failure if self.failure is not None else getattr(self.model, "failure", "auto")
         self._failure = resolve_failure(rule, env_id_of(self.training_env))
         if isinstance(self._failure, AutoFailure):
             self._failure.in_use = False  # the schedule's own rule warns where it matters; the log only counts
-        if not self.writes:
-            return
-        path = self._log_path()
+        path = self._log_path() if self.writes else None
         if path is None:
-            warnings.warn(
-                "SupervisionMonitor has no folder to write to (no path, no tensorboard_log): the rows are kept in "
-                "its .rows only. Pass SupervisionMonitor(path=...) to write them",
-                stacklevel=2,
-            )
+            if not self._continues(self.rows[-1] if self.rows else None):
+                self.rows = []
+            if self.writes:
+                warnings.warn(
+                    "SupervisionMonitor has no folder to write to (no path, no tensorboard_log): the rows are kept in "
+                    "its .rows only. Pass SupervisionMonitor(path=...) to write them",
+                    stacklevel=2,
+                )
             return
         path.parent.mkdir(parents=True, exist_ok=True)
-        fresh = not path.exists() or path.stat().st_size == 0
-        if not fresh:
-            with open(path) as existing:
-                self._offset = sum(1 for _ in existing) - 1 - len(self.rows)
-        self._file = open(path, "a", newline="")
+        existing: list[dict[str, Any]] = []
+        if path.exists():
+            with open(path, newline="") as file:
+                existing = list(csv.DictReader(file))
+        continued = self._continues(existing[-1] if existing else None)
+        if continued:
+            self._offset = len(existing) - len(self.rows)
+        else:
+            self.rows = []  # a new run: a new file
+        self._file = open(path, "a" if continued else "w", newline="")
         self._writer = csv.DictWriter(self._file, fieldnames=COLUMNS)
-        if fresh:
+        if not continued:
             self._writer.writeheader()
         self.log_path = path
 
+    def _on_training_start(self) -> None:
+        obs = getattr(self.model, "_last_obs", None)
+        if obs is None or obs is not self._obs_at_end:  # SB3 reset the envs: the episodes in progress were cut off
+            self._costs, self._reports_cost = np.zeros(0), np.zeros(0, dtype=bool)
+
     def _on_step(self) -> bool:
-        if self._costs is None:
-            self._costs = np.zeros(len(self.locals["infos"]))
-        for env_idx, (info, done) in enumerate(zip(self.locals["infos"], self.locals["dones"], strict=True)):
+        infos = self.locals["infos"]
+        if len(self._costs) != len(infos):
+            self._costs, self._reports_cost = np.zeros(len(infos)), np.zeros(len(infos), dtype=bool)
+        for env_idx, (info, done) in enumerate(zip(infos, self.locals["dones"], strict=True)):
             if "cost" in info:
                 self._costs[env_idx] += float(info["cost"])
-                info = {**info, "episode_cost": self._costs[env_idx]}
+                self._reports_cost[env_idx] = True
             if not done:
                 continue
-            self._costs[env_idx] = 0.0
+            if self._reports_cost[env_idx]:  # as the schedule's failure rules read it: summed over the episode
+                info = {**info, "episode_cost": float(self._costs[env_idx])}
+            self._costs[env_idx], self._reports_cost[env_idx] = 0.0, False
             if "episode" in info:
                 self._add(self.episode_row(env_idx, info))
         return True
 
     def episode_row(self, env_idx: int, info: dict[str, Any]) -> dict[str, Any]:
         """The row of the episode that just ended in env ``env_idx``, whose last ``info`` this is."""
-        state = getattr(self.model, "supervision_state", None)
         ret, length = float(info["episode"]["r"]), int(info["episode"]["l"])
-        jump = float("nan")
-        if state is not None and state.handovers > self._handovers:
-            self._handovers, jump = state.handovers, state.last_handover_jump
-        terminated = not info.get("TimeLimit.truncated", False)
-        k = getattr(self.model, "k", 0.0)
-        if state is not None:  # the supervisor's mean weight in this episode's executed actions
-            shares = state.finished_shares
-            share = shares[env_idx] if env_idx < len(shares) else float("nan")
+        state = getattr(self.model, "supervision_state", None)
+        verdicts = state.verdicts if state is not None else []
+        verdict = verdicts[env_idx] if env_idx < len(verdicts) else None  # the schedule's, just now: it runs first
+        if verdict is not None and self.failure is None:
+            failure = verdict.failure
         else:
+            failure = self._failure(ret, not info.get("TimeLimit.truncated", False), info)
+        if verdict is not None:
+            k, fallbacks, share = verdict.k, verdict.fallbacks, verdict.supervisor_share
+            jump = float("nan") if verdict.handover_jump is None else verdict.handover_jump
+            trust = float("nan") if verdict.trust is None else verdict.trust
+        else:  # no schedule: no hand-over, no trust
+            k, jump, fallbacks, trust = getattr(self.model, "k", 0.0), float("nan"), 0, float("nan")
             guide_share = getattr(self.model, "guide_share", None)  # JSRL: the guide's share of the episode's steps
             share = guide_share(env_idx, length) if guide_share is not None else k
-        trust = self.model.trust if getattr(self.model, "adaptive_trust", False) else float("nan")  # type: ignore[attr-defined]
         return {
             "episode": self._offset + len(self.rows) + 1,
             "timesteps": self.num_timesteps,
             "return": ret,
             "length": length,
-            "failure": int(self._failure(ret, terminated, info)),
-            "k": state.k if state is not None else k,
+            "failure": int(failure),
+            "k": k,
             "handover_jump": jump,
-            "fallbacks": state.fallbacks if state is not None else 0,
+            "fallbacks": fallbacks,
             "supervisor_share": share,
             "trust": trust,
         }
@@ -136,6 +173,7 @@ class SupervisionMonitor(BaseCallback):
             self._file.flush()
 
     def _on_training_end(self) -> None:
+        self._obs_at_end = getattr(self.model, "_last_obs", None)
         if self._file is not None:
             self._file.close()
             self._file = self._writer = None
