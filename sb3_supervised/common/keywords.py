@@ -87,8 +87,10 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "k_require_no_failure": Keyword(None, "lower ``k`` only after ``k_target_window`` episodes in a row without a failure"),
     "k_require_no_worse": Keyword(
         None,
-        "lower ``k`` only while the failure rate of the last ``k_target_window`` episodes is at most the rate of all "
-        "episodes before the previous decay",
+        "hold ``k`` while the last ``k_target_window`` episodes fail more than the supervisor: significantly more than "
+        "its episodes alone (Fisher's test, ``supervisor_checks``; then ``k`` also steps ``k_step_back`` of the way back "
+        "to 1) or than its record's rate (binomial test, ``adaptive_trust``), else above the rate of all episodes before "
+        "the previous decay (:mod:`sb3_supervised.common.schedule`)",
     ),
     "k_critic_check": Keyword(None, "hold ``k`` when the critic predicts the next blend scores lower on recent states"),
     "fallback_threshold": Keyword(
@@ -122,12 +124,14 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "target_subset": Keyword(None, "the critic target's min over this many members drawn at random (REDQ); None: all"),
     "learner_takes_states": Keyword(
         None,
-        "under the arbitration, the learner acts alone (w = 0) where the ensemble is sure it is better: k is no cap there",
+        "under the arbitration, where the ensemble is sure the learner is better the supervisor's weight is "
+        "``k · max(trust, k)`` (``k²`` with no trust left) instead of ``k``: k is no cap there, but still the clock",
     ),
     "adaptive_trust": Keyword(
         None,
-        "the release margin and the imitation floor follow the supervisor's record (its failures while it acted, and how "
-        "often the critics find it worse than the learner; :mod:`sb3_supervised.common.trust`) instead of being fixed; "
+        "a trust in [0, 1] from the supervisor's record (its failures and returns in its own episodes, against the "
+        "critics' calibrated view of the learner; :mod:`sb3_supervised.common.trust`) sets the release margin "
+        "``2 trust - 1`` and the learner's weight where it is surely better (``learner_takes_states``); "
         '``"relative"``: its failures count against the learner\'s recent ones, not against fixed rates',
     ),
     "choose_action": Keyword(

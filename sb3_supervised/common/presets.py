@@ -19,10 +19,11 @@ imitation weight λ at each k"): with ``imitation_floor = 1`` every preset but t
 - ``critic_burn_in``: gradient steps during which the actor only imitates while the critic learns
   the value of what acts; the policy gradient of a random critic is what first pushes the learner off.
 - ``k_require_no_failure``: lower ``k`` only after ``k_target_window`` episodes without a failure.
-- ``k_require_no_worse``: lower ``k`` only while the failure rate of the last ``k_target_window``
-  episodes is at most the rate of all episodes before the previous decay. With a good supervisor
-  (no failures) it is the no-failure gate; with a weak one it does not let the supervisor's own
-  crashes hold the supervisor in control (the no-failure gate did: k stuck at 0.33, 54 crashes).
+- ``k_require_no_worse``: hold ``k`` while the last ``k_target_window`` episodes fail more than the supervisor:
+  significantly more than its episodes alone under ``supervisor_checks`` (then ``k`` also steps back), than its
+  record's rate under ``adaptive_trust``, else above the rate of all episodes before the previous decay (the safe
+  preset's). A weak supervisor's own crashes must not hold it in control (the no-failure gate did: k stuck at 0.33,
+  54 crashes).
 - ``k_critic_check``: before lowering ``k``, hold it if the critic predicts the next blend
   (``k'`` with the pioneer) does worse than the current one on recent states.
 - ``fallback_threshold``: per step, the executed action is kept within this distance of the
@@ -140,7 +141,7 @@ PRESETS["arbitrated"] = {
 
 
 # the default (issue "one default for every supervisor"): the arbitrated preset, with the learner taking the states where
-# the ensemble is sure it is better (w = 0), the release and the imitation floor set by the supervisor's record
+# the ensemble is sure it is better (w = k max(trust, k)), the release margin set by the supervisor's record
 # (common/trust.py), k lowered every 2 episodes (the arbitration's measured schedule), and 10 episodes of the supervisor
 # alone for the no-worse gate: the blend's own crashes, counted against the supervisor by its share, took all trust from a
 # weak one and made the gate compare the blend with itself (docs/results.md, "10 episodes of the supervisor alone")
@@ -173,3 +174,14 @@ def resolve_preset(preset: str, **overrides: Any) -> dict[str, Any]:
         given["imitation_floor"] = 0.0  # a lambda the user chose is not overridden by the preset's floor
     settings.update(given)
     return settings
+
+
+def preset_table() -> str:
+    """The markdown table of what each preset sets, one row per mechanism (docs/guide.md holds it; a test checks it)."""
+
+    def cell(value: Any) -> str:
+        return "–" if value is None else f'`"{value}"`' if isinstance(value, str) else f"`{value}`"
+
+    lines = ["| mechanism | " + " | ".join(f"`{name}`" for name in PRESETS) + " |", "| --- |" + " --- |" * len(PRESETS)]
+    lines += [f"| `{key}` | " + " | ".join(cell(PRESETS[name][key]) for name in PRESETS) + " |" for key in MECHANISMS]
+    return "\n".join(lines) + "\n"
