@@ -119,3 +119,30 @@ def test_a_learner_episode_in_progress_is_saved_with_the_model(tmp_path):
 def test_learner_alone_every_must_be_a_count():
     with pytest.raises(ValueError, match="learner_alone_every must be an int >= 0"):
         SupervisedTD3("MlpPolicy", DriftEnv(), supervisor=half_supervisor, learner_alone_every=0.5, **DEFAULT)
+
+
+def test_a_pending_learner_episode_is_dropped_once_learner_alone_every_is_0(tmp_path):
+    """``load(path, learner_alone_every=0)``: the episode that was to be the learner's is the default's blend."""
+    model = SupervisedTD3("MlpPolicy", DriftEnv(), supervisor=towards_zero, learner_alone_every=5, **FROZEN)
+    model.learn(27)  # 5 episodes and 2 steps: episode 6 is the learner's
+    assert model.supervision_state.learner_alone == [0]
+    model.save(tmp_path / "model")
+    env = DriftEnv()
+    loaded = SupervisedTD3.load(tmp_path / "model", env=env, supervisor=towards_zero, learner_alone_every=0)
+    assert loaded.learner_alone_every == 0 and loaded.supervision_state.learner_alone == []
+    loaded.learn(25)
+    assert pure_learner_episodes(loaded, env.episodes[:5]) == []
+
+
+def test_a_learner_episode_pending_on_an_env_the_loaded_model_lacks_is_dropped(tmp_path):
+    """Ending 4 (env 1's 2nd episode, once learning starts) makes env 1's next the learner's; loaded onto one env, dropped."""
+    vec_env = DummyVecEnv([DriftEnv, DriftEnv])
+    model = SupervisedTD3("MlpPolicy", vec_env, supervisor=towards_zero, learner_alone_every=4, **FROZEN)
+    model.learn(20)  # 10 steps of both envs: endings 1-4
+    assert model.supervision_state.learner_alone == [1]
+    model.save(tmp_path / "model")
+    env = DriftEnv()
+    loaded = SupervisedTD3.load(tmp_path / "model", env=env, supervisor=towards_zero)
+    assert loaded.supervision_state.learner_alone == []
+    loaded.learn(50)  # learning starts at 20 steps: endings 8 and 12 make episodes 5 and 9 the learner's
+    assert pure_learner_episodes(loaded, env.episodes[:10]) == [5, 9]

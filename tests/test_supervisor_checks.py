@@ -4,6 +4,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_supervised import SupervisedDDPG, SupervisedTD3
 from sb3_supervised.common.callbacks import SupervisionCallback
@@ -186,3 +187,47 @@ def test_a_loaded_model_keeps_the_checks_it_was_trained_with(tmp_path):
     assert SupervisedTD3.load(tmp_path / "new", env=AloneEnv(), supervisor=half_supervisor).supervisor_checks == 10
     paper = SupervisedTD3.load(tmp_path / "new", env=AloneEnv(), supervisor=half_supervisor, preset="paper")
     assert paper.supervisor_checks == 0 and paper.arbitration is False
+
+
+def never(episode_return, terminated, info):
+    """No episode fails: k is never stepped back."""
+    return False
+
+
+def test_a_check_pending_on_an_env_the_loaded_model_lacks_is_dropped(tmp_path):
+    """
+    Two envs end their first episodes together, env 1's second: the decay point there makes env 1's next episode a check.
+    Loaded onto one env, env 1 has no episode: its check is dropped (it was an IndexError in the blend), and the decay
+    points schedule checks on env 0 as ever: after every second blended episode, 3 in the next 10 (episodes 3, 6, 9).
+    """
+    vec_env = DummyVecEnv([AloneEnv, AloneEnv])
+    model = SupervisedTD3("MlpPolicy", vec_env, supervisor=half_supervisor, failure=never, supervisor_checks=10, **DEFAULT,
+                          seed=0)  # fmt: skip
+    model.learn(10)  # 5 steps of both envs: one episode each, at k = 1
+    assert model.supervision_state.checking == [1] and model.supervision_state.record.alone == 2
+    model.save(tmp_path / "model")
+    env = AloneEnv()
+    loaded = SupervisedTD3.load(tmp_path / "model", env=env, supervisor=half_supervisor)
+    assert loaded.n_envs == 1 and loaded.supervision_state.checking == []
+    loaded.learn(50)  # 10 episodes of 5 steps
+    assert env.pure_episodes == 3 and loaded.supervision_state.record.alone == 5
+
+
+def test_a_pending_check_is_dropped_once_supervisor_checks_is_0(tmp_path):
+    """``load(path, supervisor_checks=0)`` (or the attribute set to 0 before ``learn``): no episode of the supervisor alone."""
+    model = SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, failure=never, supervisor_checks=10, **DEFAULT,
+                          seed=0)  # fmt: skip
+    model.learn(13)  # 2 episodes and 3 steps: episode 3 is a check (after the decay point of episode 2)
+    assert model.supervision_state.checking == [0]
+    model.save(tmp_path / "model")
+    env = AloneEnv()
+    loaded = SupervisedTD3.load(tmp_path / "model", env=env, supervisor=half_supervisor, supervisor_checks=0)
+    assert loaded.supervisor_checks == 0 and loaded.supervision_state.checking == []
+    loaded.learn(25)  # 5 blended episodes at k < 1
+    assert env.pure_episodes == 0 and loaded.supervision_state.record.alone == 2  # the two at k = 1 only
+    at_zero = SupervisedTD3.load(tmp_path / "model", env=AloneEnv(), supervisor=half_supervisor, k=0.0)
+    assert at_zero.supervisor_checks == 10 and at_zero.supervision_state.checking == []  # k = 0: the hand-over is done
+    model.supervisor_checks, other = 0, AloneEnv()
+    model.set_env(other)
+    model.learn(25)
+    assert other.pure_episodes == 0 and model.supervision_state.checking == []

@@ -128,6 +128,20 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
             floor *= self.k / self.imitation_release_k
         return max(lam, floor)
 
+    def _drop_stale_forced_episodes(self) -> None:
+        """
+        Drop the pending forced episodes (``supervision_state.checking``, ``.learner_alone``: env indices whose next or
+        current episode is the supervisor's alone or the learner's alone) that can no longer run as scheduled: those of
+        an env this model's env lacks (loaded onto fewer envs: that env has no episode; a dropped check is scheduled again
+        at a later decay point while there are fewer than ``supervisor_checks``, a learner's episode at the next n-th),
+        and every one of a kind whose keyword is now 0 (``load(path, supervisor_checks=0)``, ``learner_alone_every=0``)
+        or while ``k = 0`` (neither is scheduled then). Called when the model is set up (load) and when ``learn`` starts.
+        """
+        state, n_envs = self.supervision_state, self.n_envs
+        checks_on, learner_on = self.supervisor_checks > 0 and self.k > 0, self.learner_alone_every > 0 and self.k > 0
+        state.checking = [i for i in state.checking if i < n_envs] if checks_on else []
+        state.learner_alone = [i for i in state.learner_alone if i < n_envs] if learner_on else []
+
     def failures_in_use(self) -> bool:
         """Whether a gate reads the training failures now (else they are only counted and logged)."""
         return self.k > self.k_min and (self.k_require_no_failure or self.k_require_no_worse)
@@ -136,6 +150,7 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
         overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
         if overrides:
             self._apply_load_overrides(overrides)
+        self._drop_stale_forced_episodes()  # load() onto fewer envs, or with supervisor_checks=0 / learner_alone_every=0
         self.replay_buffer_class, self.replay_buffer_kwargs = supervised_buffer(
             type(self).__name__, self.replay_buffer_class, self.replay_buffer_kwargs, self.observation_space, self.n_steps,
             self.gamma,
@@ -216,6 +231,7 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
         if env_restarts or self.running_episodes is None or self.running_episodes.n_envs != self.n_envs:
             self.running_episodes = RunningEpisodes(self.n_envs, self.gamma)  # episodes in progress were cut off
             self.supervision_state.clear_steps()  # and so were their steps' tallies
+        self._drop_stale_forced_episodes()  # a keyword set to 0 on the model since, or k = 0
         return result
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
