@@ -48,3 +48,22 @@ def test_the_callers_policy_kwargs_are_not_written_into():
     for algo in (SupervisedSAC, SupervisedDDPG, SupervisedTD3):
         algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, policy_kwargs=policy_kwargs, ensemble_size=3)
     assert policy_kwargs == {"net_arch": [8]}
+
+
+def test_an_explicit_ensemble_keyword_is_kept_at_k_0():
+    """
+    At k = 0 a model is plain SB3 (TD3's 2 critics) unless the ensemble is asked for: ``target_subset`` or
+    ``arbitration=True`` given keep it as the preset gives it (5 critics), never dropped silently.
+    """
+
+    def make(**kwargs):
+        return SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.0, **kwargs)
+
+    plain = make()
+    assert (plain.ensemble_size, plain.target_subset, plain.arbitration, plain.critic.n_critics) == (None, None, False, 2)
+    subset = make(target_subset=3)
+    assert (subset.ensemble_size, subset.target_subset, subset.critic.n_critics) == (5, 3, 5)
+    arbitrated = make(arbitration=True)
+    assert (arbitrated.arbitration, arbitrated.target_subset, arbitrated.critic.n_critics) == (True, 2, 5)
+    off = make(arbitration=False)
+    assert (off.arbitration, off.target_subset, off.critic.n_critics) == (False, None, 2)

@@ -119,7 +119,7 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "ensemble_size": Keyword(
         None,
         "critics in the ensemble (sets ``policy_kwargs['n_critics']`` at construction; a preset's ensemble is not built "
-        "for a model that starts at k = 0)",
+        "for a model that starts at k = 0 unless ``ensemble_size``, ``target_subset`` or ``arbitration=True`` is given)",
     ),
     "target_subset": Keyword(None, "the critic target's min over this many members drawn at random (REDQ); None: all"),
     "learner_takes_states": Keyword(

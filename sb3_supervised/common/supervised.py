@@ -55,7 +55,7 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
         self.supervision_state = SupervisionState(k=check_unit_interval("k", keywords.get("k", 1.0)))
         self.supervision_given: list[str] = []
         self._configure_supervision(keywords)
-        if self.k == 0 and "ensemble_size" not in self.supervision_given:  # no hand-over to decide: plain SB3
+        if self.k == 0 and not self._ensemble_asked():  # no hand-over to decide: plain SB3
             self.ensemble_size, self.target_subset, self.arbitration = None, None, False
         if self.ensemble_size is not None:
             n_critics = self.policy_kwargs.get("n_critics")
@@ -84,6 +84,15 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
         self.running_episodes: RunningEpisodes | None = None
         self._supervisor_cache: tuple[Any, np.ndarray] | None = None
         self.last_supervision_step: SupervisionStep | None = None
+
+    def _ensemble_asked(self) -> bool:
+        """
+        Whether the user asked for the critic ensemble (``ensemble_size`` or ``target_subset`` given, or
+        ``arbitration=True``): at k = 0 it is then built as the preset gives it (the critic stays at k = 0), else a model
+        that starts at k = 0 is plain SB3. An explicit keyword is never dropped.
+        """
+        given = self.supervision_given
+        return "ensemble_size" in given or "target_subset" in given or ("arbitration" in given and bool(self.arbitration))
 
     def _configure_supervision(self, given: dict[str, Any]) -> None:
         """
