@@ -1,5 +1,6 @@
 """``supervisor_checks``: episodes of the supervisor alone give the no-worse gate its own rate, and the gate steps k back."""
 
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -231,3 +232,18 @@ def test_a_pending_check_is_dropped_once_supervisor_checks_is_0(tmp_path):
     model.set_env(other)
     model.learn(25)
     assert other.pure_episodes == 0 and model.supervision_state.checking == []
+
+
+def test_checks_that_nothing_reads_warn(recwarn):
+    """Under the paper's preset neither the no-worse gate nor the trust reads the episodes alone: asked for, they warn."""
+    with pytest.warns(UserWarning, match=r"supervisor_checks=5 under preset 'paper': nothing reads .*supervisor_checks=0"):
+        SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset="paper", supervisor_checks=5)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor)  # the default's 10: the gate and the trust
+        SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset="safe", supervisor_checks=5)  # the gate
+        for reader in ("k_require_no_worse", "adaptive_trust"):
+            SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset="paper", supervisor_checks=5,
+                          **{reader: True})  # fmt: skip
+        SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset="paper")  # no checks
+    assert not [w for w in caught if "nothing reads" in str(w.message)]

@@ -175,7 +175,9 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         "gate measures the supervisor's own failures on: until there are this many, the episode after each decay point is "
         "one. The gate then holds ``k`` against their rate, and where the last ``k_target_window`` episodes fail "
         "significantly more than they did (Fisher's exact test) it raises ``k`` ``k_step_back`` of the way back to 1; 0: "
-        "off (the record's share-weighted rate, held only). None: the preset's, 10 in the default, 0 in the others",
+        "off (the record's share-weighted rate, held only). None: the preset's, 10 in the default, 0 in the others. Read only "
+        "by the no-worse gate, the supervisor's record (``adaptive_trust``) and the learner's (``check_learner``): with "
+        "none on (the paper's preset), a value > 0 warns",
     ),
     "k_step_back": Keyword(
         0.5, "under ``supervisor_checks``, how far the gate raises ``k`` back to 1 (``k += k_step_back (1 - k)``); 0: it holds"
@@ -257,6 +259,16 @@ def check_count(name: str, value: Any, meaning: str) -> None:
     """Raise a clear error unless ``value`` is an int >= 0 (not a bool), saying what it counts."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
         raise ValueError(f"{name} must be an int >= 0 ({meaning}), got {value!r}")
+
+
+def checks_read(values: dict[str, Any]) -> bool:
+    """
+    Whether anything reads the episodes of ``supervisor_checks`` under these values: the no-worse gate (their failure
+    rate, ``k_require_no_worse``), the supervisor's record (``adaptive_trust``) or the learner's (``check_learner`` under
+    ``choose_action``). Under the paper's preset none does: the checks would only cost episodes.
+    """
+    learner_record = values["choose_action"] and values["check_learner"]
+    return bool(values["k_require_no_worse"] or values["adaptive_trust"] or learner_record)
 
 
 def check_supervision_values(values: dict[str, Any]) -> None:

@@ -24,7 +24,12 @@ from sb3_supervised.common.demonstrations import DemonstrationsMixin
 from sb3_supervised.common.ensemble import EnsembleCriticPolicy
 from sb3_supervised.common.episodes import RunningEpisodes
 from sb3_supervised.common.handover import HandoverMixin
-from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS, SupervisionSettings, check_supervision_values
+from sb3_supervised.common.keywords import (
+    SUPERVISION_KEYWORDS,
+    SupervisionSettings,
+    check_supervision_values,
+    checks_read,
+)
 from sb3_supervised.common.pioneer import PioneerBuffer
 from sb3_supervised.common.presets import MECHANISMS, PRESETS, resolve_preset
 from sb3_supervised.common.saving import SavingMixin
@@ -113,6 +118,14 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
             resolve_preset(values["preset"], **{name: values[name] if name in explicit else None for name in MECHANISMS})
         )
         check_supervision_values(values)
+        if values["supervisor_checks"] and not checks_read(values):
+            warnings.warn(
+                f"supervisor_checks={values['supervisor_checks']} under preset {values['preset']!r}: nothing reads the "
+                "episodes of the supervisor alone (neither the no-worse gate, k_require_no_worse, nor the supervisor's "
+                "record, adaptive_trust, is on), so they only cost episodes. Pass supervisor_checks=0, or turn on "
+                "k_require_no_worse=True or adaptive_trust=True",
+                stacklevel=4,
+            )
         for name, value in values.items():
             setattr(self, name, value)
         self.supervision_given = sorted(explicit)
