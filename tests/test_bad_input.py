@@ -3,10 +3,12 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 
-from sb3_supervised import SupervisedDDPG, load_supervisor
+from sb3_supervised import SupervisedDDPG, SupervisedTD3, load_supervisor
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
+from .test_her import HER, SMALL, PointGoalEnv, to_goal
 
 
 def make(**kwargs):
@@ -166,3 +168,73 @@ def test_supervisor_whose_output_shape_changes_is_named():
         ValueError, match=r"Supervisor .*shifty.* returned actions of shape \(1, 3\) for 1 observations at step \d+"
     ):
         model.learn(20)
+
+
+class NaNEnv(FixedLengthEnv):
+    """Episodes of 5 steps; the observation step ``nan_at`` returns (counted over all episodes; 0: the first reset) is NaN."""
+
+    def __init__(self, nan_at: int):
+        super().__init__()
+        self.nan_at, self.steps = nan_at, 0
+
+    def _with_nan(self, obs: np.ndarray) -> np.ndarray:
+        obs[1] = np.nan if self.steps == self.nan_at else obs[1]
+        return obs
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = super().reset(seed=seed, options=options)
+        return self._with_nan(obs) if self.steps == 0 else obs, info
+
+    def step(self, action):
+        self.steps += 1
+        obs, *rest = super().step(action)
+        return self._with_nan(obs), *rest
+
+
+def nothing_nan_learned(model) -> bool:
+    """The networks' parameters are finite and the replay buffer holds no NaN (nothing of the refused step was learned)."""
+    buffer = model.replay_buffer
+    columns = [buffer.supervisor_actions, buffer.next_supervisor_actions, buffer.rewards, buffer.actions]
+    for column in (buffer.observations, buffer.next_observations):
+        columns += list(column.values()) if isinstance(column, dict) else [column]
+    return all(th.isfinite(p).all() for p in model.policy.parameters()) and all(np.isfinite(c).all() for c in columns)
+
+
+@pytest.mark.parametrize(
+    "nan_at, what",
+    [(33, "the observation"), (35, "the terminal observation"), (0, "the observation")],  # mid-episode, last step, reset
+)
+@pytest.mark.parametrize("preset", ["paper", "adaptive"])
+def test_a_nan_observation_from_the_env_is_refused_and_nothing_is_learned_from_it(nan_at, what, preset):
+    """The networks train from step 20 (``learning_starts``) on: at step 33 one NaN stored would make them NaN."""
+    settings = {**TINY, "preset": preset, "failure": "terminated", "seed": 0}
+    model = SupervisedTD3("MlpPolicy", NaNEnv(nan_at), supervisor=half_supervisor, **settings)
+    message = rf"{what} of env 0 at step {nan_at} \(num_timesteps\) holds NaN or inf.*VecCheckNan"
+    with pytest.raises(ValueError, match=message):
+        model.learn(100)
+    assert model.num_timesteps == nan_at and nothing_nan_learned(model)
+    assert model.replay_buffer.size() == max(nan_at - 1, 0)  # the steps before it, all of them
+
+
+class NaNGoalEnv(PointGoalEnv):
+    """PointGoalEnv whose ``observation`` after step 45 (counted over all episodes) is NaN; ``to_goal`` never reads it."""
+
+    steps = 0
+
+    def _obs(self):
+        obs = super()._obs()
+        if self.steps == 45:
+            obs["observation"] = np.full(2, np.nan, np.float32)
+        return obs
+
+    def step(self, action):
+        self.steps += 1
+        return super().step(action)
+
+
+def test_a_nan_in_a_dict_observation_is_refused_with_its_key():
+    model = SupervisedTD3("MultiInputPolicy", NaNGoalEnv(), supervisor=to_goal, seed=0, **SMALL, **HER)
+    message = r"observation of env 0 at step 45 \(num_timesteps\) holds NaN or inf \(in 'observation'\)"
+    with pytest.raises(ValueError, match=message):
+        model.learn(100)
+    assert nothing_nan_learned(model)

@@ -15,7 +15,7 @@ from stable_baselines3.common.noise import ActionNoise
 from sb3_supervised.common.arbitration import Verdict, advantage_lower_bound, ensemble_q, state_weight, verdict
 from sb3_supervised.common.blend import blend
 from sb3_supervised.common.buffers import SupervisedReplayBuffer
-from sb3_supervised.common.observations import Observations, batch_size, stack, to_tensor
+from sb3_supervised.common.observations import Observations, batch_size, first_nonfinite, stack, to_tensor
 from sb3_supervised.common.pioneer import mean_action
 from sb3_supervised.common.readiness import MARGIN_RAISE
 from sb3_supervised.common.schedule import SupervisionState
@@ -98,6 +98,24 @@ class ActingMixin(_MixedInto):
         check_actions(self.supervisor, actions, n, self.action_space, when=f" at step {self.num_timesteps}")  # type: ignore[arg-type]
         return np.clip(self.policy.scale_action(actions), -1.0, 1.0).astype(np.float32)
 
+    def check_finite(self, raw_obs: Observations, what: str = "observation", envs: list[int] | None = None) -> None:
+        """
+        Refuse an env's observation that holds NaN or inf before the supervisor, the learner or the replay buffer sees
+        it: one such observation stored makes every network's parameters NaN (SB3 passes it on unless ``VecCheckNan``
+        wraps the env). ``envs``: the env of each row (default: row i is env i).
+        """
+        found = first_nonfinite(raw_obs)
+        if found is None:
+            return
+        row, key = found
+        in_key = "" if key is None else f" (in {key!r})"
+        raise ValueError(
+            f"the {what} of env {row if envs is None else envs[row]} at step {self.num_timesteps} (num_timesteps) holds "
+            f"NaN or inf{in_key}: nothing of this step is learned, the replay buffer and the networks hold none. Fix the "
+            "env, or wrap it in stable_baselines3.common.vec_env.VecCheckNan(env, raise_exception=True) to find where it "
+            "comes from"
+        )
+
     def _raw_last_obs(self) -> np.ndarray:
         return self._last_original_obs if self._vec_normalize_env is not None else self._last_obs  # type: ignore[return-value]
 
@@ -123,7 +141,8 @@ class ActingMixin(_MixedInto):
         """
         if self._supervisor_cache is not None and self._supervisor_cache[0] is self._last_obs:
             supervisor_action = self._supervisor_cache[1]
-        else:
+        else:  # the first step after a reset: the env's observation not yet checked (_store_transition checks the others)
+            self.check_finite(self._raw_last_obs())
             supervisor_action = self.supervise(self._raw_last_obs())
         if self.k == 0.0 and self.num_timesteps < learning_starts and not (self.use_sde and self.use_sde_at_warmup):
             learner_unscaled = np.array([self.action_space.sample() for _ in range(n_envs)])
@@ -304,15 +323,21 @@ class ActingMixin(_MixedInto):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        """Compute ``mu_s(s')`` once (at the terminal observation where an episode ended) and store it."""
+        """
+        Compute ``mu_s(s')`` once (at the terminal observation where an episode ended) and store it. An observation with
+        NaN or inf is refused first (:meth:`check_finite`): nothing of the step is stored.
+        """
         raw_new_obs = self._vec_normalize_env.get_original_obs() if self._vec_normalize_env is not None else new_obs
-        new_supervisor_action = self.supervise(raw_new_obs)  # type: ignore[arg-type]
-        next_supervisor_action = new_supervisor_action.copy()
+        self.check_finite(raw_new_obs)  # type: ignore[arg-type]
         ended = [i for i, done in enumerate(dones) if done and infos[i].get("terminal_observation") is not None]
-        if ended:
-            terminal = stack([infos[i]["terminal_observation"] for i in ended])
+        terminal = stack([infos[i]["terminal_observation"] for i in ended]) if ended else None
+        if terminal is not None:
             if self._vec_normalize_env is not None:  # SB3 hands terminal observations over normalised
                 terminal = self._vec_normalize_env.unnormalize_obs(terminal)  # type: ignore[assignment, arg-type]
+            self.check_finite(terminal, "terminal observation", ended)  # type: ignore[arg-type]
+        new_supervisor_action = self.supervise(raw_new_obs)  # type: ignore[arg-type]
+        next_supervisor_action = new_supervisor_action.copy()
+        if terminal is not None:
             next_supervisor_action[ended] = self.supervise(terminal)  # type: ignore[arg-type]
         assert self.last_supervision_step is not None
         replay_buffer.set_supervisor_actions(self.last_supervision_step[1], next_supervisor_action)

@@ -65,3 +65,17 @@ def is_single(obs: Any, space: spaces.Space) -> bool:
     if isinstance(space, spaces.Dict):
         return all(np.asarray(obs[key]).shape == space[key].shape for key in space.spaces)
     return np.asarray(obs).shape == space.shape
+
+
+def first_nonfinite(obs: Observations) -> tuple[int, str | None] | None:
+    """
+    ``(row, key)`` of the first observation of a batch that holds NaN or inf (``key`` None for an array), else None.
+    Only float arrays are looked at: an integer one (an image) is always finite.
+    """
+    for key, value in obs.items() if isinstance(obs, dict) else [(None, obs)]:
+        array = np.asarray(value)
+        if np.issubdtype(array.dtype, np.inexact):
+            bad = ~np.isfinite(array).all(axis=tuple(range(1, array.ndim)))
+            if bad.any():
+                return int(np.argmax(bad)), key
+    return None
