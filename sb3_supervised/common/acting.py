@@ -178,6 +178,53 @@ class ActingMixin(_MixedInto):
             return noise
         return (1.0 - weight).reshape(-1, *[1] * len(self.action_space.shape)) * noise  # type: ignore[arg-type]
 
+    def arbitrates(self, k: float) -> bool:
+        """Whether the ensemble sets ``w(s)`` per state at this ``k`` (``arbitration``; at k = 0 or 1 one k blends all)."""
+        return self.arbitration and 0 < k < 1
+
+    def executed_weight(
+        self,
+        obs: Observations | th.Tensor | dict[str, th.Tensor],
+        supervisor_action: np.ndarray | th.Tensor,
+        learner_action: np.ndarray | th.Tensor,
+        k: float,
+        deterministic: bool = False,
+    ) -> tuple[float | th.Tensor, Verdict | None]:
+        """
+        The one rule of who acts: the supervisor's weight ``w(s)`` at ``k`` with this learner (normalised observations,
+        scaled actions, arrays or tensors). ``k`` itself (a float) where one k blends every state, else ``w(s)`` per
+        state, ``(n,)``, with the ensemble's verdict (:meth:`state_weight`).
+        """
+        if not self.arbitrates(k):
+            return k, None
+
+        def tensor(value: Any) -> Any:
+            if isinstance(value, dict):
+                return {key: tensor(item) for key, item in value.items()}
+            return th.as_tensor(value, device=self.device).float()  # float32, from a float64 action space too
+
+        return self.state_weight(tensor(obs), tensor(supervisor_action), tensor(learner_action), k, deterministic)
+
+    def executed_blend(
+        self,
+        obs: th.Tensor | dict[str, th.Tensor],
+        supervisor_action: th.Tensor,
+        learner_action: th.Tensor,
+        k: float,
+    ) -> th.Tensor:
+        """
+        The noise-free action that acts at ``k`` with this learner (or a pioneer about to be one), as :meth:`combine` gives
+        it, in torch and without gradient: what the hand-over's measures compare at ``k`` and ``k'``. Deterministic: under
+        ``pace_choice`` no draw (the state goes to the learner where its chance is at least ½, as a deployed policy does),
+        so that a measure neither draws from the training's random stream nor differs between two calls.
+        """
+        with th.no_grad():
+            weight, found = self.executed_weight(obs, supervisor_action, learner_action, k, deterministic=True)
+            if found is not None:
+                assert isinstance(weight, th.Tensor)
+                weight = weight.reshape(len(learner_action), *[1] * (learner_action.ndim - 1))
+            return blend(weight, supervisor_action, learner_action)
+
     def combine(
         self,
         obs: Observations,
@@ -188,25 +235,20 @@ class ActingMixin(_MixedInto):
     ) -> tuple[np.ndarray, np.ndarray, Verdict | None]:
         """
         The noise-free combined action ``mu_c(s) = w(s) mu_s(s) + (1 - w(s)) mu_a(s)`` on a batch of (normalised)
-        observations, scaled actions: ``w = k``, or per state under the arbitration. What acts in training and
-        what :class:`~sb3_supervised.CombinedPolicy` predicts (``deterministic``: no draw under ``pace_choice``).
+        observations, scaled actions: ``w`` from :meth:`executed_weight`. What acts in training and what
+        :class:`~sb3_supervised.CombinedPolicy` predicts (``deterministic``: no draw under ``pace_choice``).
 
         :return: ``(mu_c, w per state (n,), the ensemble's verdict per state, or None without the arbitration)``
         """
         k = self.k if k is None else k
         n = len(learner_action)
-        if not (self.arbitration and 0 < k < 1):
+        weight, found = self.executed_weight(obs, supervisor_action, learner_action, k, deterministic)
+        if found is None:
             return blend(k, supervisor_action, learner_action), np.full(n, k, dtype=np.float32), None
-        weight, verdict = self.state_weight(
-            to_tensor(obs, self.device),  # type: ignore[arg-type]
-            th.as_tensor(supervisor_action, dtype=th.float32, device=self.device),
-            th.as_tensor(learner_action, dtype=th.float32, device=self.device),  # float64 for a float64 action space
-            k,
-            deterministic,
-        )
+        assert isinstance(weight, th.Tensor)
         weight_np = weight.cpu().numpy()
         combined = blend(weight_np.reshape(n, *[1] * (learner_action.ndim - 1)), supervisor_action, learner_action)
-        return combined, weight_np, verdict
+        return combined, weight_np, found
 
     def shield(
         self, action: np.ndarray, supervisor_action: np.ndarray, k: float | None = None
