@@ -314,3 +314,33 @@ def test_the_schedule_keeps_the_learners_record_and_saves_it(tmp_path):
     old = SupervisionState.__new__(SupervisionState)
     old.__setstate__(state)
     assert old.learner_record.shares == []
+
+
+class FixedActor(th.nn.Module):
+    """An actor whose deterministic action is ``actions``, whatever the state: the learner of a hand-computed case."""
+
+    def __init__(self, actions: np.ndarray):
+        super().__init__()
+        self.actions = th.as_tensor(actions)
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        return self.actions
+
+
+def test_a_drop_of_k_under_the_choice_moves_nothing_that_acts():
+    """
+    k 0.25 -> 0.2 with the same learner (no pioneer under the choice): the same action acts in every state (the
+    learner's at state 0, the supervisor's at 1 and 2), so the jump is 0 and the critic foresees nothing worse. The
+    global blend said 0.05 · ||μ_s - μ_a|| = 0.05 · sqrt(0.41) = 0.032. At k' = 0 the learner acts everywhere: states
+    1 and 2 move by sqrt(0.41), a jump of 2 · 0.6403 / 3 = 0.4269, and a critic preferring μ_s sees it worse.
+    """
+    model = _choice_model()
+    assert model.pioneer is None
+    model.actor = FixedActor(LEARNER3)
+    model._recent_states = lambda: (th.as_tensor(OBS3), th.full((3, 2), 0.5))
+    model.critic.q1_forward = lambda obs, action: -((action - 0.5) ** 2).sum(dim=1, keepdim=True)  # the supervisor's best
+    assert model.handover_jump(0.2) == 0.0
+    assert not model.handover_predicted_worse(0.2)
+    assert model.handover_jump(0.0) == pytest.approx(2 * math.sqrt(0.41) / 3, rel=1e-6)
+    assert model.handover_predicted_worse(0.0)
+    assert model.hand_over(0.2) == 0.0 and model.k == 0.2

@@ -4,12 +4,14 @@ import numpy as np
 import pytest
 import torch as th
 
-from sb3_supervised import SupervisedDDPG
+from sb3_supervised import SupervisedDDPG, SupervisedTD3
 from sb3_supervised.common.blend import imitation_loss, supervised_actor_loss
 from sb3_supervised.common.presets import PRESETS, resolve_preset
 from sb3_supervised.common.schedule import SupervisionState, decay_due, record_decay
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
+from .test_arbitration import FakeEnsemble
+from .test_choice import LEARNER3, OBS3, FixedActor
 
 
 def make(**kwargs):
@@ -230,3 +232,23 @@ def test_no_failure_gate_waits_for_a_full_window():
     for _ in range(6):
         state.record_episode(1.0, False, window=10)
     assert decay_due(state, 4, 0.0, None, 10, k_require_no_failure=True)
+
+
+@pytest.mark.parametrize("default, moved", [("supervisor", 1), ("learner", 2)])
+def test_the_jump_and_the_critic_check_measure_the_arbitrations_weights(default, moved):
+    """
+    The arbitration at k 0.25 -> 0.2, no pioneer: ``w = k`` only where the learner may act (state 0 under
+    ``"supervisor"``; states 0 and 1 under ``"learner"``), 1 elsewhere, so only those states move, each by
+    0.05 · ||μ_s - μ_a|| = 0.05 · sqrt(0.41); the global blend moved all three (0.032). A critic that likes a larger
+    first action at state 0 and a smaller one at states 1 and 2 (slopes 1, -10, -10) finds the step better where only
+    state 0 moves (its first action 0.8 -> 0.82), worse where state 1 moves too (0.8 -> 0.82 at slope -10).
+    """
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, arbitration=True, ensemble_size=3,
+                          arbitration_default=default, k=0.25, k_decay=0.0, use_pioneer=False, seed=0, **TINY)  # fmt: skip
+    model.critic = FakeEnsemble()
+    model.actor = FixedActor(LEARNER3)
+    model._recent_states = lambda: (th.as_tensor(OBS3), th.full((3, 2), 0.5))
+    assert model.handover_jump(0.2) == pytest.approx(moved * 0.05 * np.sqrt(0.41) / 3, rel=1e-5)
+    slopes = th.tensor([1.0, -10.0, -10.0])
+    model.critic.q1_forward = lambda obs, action: (slopes[obs[:, 0].long()] * action[:, 0]).unsqueeze(1)
+    assert model.handover_predicted_worse(0.2) is (moved == 2)

@@ -7,7 +7,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from sb3_supervised import SupervisedDDPG, SupervisedSAC, SupervisedTD3
 from sb3_supervised.common.blend import blend
-from sb3_supervised.common.pioneer import PioneerBuffer, mean_action
+from sb3_supervised.common.pioneer import PioneerBuffer, mean_action, train_pioneer
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
@@ -169,3 +169,86 @@ def test_a_hand_over_leaves_a_shared_features_extractor_and_the_critic_alone(alg
     with th.no_grad():
         th.testing.assert_close(th.cat(model.critic(obs, actions), dim=1), q_before, rtol=0, atol=0)
         th.testing.assert_close(mean_action(model.actor, obs), mean_action(model.pioneer, obs))  # the pioneer acts
+
+
+def _zero(module: th.nn.Module) -> None:
+    """Every weight and bias 0: the actor's tanh output is 0 in every state."""
+    with th.no_grad():
+        for parameter in module.parameters():
+            parameter.zero_()
+
+
+def _buffer(n: int, value: float, target: float) -> PioneerBuffer:
+    """``R_p`` of n states ``(value, value, value)``, μ_s = 0.5 (scaled) and target ``target`` in both dimensions."""
+    buffer = PioneerBuffer(capacity=n)
+    buffer.add_episode(0.0, np.full((n, 3), value, dtype=np.float32), np.full((n, 2), 0.5), np.full((n, 2), target))
+    return buffer
+
+
+def test_the_papers_jump_and_pioneer_loss_by_hand():
+    """
+    The paper (w = k everywhere), μ_s = 0.5, μ_a = 0: at k 0.8 -> 0.5 with a pioneer at 0.2 the blend goes from
+    0.8 · 0.5 = 0.4 to 0.5 · 0.5 + 0.5 · 0.2 = 0.35 in both dimensions, a jump of 0.05 · sqrt(2). The fit's first
+    loss at k' = 0.8 towards a target of 0.3: ½ · 2 · (0.8 · 0.5 - 0.3)² = 0.01.
+    """
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.8, k_decay=0.0, seed=0,
+                           pioneer_batch_size=16, pioneer_gradient_steps=1, **TINY)  # fmt: skip
+    model.learn(20)
+    _zero(model.actor)
+    _zero(model.pioneer)
+    with th.no_grad():
+        model.pioneer.mu[-2].bias.fill_(float(np.arctanh(0.2)))
+    assert model.handover_jump(0.5) == pytest.approx(0.05 * np.sqrt(2), rel=1e-5)
+    model.pioneer_buffer = _buffer(16, 0.0, 0.3)
+    fit = model.refresh_pioneer(0.8)
+    assert fit is not None and fit.first == pytest.approx(0.01, rel=1e-5)
+
+
+def test_refresh_pioneer_fits_at_the_weights_that_will_act():
+    """
+    Under the arbitration the fit weighs each state with ``w'(s)``, the weight at k' of the ensemble's verdict on the
+    current learner: here one that gives state 0 the weight 0.3 at k' = 0.8 (μ_s = 0.5, μ_p = μ_a = 0, target 0.3):
+    ½ · 2 · (0.3 · 0.5 - 0.3)² = 0.0225 (the global k' gave 0.01), asked at k' with the learner's action.
+    """
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, arbitration=True, ensemble_size=3,
+                          k=1.0, k_decay=0.0, seed=0, pioneer_batch_size=16, pioneer_gradient_steps=1, **TINY)  # fmt: skip
+    model.learn(20)
+    _zero(model.actor)
+    asked = []
+
+    def state_weight(obs, supervisor_action, learner_action, k, deterministic=False):
+        asked.append((k, learner_action))
+        return th.where(obs[:, 0] == 0, 0.3, 1.0), None
+
+    model.state_weight = state_weight
+    model.pioneer_buffer = _buffer(16, 0.0, 0.3)
+    fit = model.refresh_pioneer(0.8)
+    assert fit is not None and fit.first == pytest.approx(0.0225, rel=1e-5)
+    assert asked and all(k == 0.8 and th.equal(action, th.zeros(16, 2)) for k, action in asked)
+
+
+def test_the_pioneer_fits_a_per_state_weight_where_the_learner_has_a_share():
+    """
+    With ``w'(s)`` fixed per state (0.3, 0.6, 1, 0 at states 0-3), the fitted pioneer's ``w' μ_s + (1 - w') μ_p``
+    reproduces each target ``w' μ_s + (1 - w') p`` where w' < 1; at w' = 1 (state 2) the pioneer has no say.
+    """
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0,
+                           **{**TINY, "policy_kwargs": dict(net_arch=[32, 32])})  # fmt: skip
+    weight = th.tensor([0.3, 0.6, 1.0, 0.0])
+    p = th.tensor([[0.2, -0.4], [-0.3, 0.1], [0.0, 0.0], [0.6, 0.4]])
+    states = th.arange(4.0).repeat_interleave(8)
+    supervisor = th.full((32, 2), 0.5)
+    w = weight[states.long()].unsqueeze(1)
+    target = w * supervisor + (1 - w) * p[states.long()]
+    target[states == 2] = 0.9  # not the supervisor's: no pioneer reaches it at w' = 1
+    buffer = PioneerBuffer(capacity=32)
+    buffer.add_episode(0.0, states.unsqueeze(1).repeat(1, 3).numpy(), supervisor.numpy(), target.numpy())
+    np.random.seed(0)
+    fit = train_pioneer(model.pioneer, buffer, 0.5, 1500, 32, th.as_tensor, lambda obs: obs,
+                        lambda obs, _: weight[obs[:, 0].long()].unsqueeze(1))  # fmt: skip
+    with th.no_grad():
+        reached = w * supervisor + (1 - w) * model.pioneer(states.unsqueeze(1).repeat(1, 3))
+    error = (reached - target).norm(dim=1)
+    assert fit is not None and fit.last < fit.first
+    assert error[states != 2].max() < 0.02
+    assert error[states == 2].min() == pytest.approx(np.sqrt(2) * 0.4, rel=1e-5)

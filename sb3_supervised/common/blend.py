@@ -98,12 +98,13 @@ def pioneer_loss(
     pioneer_action: th.Tensor,
     supervisor_action: th.Tensor,
     target_action: th.Tensor,
-    k_next: float,
+    k_next: float | th.Tensor,
 ) -> th.Tensor:
     """
     Pioneer loss ``1/2 mean ||k' mu_s(s) + (1 - k') mu_p(s) - a||^2``.
 
     ``a`` is what the combined policy did at ``s`` (at the old ``k``); ``k'`` is the ``k`` the
     schedule sets next, so the pioneer learns to make the *next* blend behave like the current one.
+    Under the arbitration ``k_next`` is the weight ``w'(s)`` per state that will act, ``(batch, 1)``.
     """
     return 0.5 * ((blend(k_next, supervisor_action, pioneer_action) - target_action) ** 2).sum(dim=-1).mean()

@@ -1,17 +1,20 @@
 """The pioneer and the hand-over: how the learner takes the supervisor's place as ``k`` drops.
 
-Before each decay step ``k -> k'`` the pioneer ``mu_p`` (a copy of the actor) is fitted so that the blend at
-``k'`` reproduces the blend that acted (``common/pioneer.py``); the hand-over then loads it into the actor and
-its target, so the executed action does not jump. Mixed into :class:`~sb3_supervised.common.supervised.SupervisedMixin`;
-the schedule callback (``common/callbacks.py``) decides when.
+Before each decay step ``k -> k'`` the pioneer ``mu_p`` (a copy of the actor) is fitted so that what acts at
+``k'`` (``w'(s) mu_s + (1 - w'(s)) mu_p``, ``w' = k'`` in the paper) reproduces what acted (``common/pioneer.py``);
+the hand-over then loads it into the actor and its target, so the executed action does not jump. The jump and the
+critic's check measure what acts, through :meth:`~sb3_supervised.common.acting.ActingMixin.executed_blend`. Mixed
+into :class:`~sb3_supervised.common.supervised.SupervisedMixin`; the schedule callback (``common/callbacks.py``)
+decides when.
 """
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import torch as th
 from stable_baselines3.common.utils import update_learning_rate
 
-from sb3_supervised.common.blend import blend
+from sb3_supervised.common.arbitration import Verdict
 from sb3_supervised.common.observations import batch_size, to_tensor
 from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit, mean_action, train_pioneer
 
@@ -37,8 +40,13 @@ class HandoverMixin(_MixedInto):
     k: float  # SupervisedMixin's property: the combination factor
 
     if TYPE_CHECKING:
-
-        def _normalize_obs(self, raw_obs: Any) -> Any: ...  # ActingMixin's
+        # ActingMixin's
+        def _normalize_obs(self, raw_obs: Any) -> Any: ...
+        def arbitrates(self, k: float) -> bool: ...
+        def executed_weight(
+            self, obs: Any, supervisor_action: Any, learner_action: Any, k: float, deterministic: bool = False
+        ) -> tuple[float | th.Tensor, Verdict | None]: ...
+        def executed_blend(self, obs: Any, supervisor_action: th.Tensor, learner_action: th.Tensor, k: float) -> th.Tensor: ...
 
     def _make_pioneer(self) -> None:
         """
@@ -67,19 +75,27 @@ class HandoverMixin(_MixedInto):
 
     def refresh_pioneer(self, k_next: float) -> PioneerFit | None:
         """
-        ``theta_p <- theta``, then fit the pioneer at ``k_next`` so that the next blend reproduces
-        ``pioneer_target``: ``R_p``'s noise-free blend (``"buffer"``, docs/design.md), ``R_p``'s executed
-        actions, noise included (``"executed"``, the paper's wording), or the current blend on the last
+        ``theta_p <- theta``, then fit the pioneer at ``k_next`` so that what acts next reproduces
+        ``pioneer_target``: ``R_p``'s noise-free combined action (``"buffer"``, docs/design.md), ``R_p``'s executed
+        actions, noise included (``"executed"``, the paper's wording), or what acts now on the last
         ``pioneer_buffer_size`` replay states (``"current_blend"``: distillation of what acts now).
+
+        Under the arbitration what acts at ``k_next`` is ``w'(s) mu_s + (1 - w'(s)) mu_p`` with ``w'`` per state, so the
+        fit uses ``w'(s)`` in place of ``k_next``: the weights at ``k_next`` from the current critics' verdict on the
+        current learner, held fixed through the fit (the actor and the critics do not move during it). Not the verdict
+        on the pioneer as it moves: ``w'`` is a step function of that verdict, with no gradient, and a weight that flips
+        as the fit goes would change the target under it; the pioneer starts as the learner, so the weights are exact
+        at the start, and the hand-over's jump, measured after the fit on the pioneer itself, tells how far they held.
+        In the paper (no arbitration) ``w' = k_next`` everywhere and the fit is the paper's.
         """
         assert self.pioneer is not None
         buffer = self.pioneer_buffer
         if self.pioneer_target == "current_blend":
             raw_obs, supervisor_action = self.replay_buffer.recent(self.pioneer_buffer_size)  # type: ignore[union-attr]
             obs = to_tensor(self._normalize_obs(raw_obs), self.device)
-            with th.no_grad():  # the target: k mu_s + (1 - k) mu_a at the current k, before the refresh
+            with th.no_grad():  # the target: what acts at the current k, before the refresh
                 sup = th.as_tensor(supervisor_action, device=self.device)
-                current = blend(self.k, sup, mean_action(self.actor, obs)).cpu().numpy()
+                current = self.executed_blend(obs, sup, mean_action(self.actor, obs), self.k).cpu().numpy()
             buffer = PioneerBuffer(max(batch_size(raw_obs), 1))
             buffer.add_episode(0.0, raw_obs, supervisor_action, current)
         self.pioneer.load_state_dict(self.actor.state_dict())
@@ -91,7 +107,19 @@ class HandoverMixin(_MixedInto):
             self.pioneer_batch_size,
             lambda array: to_tensor(array, self.device),  # type: ignore[arg-type, return-value]
             self._normalize_obs,
+            self._weights_at(k_next) if self.arbitrates(k_next) else None,
         )
+
+    def _weights_at(self, k_next: float) -> Callable[[Any, th.Tensor], th.Tensor]:
+        """``w'(s)`` at ``k_next`` on a batch, ``(batch, 1)``: the verdict on the current learner (:meth:`refresh_pioneer`)."""
+
+        def weights(obs: Any, supervisor_action: th.Tensor) -> th.Tensor:
+            with th.no_grad():
+                learner_action = mean_action(self.actor, obs)
+                weight, _ = self.executed_weight(obs, supervisor_action, learner_action, k_next, deterministic=True)
+            return th.as_tensor(weight).reshape(len(learner_action), *[1] * (learner_action.ndim - 1))
+
+        return weights
 
     def _actor_targets(self) -> list[th.nn.Module]:
         """The actor's target network(s): TD3's one; SAC has none."""
@@ -105,28 +133,41 @@ class HandoverMixin(_MixedInto):
         obs = to_tensor(self._normalize_obs(raw_obs), self.device)
         return obs, th.as_tensor(supervisor_action, device=self.device)  # type: ignore[return-value]
 
-    def handover_jump(self, k_next: float) -> float:
-        """Mean ``||mu_c,before(s) - mu_c,after(s)||`` over the last ``handover_states`` states."""
+    def _executed_now_and_next(self, k_next: float) -> tuple[th.Tensor, th.Tensor, th.Tensor] | None:
+        """
+        On the last ``handover_states`` states: the observations, what acts now (``k``, the actor) and what acts after
+        the hand-over (``k_next``, the pioneer, or the actor without one), through :meth:`executed_blend`.
+        """
         recent = self._recent_states()
         if recent is None:
-            return 0.0
+            return None
         obs, supervisor_action = recent
         successor = self.pioneer if self.pioneer is not None else self.actor
         with th.no_grad():
-            before = blend(self.k, supervisor_action, mean_action(self.actor, obs))
-            after = blend(k_next, supervisor_action, mean_action(successor, obs))
-        return float(th.linalg.vector_norm(before - after, dim=1).mean())
+            now = self.executed_blend(obs, supervisor_action, mean_action(self.actor, obs), self.k)
+            after = self.executed_blend(obs, supervisor_action, mean_action(successor, obs), k_next)
+        return obs, now, after  # type: ignore[return-value]
+
+    def handover_jump(self, k_next: float) -> float:
+        """
+        Mean ``||mu_c,before(s) - mu_c,after(s)||`` over the last ``handover_states`` states: what acts, so under the
+        arbitration with its per-state ``w(s)`` (under ``choose_action`` 0 where the same action acts before and after).
+        """
+        executed = self._executed_now_and_next(k_next)
+        if executed is None:
+            return 0.0
+        _, now, after = executed
+        return float(th.linalg.vector_norm(now - after, dim=1).mean())
 
     def handover_predicted_worse(self, k_next: float, tolerance: float = 0.01) -> bool:
-        """The critic's forecast: would the next blend (``k_next``, with the pioneer) score lower on recent states?"""
-        recent = self._recent_states()
-        if recent is None:
+        """The critic's forecast: would what acts next (``k_next``, with the pioneer) score lower on recent states?"""
+        executed = self._executed_now_and_next(k_next)
+        if executed is None:
             return False
-        obs, supervisor_action = recent
-        successor = self.pioneer if self.pioneer is not None else self.actor
+        obs, now, after = executed
         with th.no_grad():
-            q_now = self.critic.q1_forward(obs, blend(self.k, supervisor_action, mean_action(self.actor, obs))).mean().item()
-            q_next = self.critic.q1_forward(obs, blend(k_next, supervisor_action, mean_action(successor, obs))).mean().item()
+            q_now = self.critic.q1_forward(obs, now).mean().item()
+            q_next = self.critic.q1_forward(obs, after).mean().item()
         return q_next < q_now - tolerance * abs(q_now)
 
     def shares_features_extractor(self) -> bool:

@@ -1,7 +1,8 @@
 """The pioneer ``mu_p`` and its buffer ``R_p``.
 
 The pioneer is a copy of the actor, refreshed after every episode and fitted on high-return past
-behaviour so that the *next* blend ``k' mu_s + (1 - k') mu_p`` does what the current one did.
+behaviour so that the *next* blend ``k' mu_s + (1 - k') mu_p`` does what the current one did (under the
+arbitration ``w'(s)`` per state in place of ``k'``: what will act).
 When the schedule lowers ``k``, it replaces the learner: the hand-over is then (nearly) seamless.
 """
 
@@ -120,10 +121,13 @@ def train_pioneer(
     batch_size: int,
     to_tensor: Callable[[np.ndarray], th.Tensor],
     normalize_obs: Callable[[np.ndarray], np.ndarray],
+    weights: Callable[[th.Tensor, th.Tensor], th.Tensor] | None = None,
 ) -> PioneerFit | None:
     """
     Fit the pioneer on ``R_p`` with :func:`~sb3_supervised.common.blend.pioneer_loss` at ``k_next``.
 
+    :param weights: ``(obs, mu_s) -> w'(s)``, ``(batch, 1)``: the supervisor's weight per state that will act at
+        ``k_next`` (the arbitration's), in place of ``k_next``; None: ``k_next`` in every state (the paper)
     :return: the losses of the fit, or None when ``R_p`` holds less than one batch
     """
     if len(buffer) < batch_size or gradient_steps <= 0:
@@ -132,9 +136,9 @@ def train_pioneer(
     losses = []
     for _ in range(gradient_steps):
         obs, supervisor_action, target = buffer.sample(batch_size)
-        loss = pioneer_loss(
-            mean_action(pioneer, to_tensor(normalize_obs(obs))), to_tensor(supervisor_action), to_tensor(target), k_next
-        )
+        obs_t, supervisor_t = to_tensor(normalize_obs(obs)), to_tensor(supervisor_action)
+        weight = k_next if weights is None else weights(obs_t, supervisor_t)
+        loss = pioneer_loss(mean_action(pioneer, obs_t), supervisor_t, to_tensor(target), weight)
         pioneer.optimizer.zero_grad()
         loss.backward()
         pioneer.optimizer.step()
