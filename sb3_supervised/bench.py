@@ -56,7 +56,6 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
         BASELINE: (DDPG, {}),
         "SupervisedDDPG, default (adaptive, pioneer on)": (SupervisedDDPG, SUPERVISOR),
         "SupervisedDDPG, default, pioneer off": (SupervisedDDPG, {**SUPERVISOR, "use_pioneer": False}),
-        "SupervisedDDPG, safe preset, pioneer on": (SupervisedDDPG, {**SUPERVISOR, "preset": "safe"}),
         "SupervisedDDPG, paper preset, pioneer on": (SupervisedDDPG, {**SUPERVISOR, "preset": "paper"}),
         # what a smaller ensemble would save (not the default: its rows are measured with 5)
         "SupervisedDDPG, default with 3 critics": (SupervisedDDPG, {**SUPERVISOR, "ensemble_size": 3}),
@@ -65,19 +64,12 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
         "TD3 (SB3)": (TD3, {}),
         "SupervisedTD3, default (adaptive, pioneer on)": (SupervisedTD3, SUPERVISOR),
         "SupervisedTD3, default, pioneer off": (SupervisedTD3, {**SUPERVISOR, "use_pioneer": False}),
-        "SupervisedTD3, safe preset, pioneer on": (SupervisedTD3, {**SUPERVISOR, "preset": "safe"}),
     },
-    # the arbitrated preset's ensemble against SB3's TD3 (issue "safe and better": at most 1.3x), N critics
+    # the default's arbitration by an ensemble against SB3's TD3 (issue "safe and better": at most 1.3x), N critics
     "arbitration": {
         "TD3 (SB3)": (TD3, {}),
-        "SupervisedTD3, safe preset": (SupervisedTD3, {**SUPERVISOR, "preset": "safe"}),
-        **{
-            f"SupervisedTD3, arbitrated, {n} critics": (
-                SupervisedTD3,
-                {**SUPERVISOR, "preset": "arbitrated", "ensemble_size": n},
-            )
-            for n in (2, 5, 10)
-        },
+        "SupervisedTD3, paper preset (no ensemble)": (SupervisedTD3, {**SUPERVISOR, "preset": "paper"}),
+        **{f"SupervisedTD3, default, {n} critics": (SupervisedTD3, {**SUPERVISOR, "ensemble_size": n}) for n in (2, 5, 10)},
     },
     # HER on a robot arm: the supervisor is called again on every relabelled minibatch (issue: at most 1.10x)
     "her": {
@@ -89,11 +81,6 @@ SUITES: dict[str, dict[str, tuple[type, dict]]] = {
         "SupervisedTD3 + HER, choice, margin 2, hold, 4 cloning steps per gradient step": (
             SupervisedTD3,
             {**HOLD, "imitation_steps": 4},
-        ),
-        "SupervisedTD3 + HER, safe preset": (SupervisedTD3, {**HER, **PUSH, "preset": "safe"}),
-        "SupervisedTD3 + HER, safe preset, pioneer off": (
-            SupervisedTD3,
-            {**HER, **PUSH, "preset": "safe", "use_pioneer": False},
         ),
     },
 }

@@ -12,7 +12,14 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.noise import ActionNoise
 
-from sb3_supervised.common.arbitration import Verdict, advantage_lower_bound, ensemble_q, state_weight, verdict
+from sb3_supervised.common.arbitration import (
+    ARBITRATION_MARGIN,
+    Verdict,
+    advantage_lower_bound,
+    ensemble_q,
+    state_weight,
+    verdict,
+)
 from sb3_supervised.common.blend import blend
 from sb3_supervised.common.buffers import SupervisedReplayBuffer
 from sb3_supervised.common.observations import Observations, batch_size, first_nonfinite, stack, to_tensor
@@ -30,20 +37,16 @@ else:
 
 
 class ActingMixin(_MixedInto):
-    """The supervisor's call, the per-state weight ``w(s)``, the blend and the shield: what acts in training."""
+    """The supervisor's call, the per-state weight ``w(s)`` and the blend: what acts in training."""
 
     supervisor: Supervisor | None
     supervision_state: SupervisionState
     arbitration: bool
-    arbitration_margin: float
-    arbitration_default: str
     learner_takes_states: bool
-    adaptive_trust: bool | str
+    adaptive_trust: bool
     choose_action: bool
     pace_choice: bool | str
     check_learner: bool | float
-    explore_supervisor: bool
-    fallback_threshold: float | None
     _supervisor_cache: tuple[Any, np.ndarray] | None
     last_supervision_step: SupervisionStep | None
     release_margin: float | None
@@ -53,15 +56,14 @@ class ActingMixin(_MixedInto):
     @property
     def trust(self) -> float:
         """How far the supervisor's record says to trust it, in [0, 1] (:mod:`sb3_supervised.common.trust`)."""
-        record = self.supervision_state.record
-        return record.relative_trust if self.adaptive_trust == "relative" else record.trust
+        return self.supervision_state.record.trust
 
     @property
     def release_threshold(self) -> float:
-        """The release's margin: ``release_margin``, else ``2 trust - 1`` (``adaptive_trust``), else ``arbitration_margin``."""
+        """The release's margin: ``release_margin``, else ``2 trust - 1`` (``adaptive_trust``), else ``ARBITRATION_MARGIN``."""
         if self.release_margin is not None:
             return self.release_margin
-        return 2.0 * self.trust - 1.0 if self.adaptive_trust else self.arbitration_margin
+        return 2.0 * self.trust - 1.0 if self.adaptive_trust else ARBITRATION_MARGIN
 
     def chooses(self, k: float) -> bool:
         """Whether one of the two actions acts per state at this ``k`` (``choose_action``; at k = 0 or 1 one acts anyway)."""
@@ -133,11 +135,10 @@ class ActingMixin(_MixedInto):
         n_envs: int = 1,
     ) -> tuple[np.ndarray, np.ndarray]:
         """
-        Executed action ``clip(shield(k mu_s(s) + (1 - k) mu_a(s) + noise))``, from the very first step.
+        Executed action ``clip(w(s) mu_s(s) + (1 - w(s)) mu_a(s) + noise)``, from the very first step.
 
         SB3's uniform warm-up (or gSDE's, ``use_sde_at_warmup``) is kept only at ``k = 0`` (plain DDPG): random actions are the
-        unsafe trials the supervisor is there to prevent. The fallback shield (``fallback_threshold``)
-        bounds what is executed, exploration noise included.
+        unsafe trials the supervisor is there to prevent. The noise perturbs the whole executed action, as in the paper.
         """
         if self._supervisor_cache is not None and self._supervisor_cache[0] is self._last_obs:
             supervisor_action = self._supervisor_cache[1]
@@ -164,19 +165,9 @@ class ActingMixin(_MixedInto):
             )
         else:
             state.record_steps(weight.tolist())
-        scaled_action = combined if action_noise is None else combined + self._exploration(action_noise(), weight)
-        scaled_action, departs = self.shield(scaled_action, supervisor_action)
-        state.fallbacks += int(departs.sum())
-        if action_noise is not None or self.fallback_threshold is not None:
-            scaled_action = np.clip(scaled_action, -1, 1)
+        scaled_action = combined if action_noise is None else np.clip(combined + action_noise(), -1, 1)
         self.last_supervision_step = (self._raw_last_obs(), supervisor_action, combined, scaled_action)
         return self.policy.unscale_action(scaled_action), scaled_action
-
-    def _exploration(self, noise: np.ndarray, weight: np.ndarray) -> np.ndarray:
-        """The noise added to ``mu_c(s)``: all of it, or (``explore_supervisor=False``) the learner's share ``1 - w(s)``."""
-        if self.explore_supervisor:
-            return noise
-        return (1.0 - weight).reshape(-1, *[1] * len(self.action_space.shape)) * noise  # type: ignore[arg-type]
 
     def arbitrates(self, k: float) -> bool:
         """Whether the ensemble sets ``w(s)`` per state at this ``k`` (``arbitration``; at k = 0 or 1 one k blends all)."""
@@ -250,19 +241,6 @@ class ActingMixin(_MixedInto):
         combined = blend(weight_np.reshape(n, *[1] * (learner_action.ndim - 1)), supervisor_action, learner_action)
         return combined, weight_np, found
 
-    def shield(
-        self, action: np.ndarray, supervisor_action: np.ndarray, k: float | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """
-        The fallback shield (``fallback_threshold``, while ``k > 0``): project ``action`` onto the box of that
-        half-width around ``mu_s(s)``, per dimension in the scaled space. Returns the action and where it departed.
-        """
-        if self.fallback_threshold is None or (self.k if k is None else k) <= 0:
-            return action, np.zeros(len(action), dtype=bool)
-        bound = self.fallback_threshold
-        departs = np.abs(action - supervisor_action).max(axis=1) > bound
-        return supervisor_action + np.clip(action - supervisor_action, -bound, bound), departs
-
     def advantage_stats(
         self, obs: th.Tensor | dict[str, th.Tensor], supervisor_action: th.Tensor, learner_action: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor]:
@@ -287,7 +265,7 @@ class ActingMixin(_MixedInto):
         """``w(s)`` per state (:func:`~sb3_supervised.common.arbitration.state_weight`) and the ensemble's verdict."""
         mean, disagreement = self.advantage_stats(obs, supervisor_action, learner_action)
         # the choice hands a state to the learner where its imitation is released: one rule for who acts and who imitates
-        found = verdict(mean, disagreement, self.choice_margin if self.choose_action else self.arbitration_margin)
+        found = verdict(mean, disagreement, self.choice_margin if self.choose_action else ARBITRATION_MARGIN)
         trust = self.trust if self.adaptive_trust else 0.0
         # held back, the blend-paced choice keeps the unsure states for the supervisor, as the choice does: else the
         # raised margin would make more states unsure, and hand them to the learner
@@ -295,7 +273,6 @@ class ActingMixin(_MixedInto):
         weight = state_weight(
             self.k if k is None else k,
             found,
-            self.arbitration_default,
             self.learner_takes_states,
             trust,
             self.choose_action,
@@ -318,7 +295,7 @@ class ActingMixin(_MixedInto):
     def learner_value_bound(self, raw_obs: Observations) -> float | None:
         """
         The ensemble's lower bound on the learner's value at one raw observation, ``mean_i Q_i(s, μ_a(s)) - β std_i``
-        (β = ``arbitration_margin``), in reward units (:meth:`value_scale`): what the critics expect of it, for the
+        (β = ``ARBITRATION_MARGIN``), in reward units (:meth:`value_scale`): what the critics expect of it, for the
         supervisor's record. None without an ensemble.
         """
         if self.critic.n_critics < 2:
@@ -326,7 +303,7 @@ class ActingMixin(_MixedInto):
         obs = to_tensor(self._normalize_obs(stack([raw_obs])), self.device)  # type: ignore[arg-type]
         with th.no_grad():
             q_values = ensemble_q(self.critic, obs, mean_action(self.actor, obs))[:, 0]
-        return self.value_scale() * float(q_values.mean() - self.arbitration_margin * q_values.std(unbiased=False))
+        return self.value_scale() * float(q_values.mean() - ARBITRATION_MARGIN * q_values.std(unbiased=False))
 
     def executed_value(self, raw_obs: Observations, supervisor_action: np.ndarray, supervisor_alone: bool = False) -> float:
         """

@@ -2,29 +2,28 @@
 
 One global ``k`` cannot be right for every state: the supervisor is worth following where it is
 good and the learner is unsure, and worth overriding where the critic has learned that it is bad.
-With ``arbitration=True`` the executed blend weight of the supervisor is, per state,
-
-    w(s) = k   where the ensemble is confident that the learner's action beats the supervisor's,
-    w(s) = 1   elsewhere                                  (``arbitration_default="supervisor"``), or
+Under the arbitration (presets ``"adaptive"`` and ``"choice"``) the executed blend weight of the supervisor is, per state,
 
     w(s) = 1   where the ensemble is confident that the supervisor's action is better,
-    w(s) = k   elsewhere                                  (``"learner"``, ``preset="arbitrated"``),
+    w(s) = k   elsewhere,
 
 so ``k`` stays the cap on how much the learner may take over (the paper's schedule still applies)
-and the ensemble decides where it may. "Confident" is a lower confidence bound on the advantage,
-over the ensemble's members ``Q_i`` (IBRL proposes between the two actions by Q; CHEQ sets the
-weight from the ensemble's disagreement):
+and the ensemble decides where it may (``learner_takes_states`` lowers ``w`` further where the learner is surely
+better). "Confident" is a lower confidence bound on the advantage, over the ensemble's members ``Q_i`` (IBRL
+proposes between the two actions by Q; CHEQ sets the weight from the ensemble's disagreement):
 
     LB(s) = mean_i D_i(s) - margin * std_i D_i(s) > 0,   D_i(s) = Q_i(s, mu_a(s)) - Q_i(s, mu_s(s)).
 
 The imitation term is released where the learner is confidently better (``release_confident``, with
 ``release_margin`` for its own margin), whoever acts where the ensemble is unsure; the critic target
-can take the min over a random subset of the ensemble (REDQ's ``target_subset``).
+takes the min over a random subset of the ensemble (REDQ's ``target_subset``).
 """
 
 from typing import NamedTuple
 
 import torch as th
+
+ARBITRATION_MARGIN = 1.0  # standard deviations of the ensemble's disagreement that "confident" clears
 
 
 def advantage_lower_bound(q_learner: th.Tensor, q_supervisor: th.Tensor, margin: float) -> tuple[th.Tensor, th.Tensor]:
@@ -57,7 +56,6 @@ def verdict(mean: th.Tensor, disagreement: th.Tensor, margin: float) -> Verdict:
 def state_weight(
     k: float,
     verdict: Verdict,
-    default: str = "learner",
     takes_states: bool = False,
     trust: float = 0.0,
     choose: bool = False,
@@ -70,22 +68,20 @@ def state_weight(
     - ``k · max(trust, k)`` where the learner is surely better and ``takes_states``: k is no cap there (with no
       trust left in the supervisor, ``k²``: ``trust`` of :mod:`~sb3_supervised.common.trust`), while k, the schedule's
       clock, still paces how early the critics' verdicts are believed: early ones are often wrong;
-    - ``k`` where the learner may act: surely better, or, with ``default="learner"``, anywhere the supervisor
-      is not surely better;
-    - 1 elsewhere (the supervisor acts).
+    - ``k`` where the learner may act: anywhere the supervisor is not surely better;
+    - 1 where the supervisor is surely better (it acts).
 
     With ``choose`` (``choose_action``) one of the two acts, 0 or 1, never a blend. Unpaced: 0 where the learner is
     surely better, 1 elsewhere, whatever ``k`` (IBRL's choice, under a lower confidence bound). ``pace`` (``pace_choice``)
     draws the whole action per state with the blend's weight as the supervisor's chance: ``True`` / ``"sure"`` only where
     the learner is surely better (the unsure states stay the supervisor's), ``"blend"`` in every state (the unsure ones
-    are the learner's with chance ``1 - k`` under ``default="learner"``). ``deterministic`` (a deployed
+    are the learner's with chance ``1 - k``). ``deterministic`` (a deployed
     :class:`~sb3_supervised.CombinedPolicy`) draws nothing and gives the learner the states where its chance is at least ½.
     """
     if choose and not pace:
         return (~verdict.learner_better).float()
     paced = k * max(trust, k) if takes_states else k
-    may_act = verdict.learner_better if default == "supervisor" else ~verdict.supervisor_better
-    weight = th.where(may_act, th.as_tensor(k, dtype=th.float32), th.ones(()))
+    weight = th.where(~verdict.supervisor_better, th.as_tensor(k, dtype=th.float32), th.ones(()))
     if takes_states:
         weight = th.where(verdict.learner_better, th.as_tensor(paced, dtype=th.float32), weight)
     if not choose:

@@ -29,7 +29,7 @@ def imitation_loss(learner_action: th.Tensor, supervisor_action: th.Tensor, weig
     """
     ``1/2 mean ||mu_a(s) - mu_s(s)||^2``: squared norm over action dimensions, mean over the batch.
 
-    :param weights: optional per-sample weights (the Q-filter's 0/1 mask); the mean stays over the whole batch
+    :param weights: optional per-sample weights (the release's 0/1 mask); the mean stays over the whole batch
     """
     squared = ((learner_action - supervisor_action) ** 2).sum(dim=-1)
     if weights is not None:
@@ -44,9 +44,7 @@ def supervised_actor_loss(
     supervisor_action: th.Tensor,
     k: float | th.Tensor,
     imitation_coef: float,
-    policy_gradient: bool = True,
     normalize_q: bool = False,
-    q_filter: bool = False,
     imitation_weights: th.Tensor | None = None,
     entropy: th.Tensor | None = None,
     imitation_action: th.Tensor | None = None,
@@ -63,30 +61,18 @@ def supervised_actor_loss(
     :param supervisor_action: scaled ``mu_s(s)``, a constant
     :param k: combination factor (or one per state, ``(batch, 1)``)
     :param imitation_coef: lambda, the weight of the imitation term
-    :param policy_gradient: False during critic burn-in: the loss is the imitation term alone (weight 1)
     :param normalize_q: divide the policy objective (entropy term included, so that α keeps its meaning) by the
         batch's mean ``|Q|`` (a constant), as TD3+BC does, so that lambda weighs imitation against a policy
         gradient of scale 1 whatever the reward scale
-    :param q_filter: imitate only on samples where ``Q(s, mu_s(s)) >= Q(s, mu_c(s))``: where the
-        critic rates the supervisor's action at least as high as the executed blend
-    :param imitation_weights: a further per-sample 0/1 mask of the imitation term (the arbitration's
+    :param imitation_weights: a per-sample 0/1 mask of the imitation term (the arbitration's
         release: 0 where the ensemble is confident the learner beats the supervisor)
     :param entropy: SAC's ``α log π(a|s)`` per sample, ``(batch, 1)``; None for DDPG / TD3
     :param imitation_action: ``mu_a(s)`` of the imitation term when it is not ``learner_action`` (SAC's deterministic action)
     :return: the scalar loss and its imitation term (before lambda)
     """
     imitated = learner_action if imitation_action is None else imitation_action
-    if not policy_gradient:
-        imitation = imitation_loss(imitated, supervisor_action)
-        return imitation, imitation
     q_values = q_value_fn(observations, blend(k, supervisor_action, learner_action))
-    weights = None
-    if q_filter:
-        with th.no_grad():
-            weights = (q_value_fn(observations, supervisor_action) >= q_values).float().squeeze(-1)
-    if imitation_weights is not None:
-        weights = imitation_weights if weights is None else weights * imitation_weights
-    imitation = imitation_loss(imitated, supervisor_action, weights)
+    imitation = imitation_loss(imitated, supervisor_action, imitation_weights)
     scale = q_values.abs().mean().detach().clamp_min(1e-6) if normalize_q else 1.0
     loss = (-q_values.mean() if entropy is None else (entropy - q_values).mean()) / scale
     if imitation_coef != 0.0:

@@ -23,6 +23,7 @@ from sb3_supervised.common.observations import stack
 from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit
 from sb3_supervised.common.safety import AutoFailure, FailureFn, env_id_of, resolve_failure
 from sb3_supervised.common.schedule import (
+    K_STEP_BACK,
     SupervisionState,
     decay_due,
     next_k,
@@ -40,19 +41,14 @@ class SupervisedModel(Protocol):
     pioneer: Any  # the pioneer actor, or None when use_pioneer=False
     running_episodes: RunningEpisodes | None  # set by learn()
     last_supervision_step: tuple[np.ndarray, ...] | None  # (raw s, mu_s(s), mu_c(s), executed a) of the last step
-    pioneer_target: str
     failure: Any
     k_decay: float
     k_decay_every: int
-    k_min: float
     k_target_return: float | None
     k_target_window: int
-    k_require_no_failure: bool
     k_require_no_worse: bool
-    k_critic_check: bool
-    adaptive_trust: bool | str
+    adaptive_trust: bool
     supervisor_checks: int
-    k_step_back: float
     learner_alone_every: int
     learning_starts: int
     num_timesteps: int
@@ -69,8 +65,6 @@ class SupervisedModel(Protocol):
     def trust(self) -> float: ...
 
     def refresh_pioneer(self, k_next: float) -> PioneerFit | None: ...
-
-    def handover_predicted_worse(self, k_next: float) -> bool: ...
 
     def hand_over(self, k_next: float) -> float: ...
 
@@ -89,9 +83,9 @@ class SupervisionCallback(BaseCallback):
         assert episodes is not None
         step, raw_obs, supervisor_action = None, None, None
         if model.last_supervision_step is not None:
-            raw_obs, supervisor_action, combined, executed = model.last_supervision_step
+            raw_obs, supervisor_action, combined, _ = model.last_supervision_step
             if model.pioneer is not None:
-                step = (raw_obs, supervisor_action, executed if model.pioneer_target == "executed" else combined)
+                step = (raw_obs, supervisor_action, combined)
         infos = self.locals["infos"]
         episodes.add_step(model.raw_rewards(self.locals["rewards"]), infos, step, raw_obs, supervisor_action)
         for i in np.flatnonzero(self.locals["dones"]):
@@ -107,15 +101,15 @@ class SupervisionCallback(BaseCallback):
 
     def _step_back(self) -> bool:
         """
-        Under ``supervisor_checks``, raise ``k`` ``k_step_back`` of the way back to 1 where the window fails significantly
+        Under ``supervisor_checks``, raise ``k`` ``K_STEP_BACK`` of the way back to 1 where the window fails significantly
         more than the supervisor's episodes alone; the window starts afresh, so the next step back needs new failures.
         """
         model, state = self.model, self.model.supervision_state
-        if not (model.supervisor_checks and model.k_require_no_worse and model.k_step_back > 0):
+        if not (model.supervisor_checks and model.k_require_no_worse):
             return False
         if not step_back_due(state, model.k_decay_every, model.k_target_window):
             return False
-        state.k, state.episodes_since_decay = stepped_back_k(state.k, model.k_step_back), 0
+        state.k, state.episodes_since_decay = stepped_back_k(state.k, K_STEP_BACK), 0
         state.recent_failures.clear()
         state.step_backs += 1
         return True
@@ -165,20 +159,12 @@ class SupervisionCallback(BaseCallback):
             state.learner_record.record_episode(share, episode.discounted)
         rate = self._gate_failure_rate()
         stepped_back = not forced and self._step_back()
-        k_next = next_k(state.k, model.k_decay, model.k_min)
+        k_next = next_k(state.k, model.k_decay)
         due = (
             not forced
             and not stepped_back
-            and decay_due(
-                state,
-                model.k_decay_every,
-                model.k_min,
-                model.k_target_return,
-                model.k_target_window,
-                model.k_require_no_failure,
-                model.k_require_no_worse,
-                rate,
-            )
+            and decay_due(state, model.k_decay_every, model.k_target_return, model.k_target_window, model.k_require_no_worse,
+                          rate)
             and k_next < state.k
         )  # fmt: skip  (k_decay = 0: k never drops, so no hand-over either)
         if model.pioneer is not None:
@@ -194,9 +180,6 @@ class SupervisionCallback(BaseCallback):
                     self.logger.record("supervision/pioneer_loss", fit.mean)
                     self.logger.record("supervision/pioneer_loss_first", fit.first)
                     self.logger.record("supervision/pioneer_loss_last", fit.last)
-        if due and model.k_critic_check and model.handover_predicted_worse(k_next):
-            state.holds += 1  # checked again after the next episode
-            due = False
         if due:
             record_decay(state, model.hand_over(k_next))
             self.logger.record("supervision/handover_jump", state.last_handover_jump)
@@ -214,8 +197,6 @@ class SupervisionCallback(BaseCallback):
         self.logger.record("safety/failures", state.failures)
         self.logger.record("safety/episodes", state.episodes)
         self.logger.record("safety/failure_rate", state.failures / state.episodes)
-        self.logger.record("safety/fallbacks", state.fallbacks)
-        self.logger.record("supervision/holds", state.holds)
         self.logger.record("supervision/step_backs", state.step_backs)
         trust = model.trust if model.adaptive_trust else None  # SupervisionMonitor's row: this episode's verdict
         state.record_verdict(env_idx, failed, state.last_handover_jump if due else None, trust)

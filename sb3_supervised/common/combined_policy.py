@@ -10,8 +10,8 @@ from sb3_supervised.common.observations import is_single, take
 class CombinedPolicy:
     """
     What actually acts during training, without exploration noise: ``model.predict`` is the
-    learner alone, this is the blend (per state under the arbitration, through the fallback shield
-    when one is set), computed by the same ``model.combine`` and ``model.shield`` as the executed action.
+    learner alone, this is the blend (per state under the arbitration), computed by the same ``model.combine`` as the
+    executed action.
 
     :param model: a SupervisedDDPG / SupervisedTD3
     :param k: combination factor to evaluate at (default: the model's current ``k``)
@@ -53,8 +53,5 @@ class CombinedPolicy:
         supervisor_action = model.supervise(raw)
         learner_action = model.policy.scale_action(learner)
         combined = model.combine(batch, supervisor_action, learner_action, k=k, deterministic=deterministic)[0]
-        shielded, _ = model.shield(combined, supervisor_action, k=k)
-        if model.fallback_threshold is not None and k > 0:
-            shielded = np.clip(shielded, -1, 1)
-        action = model.policy.unscale_action(shielded)
+        action = model.policy.unscale_action(combined)
         return (action[0] if single else action), state

@@ -2,8 +2,8 @@
 
 Before each decay step ``k -> k'`` the pioneer ``mu_p`` (a copy of the actor) is fitted so that what acts at
 ``k'`` (``w'(s) mu_s + (1 - w'(s)) mu_p``, ``w' = k'`` in the paper) reproduces what acted (``common/pioneer.py``);
-the hand-over then loads it into the actor and its target, so the executed action does not jump. The jump and the
-critic's check measure what acts, through :meth:`~sb3_supervised.common.acting.ActingMixin.executed_blend`. Mixed
+the hand-over then loads it into the actor and its target, so the executed action does not jump. The jump measures
+what acts, through :meth:`~sb3_supervised.common.acting.ActingMixin.executed_blend`. Mixed
 into :class:`~sb3_supervised.common.supervised.SupervisedMixin`; the schedule callback (``common/callbacks.py``)
 decides when.
 """
@@ -17,6 +17,8 @@ from stable_baselines3.common.utils import update_learning_rate
 from sb3_supervised.common.arbitration import Verdict
 from sb3_supervised.common.observations import batch_size, to_tensor
 from sb3_supervised.common.pioneer import PioneerBuffer, PioneerFit, mean_action, train_pioneer
+
+HANDOVER_STATES = 1000  # recent states (over all envs) on which the hand-over's jump is measured
 
 if TYPE_CHECKING:  # what the mixin is mixed into, for the type checker
     from stable_baselines3 import TD3 as _MixedInto
@@ -33,9 +35,7 @@ class HandoverMixin(_MixedInto):
     pioneer_gradient_steps: int
     pioneer_batch_size: int
     pioneer_buffer_size: int
-    pioneer_target: str
     pioneer_buffer: PioneerBuffer
-    handover_states: int
     choose_action: bool
     k: float  # SupervisedMixin's property: the combination factor
 
@@ -75,10 +75,8 @@ class HandoverMixin(_MixedInto):
 
     def refresh_pioneer(self, k_next: float) -> PioneerFit | None:
         """
-        ``theta_p <- theta``, then fit the pioneer at ``k_next`` so that what acts next reproduces
-        ``pioneer_target``: ``R_p``'s noise-free combined action (``"buffer"``, docs/design.md), ``R_p``'s executed
-        actions, noise included (``"executed"``, the paper's wording), or what acts now on the last
-        ``pioneer_buffer_size`` replay states (``"current_blend"``: distillation of what acts now).
+        ``theta_p <- theta``, then fit the pioneer at ``k_next`` so that what acts next reproduces ``R_p``'s noise-free
+        combined action (docs/design.md): ``1/2 ||w'(s) mu_s(s) + (1 - w'(s)) mu_p(s) - mu_c(s)||^2``.
 
         Under the arbitration what acts at ``k_next`` is ``w'(s) mu_s + (1 - w'(s)) mu_p`` with ``w'`` per state, so the
         fit uses ``w'(s)`` in place of ``k_next``: the weights at ``k_next`` from the current critics' verdict on the
@@ -89,19 +87,10 @@ class HandoverMixin(_MixedInto):
         In the paper (no arbitration) ``w' = k_next`` everywhere and the fit is the paper's.
         """
         assert self.pioneer is not None
-        buffer = self.pioneer_buffer
-        if self.pioneer_target == "current_blend":
-            raw_obs, supervisor_action = self.replay_buffer.recent(self.pioneer_buffer_size)  # type: ignore[union-attr]
-            obs = to_tensor(self._normalize_obs(raw_obs), self.device)
-            with th.no_grad():  # the target: what acts at the current k, before the refresh
-                sup = th.as_tensor(supervisor_action, device=self.device)
-                current = self.executed_blend(obs, sup, mean_action(self.actor, obs), self.k).cpu().numpy()
-            buffer = PioneerBuffer(max(batch_size(raw_obs), 1))
-            buffer.add_episode(0.0, raw_obs, supervisor_action, current)
         self.pioneer.load_state_dict(self.actor.state_dict())
         return train_pioneer(
             self.pioneer,
-            buffer,
+            self.pioneer_buffer,
             k_next,
             self.pioneer_gradient_steps,
             self.pioneer_batch_size,
@@ -126,49 +115,29 @@ class HandoverMixin(_MixedInto):
         return [self.actor_target] if hasattr(self, "actor_target") else []
 
     def _recent_states(self) -> tuple[th.Tensor, th.Tensor] | None:
-        """The last ``handover_states`` states (normalised) and their scaled supervisor actions, as tensors."""
-        raw_obs, supervisor_action = self.replay_buffer.recent(self.handover_states)  # type: ignore[attr-defined, union-attr]
+        """The last ``HANDOVER_STATES`` states (normalised) and their scaled supervisor actions, as tensors."""
+        raw_obs, supervisor_action = self.replay_buffer.recent(HANDOVER_STATES)  # type: ignore[attr-defined, union-attr]
         if batch_size(raw_obs) == 0:
             return None
         obs = to_tensor(self._normalize_obs(raw_obs), self.device)
         return obs, th.as_tensor(supervisor_action, device=self.device)  # type: ignore[return-value]
 
-    def _executed_now_and_next(self, k_next: float) -> tuple[th.Tensor, th.Tensor, th.Tensor] | None:
+    def handover_jump(self, k_next: float) -> float:
         """
-        On the last ``handover_states`` states: the observations, what acts now (``k``, the actor) and what acts after
-        the hand-over (``k_next``, the pioneer, or the actor without one), through :meth:`executed_blend`.
+        Mean ``||mu_c,before(s) - mu_c,after(s)||`` over the last ``HANDOVER_STATES`` states: what acts now (``k``, the
+        actor) against what acts after the hand-over (``k_next``, the pioneer, or the actor without one), through
+        :meth:`executed_blend`: under the arbitration with its per-state ``w(s)`` (under ``choose_action`` 0 where the
+        same action acts before and after).
         """
         recent = self._recent_states()
         if recent is None:
-            return None
+            return 0.0
         obs, supervisor_action = recent
         successor = self.pioneer if self.pioneer is not None else self.actor
         with th.no_grad():
             now = self.executed_blend(obs, supervisor_action, mean_action(self.actor, obs), self.k)
             after = self.executed_blend(obs, supervisor_action, mean_action(successor, obs), k_next)
-        return obs, now, after  # type: ignore[return-value]
-
-    def handover_jump(self, k_next: float) -> float:
-        """
-        Mean ``||mu_c,before(s) - mu_c,after(s)||`` over the last ``handover_states`` states: what acts, so under the
-        arbitration with its per-state ``w(s)`` (under ``choose_action`` 0 where the same action acts before and after).
-        """
-        executed = self._executed_now_and_next(k_next)
-        if executed is None:
-            return 0.0
-        _, now, after = executed
         return float(th.linalg.vector_norm(now - after, dim=1).mean())
-
-    def handover_predicted_worse(self, k_next: float, tolerance: float = 0.01) -> bool:
-        """The critic's forecast: would what acts next (``k_next``, with the pioneer) score lower on recent states?"""
-        executed = self._executed_now_and_next(k_next)
-        if executed is None:
-            return False
-        obs, now, after = executed
-        with th.no_grad():
-            q_now = self.critic.q1_forward(obs, now).mean().item()
-            q_next = self.critic.q1_forward(obs, after).mean().item()
-        return q_next < q_now - tolerance * abs(q_now)
 
     def shares_features_extractor(self) -> bool:
         """Whether the actor's features extractor has weights and is the critic's too (``share_features_extractor``)."""

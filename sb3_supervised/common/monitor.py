@@ -26,7 +26,8 @@ FILE_NAME = "supervision.csv"
 class SupervisionMonitor(BaseCallback):
     """
     Per finished episode: return, length, failure, ``k``, hand-over jump, fallbacks, supervisor share and trust,
-    kept in :attr:`rows` and appended to a CSV as it happens (an interrupted run keeps what it logged).
+    kept in :attr:`rows` and appended to a CSV as it happens (an interrupted run keeps what it logged). ``fallbacks``
+    is 0: the fallback shield that counted them was retired in issue 46; the column stays, so old and new CSVs read alike.
 
     On a supervised model a row is the schedule's verdict on its own episode, as it stood right after that episode's
     update (:class:`~sb3_supervised.common.schedule.EpisodeVerdict`; envs that end at the same step are updated one after

@@ -104,10 +104,6 @@ class PioneerFit(NamedTuple):
     mean: float
 
 
-# What the pioneer is fitted to reproduce at the next k (``pioneer_target``)
-PIONEER_TARGETS = ("buffer", "executed", "current_blend")
-
-
 def mean_action(actor: th.nn.Module, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
     """The actor's deterministic action: TD3's actor is deterministic, SAC's samples unless told not to."""
     return actor(obs, deterministic=True) if hasattr(actor, "action_dist") else actor(obs)

@@ -15,6 +15,7 @@ from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv
 
 from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
+from sb3_supervised.common.retired import refuse_retired_keywords
 from sb3_supervised.common.supervisor import supervisor_spec_of
 
 if TYPE_CHECKING:  # what the mixin is mixed into, for the type checker
@@ -78,8 +79,11 @@ class SavingMixin(_MixedInto):
         SB3's ``load``. A supervision keyword given here takes effect exactly as in the constructor
         (``preset`` re-resolves the mechanisms not given explicitly, ``use_pioneer`` adds or drops the
         pioneer, ``pioneer_buffer_size`` resizes ``R_p``, ``k`` sets k); any other keyword must be a
-        constructor keyword, else it is refused (SB3 would set it as an attribute and ignore it).
+        constructor keyword, else it is refused (SB3 would set it as an attribute and ignore it), a keyword
+        retired in issue 46 by name. A model saved before that issue loads where its retired settings are what a kept
+        preset runs, else it is refused (:func:`~sb3_supervised.common.retired.check_saved_settings`).
         """
+        refuse_retired_keywords(f"{cls.__name__}.load()", kwargs)
         known = constructor_keywords(cls)
         unknown = [name for name in kwargs if name not in known]
         if unknown:

@@ -1,8 +1,9 @@
 """The supervision schedule: when and how far the combination factor ``k`` drops.
 
-``k <- max(k_min, k * (1 - k_decay))`` every ``k_decay_every`` finished episodes (counted over
-all envs of a VecEnv), optionally only while the mean return of the last ``k_target_window``
-episodes reaches ``k_target_return`` (the paper's "decrease k if a target score is achieved").
+``k <- k (1 - k_decay)`` every ``k_decay_every`` finished episodes (counted over all envs of a VecEnv),
+optionally only while the mean return of the last ``k_target_window`` episodes reaches ``k_target_return``
+(the paper's "decrease k if a target score is achieved"), and, under the no-worse gate (``k_require_no_worse``, a
+preset's setting), only while those episodes fail no more than the supervisor.
 """
 
 import math
@@ -15,6 +16,7 @@ from sb3_supervised.common.trust import SupervisorRecord
 
 
 SIGNIFICANCE = 0.05  # the no-worse gate's test against the supervisor's failure rate
+K_STEP_BACK = 0.5  # under supervisor_checks, how far the gate raises k back to 1: k += K_STEP_BACK (1 - k)
 
 
 def significantly_more(failures: int, episodes: int, rate: float, alpha: float = SIGNIFICANCE) -> bool:
@@ -34,9 +36,9 @@ def check_unit_interval(name: str, value: float) -> float:
     return float(value)
 
 
-def next_k(k: float, k_decay: float, k_min: float) -> float:
-    """The ``k`` the next decay step sets (``k'`` of the pioneer loss)."""
-    return max(k_min, k * (1.0 - k_decay)) if k > k_min else k
+def next_k(k: float, k_decay: float) -> float:
+    """The ``k`` the next decay step sets (``k'`` of the pioneer loss): ``k' = k (1 - k_decay)``."""
+    return max(0.0, k * (1.0 - k_decay)) if k > 0.0 else k
 
 
 @dataclass
@@ -70,7 +72,7 @@ class EpisodeVerdict(NamedTuple):
     k: float
     trust: float | None  # None without adaptive_trust (None, not nan: a saved state compares equal)
     handover_jump: float | None  # None unless this very episode's update handed over
-    fallbacks: int  # so far
+    fallbacks: int  # 0: the fallback shield that counted them was retired in issue 46 (kept: the monitor's CSV column)
     supervisor_share: float  # the supervisor's mean weight in the episode's executed actions
 
 
@@ -84,13 +86,10 @@ class SupervisionState:
     recent_returns: list[float] = field(default_factory=list)
     recent_failures: list[bool] = field(default_factory=list)
     handovers: int = 0
-    holds: int = 0
     step_backs: int = 0  # times the no-worse gate raised k (``supervisor_checks``)
     checking: list[int] = field(default_factory=list)  # the envs whose episode in progress is a check (the supervisor alone)
     learner_alone: list[int] = field(default_factory=list)  # the envs whose episode in progress is the learner's alone
     failures: int = 0
-    baseline_failure_rate: float | None = None  # failures / episodes before the last decay
-    fallbacks: int = 0
     last_handover_jump: float = float("nan")
     tallies: list[StepTally] = field(default_factory=list)  # per env: the steps of its episode in progress
     last_supervisor_share: float = float("nan")  # the supervisor's mean weight in the last finished episode
@@ -102,8 +101,11 @@ class SupervisionState:
     def __setstate__(self, state: dict) -> None:
         """
         A state saved before the learner's record was kept gets an empty one. One saved when the steps were tallied over
-        all envs together (``step_count``, ...) gets that tally as its first env's: exact with one env.
+        all envs together (``step_count``, ...) gets that tally as its first env's: exact with one env. The counters of
+        mechanisms retired in issue 46 (``holds``, ``fallbacks``, ``baseline_failure_rate``) go.
         """
+        for name in ("holds", "fallbacks", "baseline_failure_rate"):
+            state.pop(name, None)
         pooled = [state.pop(name, 0) for name in ("step_count", "share_sum", "override_count", "takeback_count")]
         pooled.append(state.pop("disagreement_sum", 0.0))
         defaults = {
@@ -159,7 +161,7 @@ class SupervisionState:
         while len(self.verdicts) <= env_idx:
             self.verdicts.append(None)
         share = self.finished_shares[env_idx] if env_idx < len(self.finished_shares) else float("nan")
-        self.verdicts[env_idx] = EpisodeVerdict(bool(failed), self.k, trust, handover_jump, self.fallbacks, share)
+        self.verdicts[env_idx] = EpisodeVerdict(bool(failed), self.k, trust, handover_jump, 0, share)
 
     def clear_steps(self) -> None:
         """Forget the steps of the episodes in progress: the envs restart (``learn`` with ``reset_num_timesteps``)."""
@@ -178,8 +180,7 @@ class SupervisionState:
 
 
 def record_decay(state: SupervisionState, handover_jump: float) -> None:
-    """Book a decay step (``k`` already lowered): counters, and the failure rate so far as the no-worse gate's baseline."""
-    state.baseline_failure_rate = state.failures / state.episodes
+    """Book a decay step (``k`` already lowered): the counters and the jump."""
     state.last_handover_jump = handover_jump
     state.episodes_since_decay = 0
     state.handovers += 1
@@ -224,31 +225,24 @@ def step_back_due(state: SupervisionState, k_decay_every: int, k_target_window: 
 def decay_due(
     state: SupervisionState,
     k_decay_every: int,
-    k_min: float,
     k_target_return: float | None,
     k_target_window: int,
-    k_require_no_failure: bool = False,
     k_require_no_worse: bool = False,
     supervisor_failure_rate: float | None = None,
 ) -> bool:
     """
     Whether ``k`` drops after the episode just recorded (readiness gates included).
 
-    :param supervisor_failure_rate: with it (``adaptive_trust``), the no-worse gate holds ``k`` only while the
-        failures of the window are significantly more than this rate gives (:func:`significantly_more`), the
-        supervisor's own as its record measures it (``SupervisorRecord.gate_failure_rate``); without, while their
-        rate is above the one before the last decay
+    :param supervisor_failure_rate: the no-worse gate holds ``k`` while the failures ``f`` of the window's ``n``
+        episodes are significantly more than this rate ``p`` gives, ``P(X >= f | n, p) < 0.05``
+        (:func:`significantly_more`): the supervisor's own, measured alone or by its record
+        (``SupervisorRecord.alone_failure_rate`` / ``gate_failure_rate``); the gate is off without it
     """
-    if state.k <= k_min or state.episodes_since_decay < k_decay_every:
+    if state.k <= 0.0 or state.episodes_since_decay < k_decay_every:
         return False
     recent_failures = state.recent_failures[-k_target_window:]
-    if k_require_no_failure and (len(recent_failures) < k_target_window or any(recent_failures)):
-        return False  # a full window of failure-free episodes first
     if k_require_no_worse and supervisor_failure_rate is not None:
         if significantly_more(sum(recent_failures), len(recent_failures), supervisor_failure_rate):
-            return False
-    elif k_require_no_worse and state.baseline_failure_rate is not None:
-        if sum(recent_failures) / len(recent_failures) > state.baseline_failure_rate:
             return False
     if k_target_return is None:
         return True

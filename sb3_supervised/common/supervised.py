@@ -31,14 +31,11 @@ from sb3_supervised.common.keywords import (
     checks_read,
 )
 from sb3_supervised.common.pioneer import PioneerBuffer
-from sb3_supervised.common.presets import MECHANISMS, PRESETS, resolve_preset
+from sb3_supervised.common.presets import MECHANISMS, PRESETS, SETTINGS, resolve_preset
+from sb3_supervised.common.retired import ENSEMBLE_MECHANISMS, check_saved_settings, refuse_retired_keywords
 from sb3_supervised.common.saving import SavingMixin
 from sb3_supervised.common.schedule import SupervisionState, check_unit_interval
 from sb3_supervised.common.supervisor import Supervisor, load_supervisor, supervisor_spec_of
-
-
-# what reads the critic ensemble: a preset's are switched off on a single critic, a user's are refused there
-ENSEMBLE_MECHANISMS = ("arbitration", "release_confident", "learner_takes_states", "choose_action")
 
 
 class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMixin, SupervisionSettings):
@@ -51,6 +48,11 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
 
     supervisor: Supervisor | None
     pioneer: Any
+
+    def __new__(cls, *args: Any, **kwargs: Any):
+        """Refuse a keyword retired in issue 46 by name (Python's own TypeError would not say what became of it)."""
+        refuse_retired_keywords(f"{cls.__name__}()", kwargs)
+        return super().__new__(cls)
 
     def _init_supervision(self, **keywords: Any) -> None:
         unknown = set(keywords) - set(SUPERVISION_KEYWORDS)
@@ -71,15 +73,14 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
                         "ensembles: give one of them (ensemble_size sets n_critics)"
                     )
                 self.ensemble_size = int(n_critics)  # the preset's size yields to the critics the user asked for
-                if self.ensemble_size < 2:  # no ensemble to arbitrate with: one global k, as the safe preset
+                if self.ensemble_size < 2:  # no ensemble to arbitrate with: one global k
                     warnings.warn(
                         f"policy_kwargs['n_critics']={n_critics}: preset {self.preset!r} arbitrates per state with an "
                         "ensemble of critics, which needs at least 2; it runs with one global k instead",
                         stacklevel=3,
                     )
                     for name in ENSEMBLE_MECHANISMS:
-                        if name not in self.supervision_given:
-                            setattr(self, name, False)
+                        setattr(self, name, False)
                     self.ensemble_size = None
         if self.ensemble_size is not None:
             self.policy_kwargs = {**self.policy_kwargs, "n_critics": int(self.ensemble_size)}  # a copy: never the caller's
@@ -92,17 +93,17 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
 
     def _ensemble_asked(self) -> bool:
         """
-        Whether the user asked for the critic ensemble (``ensemble_size`` or ``target_subset`` given, or
-        ``arbitration=True``): at k = 0 it is then built as the preset gives it (the critic stays at k = 0), else a model
-        that starts at k = 0 is plain SB3. An explicit keyword is never dropped.
+        Whether the user asked for the critic ensemble (``ensemble_size`` given): at k = 0 it is then built with the
+        preset's settings (the critic stays at k = 0), else a model that starts at k = 0 is plain SB3.
         """
-        given = self.supervision_given
-        return "ensemble_size" in given or "target_subset" in given or ("arbitration" in given and bool(self.arbitration))
+        return "ensemble_size" in self.supervision_given
 
     def _configure_supervision(self, given: dict[str, Any]) -> None:
         """
         Set the attribute of every supervision keyword: from ``given`` (validated), else the value in
-        force (after ``load``), else the default. Mechanisms the user never gave follow the preset.
+        force (after ``load``), else the default. Mechanisms the user never gave follow the preset, and so do its
+        settings (:data:`~sb3_supervised.common.presets.SETTINGS`) but where a loaded model's differ from its preset's
+        (the ensemble dropped, a chosen imitation_coef's floor): those stay.
         """
         values = {
             name: given[name] if name in given else getattr(self, name, keyword.default)
@@ -110,20 +111,24 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
             if name not in ("supervisor", "k")
         }
         explicit = set(self.supervision_given) | {name for name in MECHANISMS if given.get(name) is not None}
-        if hasattr(self, "preset"):  # loaded: a value in force that its preset no longer gives (a preset changed) stays
-            in_force = PRESETS.get(self.preset, {})
-            explicit |= {name for name in in_force if hasattr(self, name) and getattr(self, name) != in_force[name]}
+        kept: dict[str, Any] = {}
+        if hasattr(self, "preset"):  # loaded: a value in force that its preset does not give stays
+            in_force = PRESETS[self.preset]
+            explicit |= {name for name in MECHANISMS if hasattr(self, name) and getattr(self, name) != in_force[name]}
+            kept = {name: getattr(self, name) for name in SETTINGS if getattr(self, name) != in_force[name]}
         explicit -= {name for name in MECHANISMS if name in given and given[name] is None}
         values.update(
             resolve_preset(values["preset"], **{name: values[name] if name in explicit else None for name in MECHANISMS})
         )
+        values.update(kept)
+        if not values["arbitration"]:  # the ensemble dropped on a loaded model: what reads it stays off
+            values.update({name: False for name in ENSEMBLE_MECHANISMS})
         check_supervision_values(values)
         if values["supervisor_checks"] and not checks_read(values):
             warnings.warn(
                 f"supervisor_checks={values['supervisor_checks']} under preset {values['preset']!r}: nothing reads the "
-                "episodes of the supervisor alone (neither the no-worse gate, k_require_no_worse, nor the supervisor's "
-                "record, adaptive_trust, is on), so they only cost episodes. Pass supervisor_checks=0, or turn on "
-                "k_require_no_worse=True or adaptive_trust=True",
+                "episodes of the supervisor alone (neither the no-worse gate nor the supervisor's record is on), so they "
+                "only cost episodes. Pass supervisor_checks=0, or preset='adaptive', which reads them",
                 stacklevel=4,
             )
         for name, value in values.items():
@@ -141,14 +146,9 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
 
     @property
     def imitation_lambda(self) -> float:
-        """lambda of the actor loss at the current k (the table in :mod:`sb3_supervised.common.presets`)."""
+        """lambda of the actor loss at the current k: ``max(k or imitation_coef, imitation_floor)`` while ``k > 0``."""
         lam = self.k if self.imitation_coef == "k" else float(self.imitation_coef)
-        if self.k <= 0:
-            return lam
-        floor = self.imitation_floor
-        if self.k < self.imitation_release_k:
-            floor *= self.k / self.imitation_release_k
-        return max(lam, floor)
+        return max(lam, self.imitation_floor) if self.k > 0 else lam
 
     def _drop_stale_forced_episodes(self) -> None:
         """
@@ -166,9 +166,10 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
 
     def failures_in_use(self) -> bool:
         """Whether a gate reads the training failures now (else they are only counted and logged)."""
-        return self.k > self.k_min and (self.k_require_no_failure or self.k_require_no_worse)
+        return self.k > 0 and self.k_require_no_worse
 
     def _setup_model(self) -> None:
+        check_saved_settings(self.__dict__)  # a model saved before issue 46: its retired settings, or a clear refusal
         overrides = self.__dict__.pop("_supervision_overrides", None)  # the supervision keywords given to load()
         if overrides:
             self._apply_load_overrides(overrides)
@@ -190,15 +191,9 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
                 f"whose weights are loaded: the ensemble's size is chosen at construction. Load with "
                 f"ensemble_size={self.critic.n_critics} to arbitrate on the saved critics, or train a new model"
             )
-        if self.arbitration and self.critic.n_critics < 2:
-            if "arbitration" in self.supervision_given:
-                raise ValueError(
-                    f"arbitration needs an ensemble of critics, this model has {self.critic.n_critics}: "
-                    "pass ensemble_size >= 2 (or policy_kwargs=dict(n_critics=...))"
-                )
-            for name in ENSEMBLE_MECHANISMS:  # a preset's: one global k
-                if name not in self.supervision_given:
-                    setattr(self, name, False)
+        if self.arbitration and self.critic.n_critics < 2:  # no ensemble to arbitrate with: one global k
+            for name in ENSEMBLE_MECHANISMS:
+                setattr(self, name, False)
         self._make_pioneer()
         spec = self.supervisor if self.supervisor is not None else self.supervisor_spec
         self.supervisor = None if spec is None else load_supervisor(spec, self.observation_space, self.action_space)
@@ -304,7 +299,7 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
                         learner_actions.detach(),
                     )
                     release = (~trusted).float()
-                # L = -Q_1(s, k μ_s(s) + (1 - k) μ_a(s)) / c + λ · ½ w(s) ||μ_a(s) - μ_s(s)||²  (c, w: normalize_q, q_filter)
+                # L = -Q_1(s, k μ_s(s) + (1 - k) μ_a(s)) / c + λ · ½ w(s) ||μ_a(s) - μ_s(s)||²  (c: normalize_q; w: release)
                 actor_loss, imitation = supervised_actor_loss(
                     self.critic.q1_forward,
                     data.observations,
@@ -312,9 +307,7 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
                     data.supervisor_actions,  # type: ignore[union-attr]
                     0.0 if chooses else k,  # chosen, the learner's action is all of what it executes
                     imitation_coef,
-                    policy_gradient=not (k > 0 and self._n_updates <= self.critic_burn_in),
                     normalize_q=self.normalize_q and k > 0,
-                    q_filter=self.q_filter and k > 0,
                     imitation_weights=release,
                 )
                 actor_losses.append(actor_loss.item())

@@ -27,13 +27,6 @@ episode 28 with 0 failures in its 10 episodes alone. Before that, every episode 
   supervisor; with ``C``, ``V - C`` is the return measured plus the advantage the critics see of the learner over what
   acted.
 
-``adaptive_trust="relative"`` measures the failures against the learner's instead of against fixed rates: a supervisor
-that fails is still the better one to follow while the learner fails more. The learner's failure rate ``p_l`` is
-estimated as ``p`` is, with the learner's share ``1 - w̄``, over its recent episodes only (it learns: each episode's
-evidence is worth ``LEARNER_MEMORY`` of the one after) and a Beta prior of mean 50 %, worth 2 episodes (TD3 from
-scratch crashes in 94 % of its LunarLander episodes). The rate of no trust becomes ``max(FAILURE_BAD, p_l)``, that of full
-trust ``FAILURE_OK`` as far below it as before; with ``p_l ≤ FAILURE_BAD`` it is the fixed rule.
-
 ``trust = trust_failures · trust_returns``, in [0, 1]. The model uses it where a fixed setting would
 have to know the supervisor's quality (``preset="adaptive"``, :mod:`~sb3_supervised.common.presets`):
 the release margin of the imitation term ``2 trust - 1`` (1: keep imitating unless the learner is surely
@@ -51,8 +44,6 @@ RETURN_FLOOR = 0.01  # the least spread, as a fraction of |G| (at least 1): retu
 VALUE_MEMORY = 0.9  # per episode: the exponential averages of the learner's value bound and of the critics' error
 MIN_ACTED = 5.0  # Σ w̄ before the returns are compared
 ALONE_SHARE = 1.0 - 1e-6  # w̄ of an episode the supervisor acted alone in
-LEARNER_PRIOR = (1.0, 1.0)  # Beta(a, b) of the learner's failure rate: mean 50 %, the weight of 2 episodes
-LEARNER_MEMORY = 0.95  # per episode: the weight of the learner's older episodes (it learns), about 20 episodes' worth
 
 
 def posterior_rate(failed: float, acted: float) -> float:
@@ -79,8 +70,6 @@ class SupervisorRecord:
     learner_value: float | None = None  # V: the recent average of the critics' lower bound at the start states
     episodes: int = 0
     bias: float | None = None  # C: the recent average of the critics' value of what acted minus the return it got
-    learner_acted: float = 0.0  # Σ (1 - w̄), each older episode worth LEARNER_MEMORY of the next
-    learner_failed: float = 0.0  # the same over the failed episodes
     alone: int = 0  # episodes the supervisor acted alone in (w̄ = 1: at k = 1, or a check episode)
     alone_failed: int = 0  # those of them that failed
     alone_returns: float = 0.0  # Σ G over them
@@ -89,8 +78,10 @@ class SupervisorRecord:
     def __setstate__(self, state: dict) -> None:
         """
         A record saved before the episodes alone were counted starts counting them now; one saved before their returns
-        were summed takes the share-weighted mean and spread for them (an estimate: the sums were not kept).
+        were summed takes the share-weighted mean and spread for them (an estimate: the sums were not kept). The
+        learner's failures (``adaptive_trust="relative"``, retired in issue 46) go.
         """
+        state = {name: value for name, value in state.items() if name not in ("learner_acted", "learner_failed")}
         self.__dict__.update({"alone": 0, "alone_failed": 0, **state})
         if "alone_returns" not in state:
             mean, spread = (0.0, 0.0) if self.acted <= 0 else _mean_spread(self.returns, self.squares, self.acted)
@@ -120,8 +111,6 @@ class SupervisorRecord:
             self.alone_failed += int(failed)
             self.alone_returns += discounted_return
             self.alone_squares += discounted_return**2
-        self.learner_acted = LEARNER_MEMORY * self.learner_acted + (1.0 - share)
-        self.learner_failed = LEARNER_MEMORY * self.learner_failed + (1.0 - share) * float(failed)
         self.returns += share * discounted_return
         self.squares += share * discounted_return**2
         if learner_value is not None:
@@ -184,23 +173,9 @@ class SupervisorRecord:
         return gate_rate(self.alone_failed, self.alone)
 
     @property
-    def learner_failure_rate(self) -> float:
-        """The learner's estimated failure rate over its recent episodes while it acts (the posterior mean)."""
-        a, b = LEARNER_PRIOR
-        return (self.learner_failed + a) / (self.learner_acted + a + b)
-
-    def _failure_trust(self, bad: float) -> float:
-        """1 at ``p ≤ bad - (FAILURE_BAD - FAILURE_OK)``, falling linearly to 0 at ``p ≥ bad``."""
-        return min(1.0, max(0.0, (bad - self.failure_rate) / (FAILURE_BAD - FAILURE_OK)))
-
-    @property
     def trust_failures(self) -> float:
-        return self._failure_trust(FAILURE_BAD)
-
-    @property
-    def trust_failures_relative(self) -> float:
-        """``trust_failures`` with no trust at ``max(FAILURE_BAD, p_l)``: a failing supervisor, a learner failing more."""
-        return self._failure_trust(max(FAILURE_BAD, self.learner_failure_rate))
+        """1 at ``p ≤ FAILURE_OK``, falling linearly to 0 at ``p ≥ FAILURE_BAD``."""
+        return min(1.0, max(0.0, (FAILURE_BAD - self.failure_rate) / (FAILURE_BAD - FAILURE_OK)))
 
     @property
     def supervisor_return(self) -> tuple[float, float]:
@@ -228,11 +203,6 @@ class SupervisorRecord:
     def trust(self) -> float:
         """In [0, 1]: 1 for a supervisor that neither fails nor is expected to be beaten by the learner."""
         return self.trust_failures * self.trust_returns
-
-    @property
-    def relative_trust(self) -> float:
-        """``trust`` with the failures measured against the learner's (``adaptive_trust="relative"``)."""
-        return self.trust_failures_relative * self.trust_returns
 
 
 def _mean_spread(total: float, squares: float, weight: float) -> tuple[float, float]:
