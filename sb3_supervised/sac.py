@@ -44,11 +44,10 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
     The executed action is ``clip(k mu_s(s) + (1 - k) a)`` with ``a`` SAC's sampled (squashed) action;
     the critic target blends the supervisor with the sampled next action and keeps SAC's entropy term
     (the blend only shifts the log-density by a constant); the actor loss is SAC's through the blend
-    plus ``lambda/2 ||mu_a(s) - mu_s(s)||^2`` on SAC's deterministic action ``mu_a``. Under ``choose_action``
-    (``preset="choice"``) the sampled action or the supervisor's acts per state, never a blend, and the target
-    takes the better of the learner's soft value and the supervisor's value at ``s'``. Schedule,
-    pioneer (fitted on the deterministic action), presets, safety counting and save/load are the
-    shared ones. With ``k=0, imitation_coef=0, use_pioneer=False`` it is exactly SB3's SAC.
+    plus ``lambda/2 ||mu_a(s) - mu_s(s)||^2`` on SAC's deterministic action ``mu_a``. Under ``preset="choice"`` the
+    sampled action or the supervisor's acts per state, never a blend, and the target takes the better of the learner's
+    soft value and the supervisor's value at ``s'``. The rest is shared (the pioneer is fitted on the deterministic
+    action). With ``k=0, imitation_coef=0, use_pioneer=False`` it is exactly SB3's SAC.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -206,11 +205,8 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """SAC's update with the combined policy in the critic target and in the actor loss."""
         self.policy.set_training_mode(True)
-        optimizers = [self.actor.optimizer, self.critic.optimizer]
-        if self.ent_coef_optimizer is not None:
-            optimizers += [self.ent_coef_optimizer]
-        optimizers += self._pioneer_optimizers()
-        self._update_learning_rate(optimizers)
+        entropy = [] if self.ent_coef_optimizer is None else [self.ent_coef_optimizer]
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer, *entropy, *self._pioneer_optimizers()])
         k, imitation_coef = self.k, self.imitation_lambda
         ent_coef_losses, ent_coefs, actor_losses, critic_losses, imitation_losses = [], [], [], [], []
         for gradient_step in range(gradient_steps):
@@ -264,13 +260,9 @@ class SupervisedSAC(SupervisedMixin, SAC):  # type: ignore[misc]
 
             # L = (α log π(a|s) - min_i Q_i(s, k μ_s(s) + (1 - k) a)) / c + λ · ½ w(s) ||μ_a(s) - μ_s(s)||²
             supervisor_action = data.supervisor_actions  # type: ignore[union-attr]
-            release = self.releases(k)
-            mean_actions = None
-            if imitation_coef != 0.0 or release:
-                mean_actions = self.actor(data.observations, deterministic=True)
-            release_weights = None
-            if release:
-                assert mean_actions is not None
+            release, release_weights = self.releases(k), None
+            mean_actions = self.actor(data.observations, deterministic=True) if imitation_coef != 0.0 or release else None
+            if release and mean_actions is not None:  # imitation kept where the ensemble is unsure
                 trusted = self.learner_surely_better(data.observations, supervisor_action, mean_actions.detach())
                 release_weights = (~trusted).float()
             actor_loss, imitation = supervised_actor_loss(

@@ -5,7 +5,7 @@ import torch as th
 import pytest
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
-from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
+from stable_baselines3.common.noise import ActionNoise
 
 from sb3_supervised import CombinedPolicy, SupervisedDDPG
 
@@ -96,19 +96,17 @@ def test_user_callbacks_and_progress_bar_run_beside_the_schedule():
     assert len(seen) == 10 and seen[-1] < 1.0
 
 
-@pytest.mark.parametrize(
-    "settings",
-    [dict(preset="arbitrated"), dict(fallback_threshold=0.1)],
-    ids=["arbitrated", "fallback_threshold"],
-)
-def test_combined_policy_is_the_executed_action_without_noise(settings):
-    """Per-state weights (arbitration) and the fallback shield act in training: CombinedPolicy predicts the same action."""
+@pytest.mark.parametrize("preset", ["adaptive", "choice"])
+def test_combined_policy_is_the_executed_action_without_noise(preset):
+    """Per-state weights (the arbitration) and whole actions (the choice) act in training: CombinedPolicy predicts the same."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from sb3_supervised import SupervisedTD3
 
     env = DummyVecEnv([lambda offset=offset: FixedLengthEnv(offset=offset) for offset in (-3.0, -1.0, 1.0, 3.0)])
-    model = SupervisedTD3("MlpPolicy", env, supervisor=half_supervisor, k=0.5, k_decay=0.0, seed=0, **{**TINY, **settings})
+    model = SupervisedTD3(
+        "MlpPolicy", env, supervisor=half_supervisor, k=0.5, k_decay=0.0, seed=0, **{**TINY, "preset": preset}
+    )
     if model.arbitration:  # the ensemble's verdict, by hand: the learner's advantage is s_0, with no spread
         model.advantage_stats = lambda obs, sup, learner: (obs[:, 0], th.zeros(len(obs)))
     model._last_obs = env.reset()
@@ -131,34 +129,11 @@ class _ConstantNoise(ActionNoise):
         return self.value.copy()
 
 
-@pytest.mark.parametrize("explore_supervisor", [True, False])
-def test_exploration_noise_on_the_blend_or_on_the_learners_share_only(explore_supervisor):
-    """The paper: ``k mu_s + (1 - k) mu_a + eps``. ``explore_supervisor=False``: ``k mu_s + (1 - k) (mu_a + eps)``."""
+def test_exploration_noise_perturbs_the_whole_blend():
+    """The paper: ``k mu_s + (1 - k) mu_a + eps``, the supervisor's share perturbed too."""
     k, eps = 0.3, np.array([0.2, -0.1], dtype=np.float32)
-    model = _held_blend(k, explore_supervisor=explore_supervisor)
+    model = _held_blend(k)
     model._last_obs = model.env.reset()
     _, executed = model._sample_action(learning_starts=0, action_noise=_ConstantNoise(eps), n_envs=1)
     learner = model.policy.scale_action(model.predict(model._last_obs, deterministic=True)[0])
-    noise_share = 1.0 if explore_supervisor else 1 - k  # 0.7 of eps without the supervisor's share
-    np.testing.assert_allclose(executed, k * 0.5 + (1 - k) * learner + noise_share * eps, atol=1e-6)
-
-
-def test_where_the_supervisor_acts_alone_its_action_runs_unperturbed():
-    """Per state (the choice): the supervisor's states execute ``mu_s`` exactly, the learner's get all the noise."""
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from sb3_supervised import SupervisedTD3
-
-    env = DummyVecEnv([lambda offset=offset: FixedLengthEnv(offset=offset) for offset in (-3.0, -1.0, 1.0, 3.0)])
-    model = SupervisedTD3(
-        "MlpPolicy", env, supervisor=half_supervisor, k=0.5, k_decay=0.0, seed=0, pace_choice=False, check_learner=False,
-        explore_supervisor=False, **{**TINY, "preset": "choice"},
-    )  # fmt: skip
-    model.advantage_stats = lambda obs, sup, learner: (obs[:, 0], th.zeros(len(obs)))  # the learner better at s_0 > 0
-    model._last_obs = env.reset()
-    eps = np.array([0.2, -0.1], dtype=np.float32)
-    noise = VectorizedActionNoise(_ConstantNoise(eps), 4)
-    _, executed = model._sample_action(learning_starts=0, action_noise=noise, n_envs=4)
-    learner = model.policy.scale_action(model.predict(model._last_obs, deterministic=True)[0])
-    np.testing.assert_allclose(executed[:2], 0.5, atol=1e-6)  # the supervisor's states: mu_s, no noise
-    np.testing.assert_allclose(executed[2:], np.clip(learner[2:] + eps, -1, 1), atol=1e-6)
+    np.testing.assert_allclose(executed, k * 0.5 + (1 - k) * learner + eps, atol=1e-6)

@@ -28,13 +28,11 @@ def test_state_weight_by_hand():
     found = verdict(th.tensor([2.0, 0.5, -0.5, -2.0]), th.ones(4), margin=1.0)
     assert found.learner_better.tolist() == [True, False, False, False]
     assert found.supervisor_better.tolist() == [False, False, False, True]
-    np.testing.assert_allclose(state_weight(0.3, found, "supervisor").numpy(), [0.3, 1, 1, 1])
-    np.testing.assert_allclose(state_weight(0.3, found, "learner").numpy(), [0.3, 0.3, 0.3, 1])
+    np.testing.assert_allclose(state_weight(0.3, found).numpy(), [0.3, 0.3, 0.3, 1])  # 1 only where surely worse
     # where it is surely better the learner gets more than 1 - k: k · max(trust, k), k² with no trust left
-    np.testing.assert_allclose(state_weight(0.3, found, "learner", takes_states=True).numpy(), [0.09, 0.3, 0.3, 1])
-    np.testing.assert_allclose(state_weight(0.3, found, "supervisor", takes_states=True).numpy(), [0.09, 1, 1, 1])
-    np.testing.assert_allclose(state_weight(0.3, found, "learner", True, trust=0.5).numpy(), [0.15, 0.3, 0.3, 1])
-    np.testing.assert_allclose(state_weight(0.3, found, "learner", True, trust=1.0).numpy(), [0.3, 0.3, 0.3, 1])
+    np.testing.assert_allclose(state_weight(0.3, found, takes_states=True).numpy(), [0.09, 0.3, 0.3, 1])
+    np.testing.assert_allclose(state_weight(0.3, found, True, trust=0.5).numpy(), [0.15, 0.3, 0.3, 1])
+    np.testing.assert_allclose(state_weight(0.3, found, True, trust=1.0).numpy(), [0.3, 0.3, 0.3, 1])
 
 
 def test_subset_min():
@@ -65,10 +63,10 @@ class FakeEnsemble(th.nn.Module):
         return tuple((slopes[:, i] * actions[:, 0]).unsqueeze(1) for i in range(3))
 
 
-def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
+def test_the_ensemble_judges_each_state():
     env = FixedLengthEnv()
-    model = SupervisedTD3("MlpPolicy", env, supervisor=half_supervisor, arbitration=True, ensemble_size=3, k=0.25, k_decay=0.0,
-                          seed=0, **TINY)  # fmt: skip
+    model = SupervisedTD3("MlpPolicy", env, supervisor=half_supervisor, ensemble_size=3, k=0.25, k_decay=0.0, seed=0,
+                          **{**TINY, "preset": "adaptive"})  # fmt: skip
     assert len(model.critic.q_networks) == 3
     model.critic = FakeEnsemble()
     obs = np.array([[0.0] * 3, [1.0] * 3, [2.0] * 3], dtype=np.float32)
@@ -76,21 +74,9 @@ def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
     weight, found = model.state_weight(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
     # advantage = slope * (0.9 - 0.5): state 0 agrees (+), state 1 has mean > 0 but a wide spread, state 2 agrees (-)
     assert found.learner_better.tolist() == [True, False, False] and found.supervisor_better.tolist() == [False, False, True]
-    assert weight.tolist() == [0.25, 1.0, 1.0]
     assert found.disagreement[1] > found.disagreement[0]
-    # the executed blend: k = 0.25 where confident, the supervisor (w = 1) elsewhere
-    model._last_obs, model.num_timesteps = obs, 1_000
-    model.predict = lambda o, deterministic=False: (model.policy.unscale_action(learner), None)
-    model.n_envs = 3
-    _, executed = model._sample_action(learning_starts=0, n_envs=3)
-    np.testing.assert_allclose(executed[0], 0.25 * 0.5 + 0.75 * learner[0], atol=1e-6)
-    np.testing.assert_allclose(executed[1:], 0.5, atol=1e-6)
-    # a single critic (the first one) would have trusted the learner in state 1 too
-    assert FakeEnsemble.SLOPES[1, 0] > 0
-    # the learner by default: the supervisor acts only where surely better (state 2)
-    model.arbitration_default = "learner"
-    weight, _ = model.state_weight(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
-    assert weight.tolist() == [0.25, 0.25, 1.0]
+    # the supervisor acts only where surely better (state 2); full trust: k · max(trust, k) = k where the learner is
+    assert model.trust == 1.0 and weight.tolist() == [0.25, 0.25, 1.0]
     # imitation is released only where the learner is surely better, whoever acts where the ensemble is unsure
     released = model.learner_surely_better(th.as_tensor(obs), th.full((3, 2), 0.5), th.as_tensor(learner))
     assert released.tolist() == [True, False, False]
@@ -99,11 +85,10 @@ def test_acting_follows_the_learner_only_where_the_ensemble_agrees():
     assert released.tolist() == [True, True, False]
 
 
-def test_under_the_learner_default_the_learner_acts_where_the_ensemble_is_unsure():
-    """The arbitrated preset's rule, executed: w = k on states 0 (surely better) and 1 (unsure), 1 on state 2 only."""
+def test_the_learner_acts_where_the_ensemble_is_unsure():
+    """The default's rule at full trust, executed: w = k on states 0 (surely better) and 1 (unsure), 1 on state 2 only."""
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3,
-                          k=0.25, k_decay=0.0, seed=0, **{**TINY, "preset": "arbitrated"})  # fmt: skip
-    assert model.arbitration_default == "learner"
+                          k=0.25, k_decay=0.0, seed=0, **{**TINY, "preset": "adaptive"})  # fmt: skip
     model.critic = FakeEnsemble()
     obs = np.array([[0.0] * 3, [1.0] * 3, [2.0] * 3], dtype=np.float32)
     learner = np.array([[0.9, 0.0]] * 3, dtype=np.float32)
@@ -121,8 +106,7 @@ def test_under_the_learner_default_the_learner_acts_where_the_ensemble_is_unsure
 @pytest.mark.parametrize("algo", [SupervisedTD3, SupervisedSAC])
 def test_imitation_is_released_where_surely_better_not_where_the_learner_acts(algo, monkeypatch):
     model = algo("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5, k_decay=0.0, ensemble_size=3,
-                 arbitration=True, arbitration_default="learner", release_confident=True, failure="terminated", seed=0,
-                 **TINY)  # fmt: skip
+                 failure="terminated", seed=0, **{**TINY, "preset": "adaptive"})  # fmt: skip
     model.learn(40)
     everywhere = lambda obs, sup, learner, k=None: (th.full((len(sup),), 0.5), None)  # noqa: E731
     monkeypatch.setattr(model, "state_weight", everywhere)  # the learner acts on every state
@@ -138,11 +122,10 @@ def test_imitation_is_released_where_surely_better_not_where_the_learner_acts(al
     assert seen and seen[-1].tolist() == [0.0, 1.0] * 4
 
 
-def test_arbitrated_preset_trains_and_logs(tmp_path):
+def test_the_default_arbitrates_trains_and_logs(tmp_path):
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5, k_decay=0.1, k_decay_every=2,
-                          failure="negative_return", seed=0, **{**TINY, "preset": "arbitrated"})  # fmt: skip
-    assert (model.arbitration, model.release_confident, model.q_filter, model.target_subset) == (True, True, False, 2)
-    assert model.arbitration_default == "learner" and model.release_margin is None
+                          failure="negative_return", seed=0, **{**TINY, "preset": "adaptive"})  # fmt: skip
+    assert (model.arbitration, model.release_confident, model.target_subset, model.release_margin) == (True, True, 2, None)
     assert len(model.critic.q_networks) == 5
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(60, log_interval=1)
@@ -153,9 +136,7 @@ def test_arbitrated_preset_trains_and_logs(tmp_path):
     assert model.k <= share <= 1.0
 
 
-def test_arbitration_needs_an_ensemble(tmp_path):
-    with pytest.raises(ValueError, match="arbitration needs an ensemble of critics, this model has 1"):
-        SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, arbitration=True, **TINY)
+def test_the_ensemble_is_loaded_at_its_size(tmp_path):
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, **TINY)
     model.save(tmp_path / "model")
     with pytest.raises(ValueError, match=r"ensemble_size=5, but the saved model has 3 critics.*ensemble_size=3"):
@@ -168,15 +149,15 @@ def test_the_ensemble_size_is_the_number_of_critics_or_refused(tmp_path):
     plain.save(tmp_path / "plain")
     with pytest.raises(ValueError, match="ensemble_size=5, but the saved model has 2 critics"):
         SupervisedTD3.load(tmp_path / "plain", supervisor=half_supervisor, ensemble_size=5)
-    with pytest.raises(ValueError, match=r"ensemble_size=5 \(preset 'arbitrated'\), but the saved model has 2 critics"):
-        SupervisedTD3.load(tmp_path / "plain", supervisor=half_supervisor, preset="arbitrated")
-    on_two = SupervisedTD3.load(tmp_path / "plain", supervisor=half_supervisor, preset="arbitrated", ensemble_size=2)
+    with pytest.raises(ValueError, match=r"ensemble_size=5 \(preset 'adaptive'\), but the saved model has 2 critics"):
+        SupervisedTD3.load(tmp_path / "plain", supervisor=half_supervisor, preset="adaptive")
+    on_two = SupervisedTD3.load(tmp_path / "plain", supervisor=half_supervisor, preset="adaptive", ensemble_size=2)
     assert on_two.ensemble_size == on_two.critic.n_critics == 2 and on_two.arbitration
     with pytest.raises(ValueError, match=r"ensemble_size=5 and policy_kwargs\['n_critics'\]=2 ask for two ensembles"):
         SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=5,
                       **{**TINY, "policy_kwargs": dict(net_arch=[8], n_critics=2)})  # fmt: skip
     asked = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor,
-                          **{**TINY, "preset": "arbitrated", "policy_kwargs": dict(net_arch=[8], n_critics=3)})  # fmt: skip
+                          **{**TINY, "preset": "adaptive", "policy_kwargs": dict(net_arch=[8], n_critics=3)})  # fmt: skip
     assert asked.ensemble_size == asked.critic.n_critics == 3  # the preset's 5 yields to the critics asked for
 
 

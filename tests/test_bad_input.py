@@ -87,7 +87,7 @@ def test_discrete_action_space():
 
 
 @pytest.mark.parametrize(
-    "kwargs, name", [({"k": 1.5}, "k"), ({"k": -0.1}, "k"), ({"k_decay": 2.0}, "k_decay"), ({"k_min": -1}, "k_min")]
+    "kwargs, name", [({"k": 1.5}, "k"), ({"k": -0.1}, "k"), ({"k_decay": 2.0}, "k_decay"), ({"k_decay": -0.5}, "k_decay")]
 )
 def test_factors_outside_unit_interval(kwargs, name):
     with pytest.raises(ValueError, match=rf"{name} must be in \[0, 1\]"):

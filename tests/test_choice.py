@@ -25,7 +25,7 @@ def test_the_choice_by_hand_ignores_k():
     """Learner surely better, unsure (mean > 0), unsure (mean < 0), supervisor surely better: 0, 1, 1, 1 at any k."""
     found = verdict(th.tensor([2.0, 0.5, -0.5, -2.0]), th.ones(4), margin=1.0)
     for k in (0.1, 0.3, 0.9):
-        assert state_weight(k, found, "learner", takes_states=True, trust=0.5, choose=True).tolist() == [0, 1, 1, 1]
+        assert state_weight(k, found, takes_states=True, trust=0.5, choose=True).tolist() == [0, 1, 1, 1]
 
 
 def test_the_paced_choice_hands_a_surely_better_state_over_with_the_blends_weight():
@@ -37,11 +37,11 @@ def test_the_paced_choice_hands_a_surely_better_state_over_with_the_blends_weigh
     n = 20_000
     found = verdict(th.cat([th.full((n,), 2.0), th.full((n,), 0.5)]), th.ones(2 * n), margin=1.0)  # sure, then unsure
     for trust, learner_share in ((0.2, 0.75), (1.0, 0.5)):
-        weight = state_weight(0.5, found, "learner", takes_states=True, trust=trust, choose=True, pace=True)
+        weight = state_weight(0.5, found, takes_states=True, trust=trust, choose=True, pace=True)
         assert set(weight.unique().tolist()) <= {0.0, 1.0}
         assert (1 - weight[:n]).mean().item() == pytest.approx(learner_share, abs=0.015)
         assert weight[n:].eq(1.0).all()
-    unpaced = state_weight(0.5, found, "learner", takes_states=True, trust=1.0, choose=True)
+    unpaced = state_weight(0.5, found, takes_states=True, trust=1.0, choose=True)
     assert unpaced[:n].eq(0.0).all() and unpaced[n:].eq(1.0).all()
 
 
@@ -54,11 +54,11 @@ def test_the_blend_paced_choice_draws_every_state_with_the_blends_weight():
     th.manual_seed(0)
     n = 20_000
     found = verdict(th.cat([th.full((n,), 2.0), th.full((n,), 0.5), th.full((n,), -2.0)]), th.ones(3 * n), margin=1.0)
-    weight = state_weight(0.5, found, "learner", takes_states=True, trust=0.2, choose=True, pace="blend")
+    weight = state_weight(0.5, found, takes_states=True, trust=0.2, choose=True, pace="blend")
     assert set(weight.unique().tolist()) == {0.0, 1.0}
     shares = (1 - weight).reshape(3, n).mean(dim=1).tolist()
     assert shares == pytest.approx([0.75, 0.5, 0.0], abs=0.015)
-    fixed = state_weight(0.5, found, "learner", takes_states=True, trust=0.2, choose=True, pace="blend", deterministic=True)
+    fixed = state_weight(0.5, found, takes_states=True, trust=0.2, choose=True, pace="blend", deterministic=True)
     assert fixed.reshape(3, n)[:, 0].tolist() == [0.0, 0.0, 1.0]
     for wrong in ("yes", 0.5):
         with pytest.raises(ValueError, match="pace_choice must be"):
@@ -73,8 +73,8 @@ def test_the_deterministic_paced_choice_hands_a_state_over_where_its_chance_is_a
     found = verdict(th.tensor([2.0, 2.0, 0.5]), th.ones(3), margin=1.0)
     kwargs = {"takes_states": True, "choose": True, "pace": True, "deterministic": True}
     for _ in range(20):  # the same answer every call
-        assert state_weight(0.5, found, "learner", trust=0.2, **kwargs).tolist() == [0.0, 0.0, 1.0]
-        assert state_weight(0.8, found, "learner", trust=1.0, **kwargs).tolist() == [1.0, 1.0, 1.0]
+        assert state_weight(0.5, found, trust=0.2, **kwargs).tolist() == [0.0, 0.0, 1.0]
+        assert state_weight(0.8, found, trust=1.0, **kwargs).tolist() == [1.0, 1.0, 1.0]
 
 
 def test_the_chosen_target_by_hand():
@@ -221,9 +221,7 @@ def test_choice_has_no_pioneer_and_survives_save_and_load(tmp_path):
     assert loaded.choose_action and loaded.preset == "choice" and loaded.pioneer is None
 
 
-def test_a_choice_without_its_ensemble_is_refused():
-    with pytest.raises(ValueError, match="arbitration=True"):
-        SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, choose_action=True, **TINY)
+def test_a_choice_without_its_ensemble_blends_with_one_global_k():
     # on one critic the preset's choice goes with the arbitration it needs (one global k, a warning says so)
     with pytest.warns(UserWarning, match="n_critics"):
         model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor,
@@ -330,17 +328,14 @@ class FixedActor(th.nn.Module):
 def test_a_drop_of_k_under_the_choice_moves_nothing_that_acts():
     """
     k 0.25 -> 0.2 with the same learner (no pioneer under the choice): the same action acts in every state (the
-    learner's at state 0, the supervisor's at 1 and 2), so the jump is 0 and the critic foresees nothing worse. The
-    global blend said 0.05 · ||μ_s - μ_a|| = 0.05 · sqrt(0.41) = 0.032. At k' = 0 the learner acts everywhere: states
-    1 and 2 move by sqrt(0.41), a jump of 2 · 0.6403 / 3 = 0.4269, and a critic preferring μ_s sees it worse.
+    learner's at state 0, the supervisor's at 1 and 2), so the jump is 0. The global blend said
+    0.05 · ||μ_s - μ_a|| = 0.05 · sqrt(0.41) = 0.032. At k' = 0 the learner acts everywhere: states 1 and 2 move by
+    sqrt(0.41), a jump of 2 · 0.6403 / 3 = 0.4269.
     """
     model = _choice_model()
     assert model.pioneer is None
     model.actor = FixedActor(LEARNER3)
     model._recent_states = lambda: (th.as_tensor(OBS3), th.full((3, 2), 0.5))
-    model.critic.q1_forward = lambda obs, action: -((action - 0.5) ** 2).sum(dim=1, keepdim=True)  # the supervisor's best
     assert model.handover_jump(0.2) == 0.0
-    assert not model.handover_predicted_worse(0.2)
     assert model.handover_jump(0.0) == pytest.approx(2 * math.sqrt(0.41) / 3, rel=1e-6)
-    assert model.handover_predicted_worse(0.0)
     assert model.hand_over(0.2) == 0.0 and model.k == 0.2

@@ -110,8 +110,15 @@ def test_target_min_evaluates_the_members_subset_min_would_pick():
 
 def test_at_k_zero_the_critic_ensemble_stays():
     """Documented: the hand-over mechanisms stop at k = 0, the ensemble (the critic) and its REDQ target do not."""
-    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=4, target_subset=2, k=0.0,
-                          seed=0, **TINY)  # fmt: skip
+    model = SupervisedTD3(
+        "MlpPolicy",
+        FixedLengthEnv(),
+        supervisor=half_supervisor,
+        ensemble_size=4,
+        k=0.0,
+        seed=0,
+        **{**TINY, "preset": "adaptive"},
+    )  # fmt: skip  (the default's target: 2 members drawn)
     drawn = []
     original = th.randperm
     with mock.patch("sb3_supervised.common.arbitration.th.randperm", lambda n, **kw: drawn.append(n) or original(n, **kw)):

@@ -26,7 +26,7 @@ def test_presets_and_overrides():
     with pytest.raises(TypeError, match="Not a keyword a preset sets: \\['q_filter'\\]"):
         resolve_preset("adaptive", q_filter=True)
     paper = make(preset="paper")
-    assert (paper.imitation_floor, paper.k_require_no_worse, paper.normalize_q, paper.arbitration) == (0.0, False, False, False)
+    assert paper.imitation_floor == 0.0 and not (paper.k_require_no_worse or paper.normalize_q or paper.arbitration)
     assert SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor).preset == "adaptive"
 
 
@@ -56,7 +56,7 @@ def test_normalized_q_term_by_hand():
 
 @pytest.mark.parametrize("preset", ["adaptive", "choice", "paper"])
 def test_imitation_lambda_at_each_k(preset):
-    """The preset supplies lambda's rule (the floor 1 while k > 0 but in the paper's); an imitation_coef given is used as is."""
+    """The preset supplies lambda's rule (the floor 1 while k > 0 but in the paper's); a given imitation_coef is used as is."""
     floored = (1.0, 1.0, 0.0)
     cases = {  # imitation_coef given -> lambda at k = 0.5, 0.01, 0
         None: {"adaptive": floored, "choice": floored, "paper": (0.5, 0.01, 0.0)},
@@ -87,8 +87,8 @@ def test_imitation_coef_changes_training_under_the_default_preset():
 def test_the_jump_measures_the_arbitrations_weights():
     """
     The default's arbitration at k 0.25 -> 0.2, no pioneer, full trust: ``w = k`` where the learner may act (states 0
-    and 1, where the supervisor is not surely better; ``k · max(trust, k) = k`` at state 0), 1 elsewhere, so only those states move, each by 0.05 · ||μ_s - μ_a|| =
-    0.05 · sqrt(0.41); the global blend moved all three (0.032).
+    and 1, where the supervisor is not surely better; ``k · max(trust, k) = k`` at state 0), 1 elsewhere, so only those
+    states move, each by 0.05 · ||μ_s - μ_a|| = 0.05 · sqrt(0.41); the global blend moved all three (0.032).
     """
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, k=0.25,
                           k_decay=0.0, use_pioneer=False, seed=0, **{**TINY, "preset": "adaptive"})  # fmt: skip

@@ -133,8 +133,17 @@ def test_envs_that_end_at_the_same_step_each_get_their_own_episodes_update(monke
 
     monkeypatch.setattr(SupervisionCallback, "_end_episode", recorded)
     env = make_vec_env(FixedLengthEnv, n_envs=3, env_kwargs=dict(length=4))
-    model = SupervisedTD3("MlpPolicy", env, supervisor=half_supervisor, k_decay=0.5, k_decay_every=1, k_min=0.0, seed=0,
-                          failure="terminated", adaptive_trust=True, **TINY)  # fmt: skip
+    model = SupervisedTD3(
+        "MlpPolicy",
+        env,
+        supervisor=half_supervisor,
+        k_decay=0.5,
+        k_decay_every=1,
+        seed=0,
+        failure=lambda ret, terminated, info: False,
+        supervisor_checks=0,
+        **{**TINY, "preset": "adaptive"},
+    )  # fmt: skip  (the supervisor's record: a trust per row)
     monitor = SupervisionMonitor()
     with pytest.warns(UserWarning, match="no folder to write to"):
         model.learn(24, callback=monitor)  # 8 steps per env: 2 episodes each, 3 ending at steps 12 and 24

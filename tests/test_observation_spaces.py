@@ -77,7 +77,7 @@ def test_learns_with_every_observation_space_sb3_supports(algo, name):
 @pytest.mark.parametrize("name", ["Discrete", "Dict"])
 def test_arbitration_with_discrete_observations(name):
     policy = "MultiInputPolicy" if name == "Dict" else "MlpPolicy"
-    model = SupervisedTD3(policy, SpaceEnv(SPACES[name]), supervisor=RawSupervisor(), preset="arbitrated", k=0.5, seed=0,
+    model = SupervisedTD3(policy, SpaceEnv(SPACES[name]), supervisor=RawSupervisor(), preset="adaptive", k=0.5, seed=0,
                           policy_kwargs=dict(net_arch=[8]), learning_starts=10, batch_size=8)  # fmt: skip
     model.learn(40)
-    assert 0.5 <= model.supervision_state.last_supervisor_share <= 1.0
+    assert model.k**2 <= model.supervision_state.last_supervisor_share <= 1.0  # w(s) >= k max(trust, k) >= k²

@@ -89,37 +89,15 @@ def noisy_model(**kwargs):
                           pioneer_batch_size=16, seed=0, **{**TINY, "learning_starts": 1000, **kwargs})  # fmt: skip
 
 
-@pytest.mark.parametrize("target", ["buffer", "executed"])
-def test_pioneer_buffer_keeps_the_blend_or_the_executed_action(target):
-    model = noisy_model(pioneer_target=target)
+def test_pioneer_buffer_keeps_the_noise_free_blend():
+    model = noisy_model()
     model.learn(20)  # 4 episodes of 5
     kept = np.concatenate([a for _, _, a in model.pioneer_buffer.episodes])
     executed = model.replay_buffer.actions[:20, 0]
     learner = model.policy.scale_action(model.predict(model.replay_buffer.observations[:20, 0], deterministic=True)[0])
     blend_without_noise = 0.5 * 0.5 + 0.5 * learner  # no training yet (learning_starts): the actor is the one that acted
-    expected = executed if target == "executed" else blend_without_noise
-    np.testing.assert_allclose(kept, expected, atol=1e-6)
+    np.testing.assert_allclose(kept, blend_without_noise, atol=1e-6)
     assert not np.allclose(executed, blend_without_noise, atol=1e-3)  # the two differ by the noise
-
-
-def test_current_blend_target_makes_the_next_blend_the_current_one():
-    model = noisy_model(pioneer_target="current_blend", pioneer_gradient_steps=400)
-    model.learn(40)
-    obs, supervisor_action = model.replay_buffer.recent(1000)
-    obs_t, sup_t = th.as_tensor(obs), th.as_tensor(supervisor_action)
-    with th.no_grad():
-        now = blend(0.5, sup_t, model.actor(obs_t))
-    fit = model.refresh_pioneer(0.2)
-    with th.no_grad():
-        after = blend(0.2, sup_t, model.pioneer(obs_t))
-        unfitted = blend(0.2, sup_t, model.actor(obs_t))  # what k' = 0.2 with the learner would do
-    assert fit is not None and fit.last < fit.first
-    assert (after - now).norm(dim=1).mean() < 0.2 * (unfitted - now).norm(dim=1).mean()
-
-
-def test_pioneer_target_is_checked():
-    with pytest.raises(ValueError, match="pioneer_target must be one of"):
-        noisy_model(pioneer_target="best")
 
 
 @pytest.mark.parametrize("algo", [SupervisedDDPG, SupervisedSAC])
@@ -210,8 +188,9 @@ def test_refresh_pioneer_fits_at_the_weights_that_will_act():
     current learner: here one that gives state 0 the weight 0.3 at k' = 0.8 (μ_s = 0.5, μ_p = μ_a = 0, target 0.3):
     ½ · 2 · (0.3 · 0.5 - 0.3)² = 0.0225 (the global k' gave 0.01), asked at k' with the learner's action.
     """
-    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, arbitration=True, ensemble_size=3,
-                          k=1.0, k_decay=0.0, seed=0, pioneer_batch_size=16, pioneer_gradient_steps=1, **TINY)  # fmt: skip
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, ensemble_size=3, k=1.0, k_decay=0.0,
+                          seed=0, pioneer_batch_size=16, pioneer_gradient_steps=1,
+                          **{**TINY, "preset": "adaptive"})  # fmt: skip
     model.learn(20)
     _zero(model.actor)
     asked = []

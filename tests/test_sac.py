@@ -39,7 +39,7 @@ def obs_supervisor(obs: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("normalize_q", [False, True])
 def test_one_step_by_hand(normalize_q):
-    """With normalize_q the entropy term is divided by mean |Q| too, so that α weighs entropy against Q as in SAC."""
+    """With normalize_q (the default's setting) the entropy term is divided by mean |Q| too: α weighs entropy against Q."""
     k = 0.4
     params = {**TINY, "learning_starts": 10_000}
     model = SupervisedSAC(
@@ -51,9 +51,9 @@ def test_one_step_by_hand(normalize_q):
         use_pioneer=False,
         ent_coef=0.1,
         seed=3,
-        normalize_q=normalize_q,
         **params,
     )
+    model.normalize_q = normalize_q  # the paper's lambda = k, with or without the default's normalised Q term
     model.learn(60)
     # train()'s draws, in its order: the minibatch, the actor's action at s, then at s'
     th.manual_seed(7), np.random.seed(123)
@@ -83,7 +83,7 @@ def test_one_step_by_hand(normalize_q):
 
 def test_schedule_pioneer_and_save_load(tmp_path):
     model = SupervisedSAC("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k_decay=0.1, k_decay_every=2,
-                          pioneer_batch_size=8, seed=0, **{**TINY, "preset": "safe"})  # fmt: skip
+                          pioneer_batch_size=8, seed=0, **TINY)  # fmt: skip
     model.learn(42)
     assert model.supervision_state.handovers == 4 and model.k == pytest.approx(0.9**4)
     assert CombinedPolicy(model).predict(np.zeros(3, np.float32))[0].shape == (2,)

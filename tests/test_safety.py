@@ -53,7 +53,7 @@ def test_unknown_failure_name():
         resolve_failure("crash", None)
 
 
-@pytest.mark.parametrize("settings", [dict(k=0.0), dict(preset="paper"), dict(k_min=1.0)], ids=["k0", "paper", "k_min=k"])
+@pytest.mark.parametrize("settings", [dict(k=0.0), dict(preset="paper")], ids=["k0", "paper"])
 def test_auto_is_silent_where_no_gate_reads_failures(settings):
     """SB3's test_warn_buffer expects a silent learn(): at k = 0, or without a failure gate, nothing reads the rule."""
     model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **{**TINY, **settings})
@@ -73,6 +73,6 @@ def test_auto_is_silent_on_episodes_that_only_time_out():
 
 
 def test_auto_warns_where_the_default_gate_reads_failures():
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **{**TINY, "preset": "safe"})
+    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **{**TINY, "preset": "adaptive"})
     with pytest.warns(UserWarning, match="failure='auto' has no rule"):
         model.learn(30)

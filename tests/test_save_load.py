@@ -112,22 +112,31 @@ def test_load_keywords_take_effect_as_in_the_constructor(tmp_path):
     small = dict(
         policy_kwargs=dict(net_arch=[8]), learning_starts=20, batch_size=16, buffer_size=2_000, seed=0, pioneer_batch_size=8
     )
-    model = SupervisedDDPG("MlpPolicy", "Pendulum-v1", supervisor="builtin:pendulum", q_filter=False, k_decay_every=1,
-                           preset="safe", **small)  # fmt: skip
-    assert (model.preset, model.normalize_q, model.imitation_floor, model.q_filter) == ("safe", True, 1.0, False)
+    model = SupervisedDDPG(
+        "MlpPolicy",
+        "Pendulum-v1",
+        supervisor="builtin:pendulum",
+        k_decay_every=1,
+        supervisor_checks=0,
+        failure="terminated",
+        preset="adaptive",
+        **small,
+    )  # fmt: skip  (no failure: k drops each episode)
+    assert (model.preset, model.normalize_q, model.imitation_floor, model.k_decay_every) == ("adaptive", True, 1.0, 1)
     model.learn(400)  # two episodes of 200
     model.save(tmp_path / "model")
     assert len(model.pioneer_buffer) == 400
 
     paper = SupervisedDDPG.load(tmp_path / "model", preset="paper")
-    # the mechanisms follow the new preset, except q_filter, which the user gave
-    assert (paper.preset, paper.normalize_q, paper.imitation_floor, paper.k_require_no_worse, paper.q_filter) == (
+    # the mechanisms and settings follow the new preset, except k_decay_every, which the user gave (the paper's: 4)
+    assert (paper.preset, paper.normalize_q, paper.imitation_floor, paper.k_require_no_worse, paper.arbitration) == (
         "paper",
         False,
         0.0,
         False,
         False,
     )
+    assert paper.k_decay_every == 1
     assert paper.imitation_lambda == pytest.approx(paper.k)
 
     no_pioneer = SupervisedDDPG.load(tmp_path / "model", env=gym.make("Pendulum-v1"), use_pioneer=False)
@@ -175,9 +184,9 @@ def test_load_of_a_subclass_with_kwargs_takes_every_keyword_of_the_algorithm(tmp
         supervisor=half_supervisor,
         policy_kwargs=dict(net_arch=[8, 8], n_critics=1),
         buffer_size=100,
-        k_min=0.2,
+        pioneer_gradient_steps=7,
     )
-    assert (loaded.buffer_size, loaded.k_min, type(loaded)) == (100, 0.2, Tuned)
+    assert (loaded.buffer_size, loaded.pioneer_gradient_steps, type(loaded)) == (100, 7, Tuned)
     with pytest.raises(TypeError, match=r"'k_decy' \(did you mean 'k_decay'\?\)"):
         Tuned.load(tmp_path / "model", k_decy=0.1)
 
@@ -199,8 +208,8 @@ def test_set_parameters_warm_starts_from_zips_with_and_without_a_pioneer(tmp_pat
 
     plain = TD3("MlpPolicy", FixedLengthEnv(), **kwargs)
     plain.save(tmp_path / "plain_td3")
-    warm = SupervisedTD3(  # the safe preset keeps TD3's twin critics, which a plain TD3 zip holds
-        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, preset="safe", policy_kwargs=dict(net_arch=[8, 8]), seed=3
+    warm = SupervisedTD3(  # the paper's preset keeps TD3's twin critics, which a plain TD3 zip holds
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, preset="paper", policy_kwargs=dict(net_arch=[8, 8]), seed=3
     )
     warm.set_parameters(str(tmp_path / "plain_td3.zip"))
     assert state_dicts_equal(warm.actor.state_dict(), plain.actor.state_dict())
@@ -223,3 +232,93 @@ def test_a_model_saved_before_a_mechanism_existed_loads_with_its_presets_value(t
     loaded = SupervisedTD3.load(tmp_path / "old.zip", env=gym.make("Pendulum-v1"))
     assert loaded.choose_action is False and loaded.check_learner is False and loaded.arbitration
     loaded.learn(60)  # the per-state weight reads both while k is in (0, 1)
+
+
+# what a model saved before issue 46 holds of the retired keywords when it ran what a kept preset runs
+OLD_DEFAULTS = dict(
+    k_min=0.0, pioneer_target="buffer", handover_states=1000, imitation_release_k=0.0, q_filter=False, critic_burn_in=0,
+    k_require_no_failure=False, k_critic_check=False, fallback_threshold=None, arbitration_margin=1.0,
+    arbitration_default="learner", explore_supervisor=True, k_step_back=0.5,
+)  # fmt: skip
+
+
+def _old_save(tmp_path, model, **retired):
+    """A zip as a version before issue 46 wrote it: the retired keywords' attributes in its data, ``retired`` over them."""
+    from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
+
+    state = model.supervision_state
+    state.holds, state.fallbacks, state.baseline_failure_rate = 0, 0, None  # its retired counters
+    model.save(tmp_path / "new")
+    data, params, variables = load_from_zip_file(tmp_path / "new.zip")
+    data.update({**OLD_DEFAULTS, **retired})
+    path = tmp_path / "old.zip"
+    save_to_zip_file(path, data=data, params=params, pytorch_variables=variables)
+    return path
+
+
+@pytest.mark.parametrize(
+    "preset, extra",
+    [("adaptive", {}), ("choice", {}), ("paper", {"arbitration_default": "supervisor"}), ("adaptive", {"k": 0.0})],
+    ids=["adaptive", "choice", "paper", "adaptive-from-k-0"],
+)
+def test_a_model_saved_before_issue_46_loads_where_it_ran_a_kept_preset(tmp_path, preset, extra):
+    """Its retired attributes are dropped (the paper's unread arbitration_default too), and it acts as it did."""
+    kwargs = {**TINY, "preset": preset, "k": extra.pop("k", 0.5), "k_decay": 0.0}
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **kwargs)
+    model.learn(30)
+    path = _old_save(tmp_path, model, **extra)
+    loaded = SupervisedTD3.load(path, env=FixedLengthEnv(), supervisor=half_supervisor)
+    assert not [name for name in OLD_DEFAULTS if name in loaded.__dict__]
+    assert not hasattr(loaded.supervision_state, "holds") and not hasattr(loaded.supervision_state, "fallbacks")
+    obs = np.linspace(-1, 1, 12, dtype=np.float32).reshape(4, 3)
+    from sb3_supervised import CombinedPolicy
+
+    np.testing.assert_array_equal(CombinedPolicy(loaded).predict(obs)[0], CombinedPolicy(model).predict(obs)[0])
+    loaded.learn(20)
+
+
+@pytest.mark.parametrize(
+    "retired, named",
+    [
+        ({"q_filter": True}, "q_filter=True"),
+        ({"fallback_threshold": 0.3}, "fallback_threshold=0.3"),
+        ({"k_min": 0.1}, "k_min=0.1"),
+        ({"adaptive_trust": "relative"}, "adaptive_trust='relative' \\(preset 'adaptive' runs True\\)"),
+        ({"arbitration": False}, "arbitration=False \\(preset 'adaptive' runs True\\)"),
+    ],
+)
+def test_a_model_saved_with_a_retired_mechanism_on_is_refused_naming_it(tmp_path, retired, named):
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **{**TINY, "preset": "adaptive"})
+    path = _old_save(tmp_path, model, **retired)
+    with pytest.raises(ValueError, match=rf"saved with settings retired in issue 46, which no kept preset runs: {named}.*"
+                                         r"preset='adaptive'.*commit 5459ed1"):  # fmt: skip
+        SupervisedTD3.load(path, supervisor=half_supervisor)
+
+
+def test_a_model_saved_with_a_retired_preset_is_refused_with_what_to_do(tmp_path):
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **TINY)
+    path = _old_save(tmp_path, model, preset="safe", q_filter=True, normalize_q=True, imitation_floor=1.0)
+    with pytest.raises(
+        ValueError, match=r"saved with preset='safe', retired in issue 46.*train a new one with preset='adaptive'"
+    ):
+        SupervisedTD3.load(path, supervisor=half_supervisor)
+
+
+def test_load_refuses_a_retired_keyword_by_name(tmp_path):
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **TINY)
+    model.save(tmp_path / "model")
+    with pytest.raises(TypeError, match=r"SupervisedTD3.load\(\) got keywords retired in issue 46.*'q_filter': removed"):
+        SupervisedTD3.load(tmp_path / "model", q_filter=False)
+    with pytest.raises(ValueError, match="preset 'arbitrated' was retired in issue 46"):
+        SupervisedTD3.load(tmp_path / "model", supervisor=half_supervisor, preset="arbitrated")
+
+
+def test_a_model_that_started_at_k_0_loads_with_a_keyword_on_its_own_critics(tmp_path):
+    """Its ensemble was dropped (ensemble_size None, TD3's 2 critics): a keyword given to load kept it None, not the 5."""
+    model = SupervisedTD3(
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **{**TINY, "preset": "adaptive", "k": 0.0}
+    )
+    assert (model.ensemble_size, model.critic.n_critics, model.arbitration) == (None, 2, False)
+    model.save(tmp_path / "model")
+    loaded = SupervisedTD3.load(tmp_path / "model", env=FixedLengthEnv(), supervisor=half_supervisor)
+    assert (loaded.ensemble_size, loaded.critic.n_critics, loaded.arbitration) == (None, 2, False)

@@ -10,14 +10,14 @@ from sb3_supervised.common.schedule import SupervisionState, decay_due, next_k, 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
 
-def test_next_k_multiplicative_with_floor():
-    assert next_k(1.0, 0.06, 0.0) == pytest.approx(0.94)
-    assert next_k(0.5, 0.5, 0.3) == pytest.approx(0.3)
-    assert next_k(0.3, 0.5, 0.3) == 0.3
+def test_next_k_multiplicative():
+    assert next_k(1.0, 0.06) == pytest.approx(0.94)
+    assert next_k(0.5, 0.5) == pytest.approx(0.25)
+    assert next_k(0.0, 0.5) == 0.0
     # the paper: 0.94^75 < 1 % after 300 episodes at every 4
     k = 1.0
     for _ in range(75):
-        k = next_k(k, 0.06, 0.0)
+        k = next_k(k, 0.06)
     assert k == pytest.approx(0.94**75) and k < 0.01
 
 
@@ -26,7 +26,7 @@ def test_decay_due_every_n_episodes_and_gated_by_target():
     due = []
     for _ in range(8):
         state.record_episode(10.0, failed=False, window=3)
-        due.append(decay_due(state, 4, 0.0, None, 3))
+        due.append(decay_due(state, 4, None, 3))
         if due[-1]:
             state.episodes_since_decay = 0
     assert due == [False, False, False, True, False, False, False, True]
@@ -34,9 +34,9 @@ def test_decay_due_every_n_episodes_and_gated_by_target():
     for ret in (10.0, 10.0, 10.0, 10.0, 30.0, 30.0):
         gated.record_episode(ret, failed=False, window=3)
     # last 3 = 10, 30, 30 -> 23.3 < 25; one more 30 -> 30 >= 25
-    assert not decay_due(gated, 4, 0.0, 25.0, 3)
+    assert not decay_due(gated, 4, 25.0, 3)
     gated.record_episode(30.0, failed=False, window=3)
-    assert decay_due(gated, 4, 0.0, 25.0, 3)
+    assert decay_due(gated, 4, 25.0, 3)
 
 
 @pytest.mark.parametrize("pioneer", [True, False])
@@ -104,24 +104,6 @@ def test_handover_jump_by_hand():
     assert model.handover_jump(0.5) == pytest.approx(expected, rel=1e-5)
 
 
-def test_the_no_worse_gate_judges_a_partial_window_and_the_no_failure_gate_waits_for_a_full_one():
-    """The documented rule: with 3 of 10 episodes seen, no-worse compares their rate; no-failure waits for 10."""
-    state = SupervisionState(k=1.0, baseline_failure_rate=0.5)
-    for failed in (True, False, False):  # 1 / 3 <= 0.5
-        state.record_episode(0.0, failed=failed, window=10)
-    assert decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True)
-    state.record_episode(0.0, failed=True, window=10)  # 2 / 4 <= 0.5
-    assert decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True)
-    state.record_episode(0.0, failed=True, window=10)  # 3 / 5 > 0.5
-    assert not decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True)
-    clean = SupervisionState(k=1.0)
-    for _ in range(9):
-        clean.record_episode(0.0, failed=False, window=10)
-    assert not decay_due(clean, 1, 0.0, None, 10, k_require_no_failure=True)
-    clean.record_episode(0.0, failed=False, window=10)
-    assert decay_due(clean, 1, 0.0, None, 10, k_require_no_failure=True)
-
-
 def test_significantly_more_is_the_binomial_tail_by_hand():
     # P(X >= 3 | 10, 0.05) = 1 - (0.95^10 + 10 0.05 0.95^9 + 45 0.05^2 0.95^8) = 0.0115
     assert significantly_more(3, 10, 0.05) and not significantly_more(2, 10, 0.05)  # P(X >= 2) = 0.086
@@ -129,14 +111,14 @@ def test_significantly_more_is_the_binomial_tail_by_hand():
     assert not significantly_more(0, 10, 0.0)
 
 
-def test_under_adaptive_trust_the_no_worse_gate_tests_against_the_supervisors_own_rate():
-    """After 2 clean episodes the old baseline is 0 and holds k at the first failure; the supervisor's rate does not."""
-    state = SupervisionState(k=0.9, baseline_failure_rate=0.0)
+def test_the_no_worse_gate_tests_against_the_supervisors_own_rate():
+    """The window's failures against the supervisor's rate (binomial tail < 0.05), a partial window judged as it is."""
+    state = SupervisionState(k=0.9)
     for failed in (False, False, True):
         state.record_episode(0.0, failed=failed, window=10)
-    assert not decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True)  # 1 / 3 > 0: held
-    assert decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True, supervisor_failure_rate=0.05)  # 1 of 3: chance
+    assert decay_due(state, 1, None, 10, k_require_no_worse=True, supervisor_failure_rate=0.05)  # 1 of 3: chance
+    assert decay_due(state, 1, None, 10, k_require_no_worse=True)  # no rate: the gate is off
     for _ in range(2):
         state.record_episode(0.0, failed=True, window=10)  # 3 of 5 at a 5 % rate: P = 0.0012
-    assert not decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True, supervisor_failure_rate=0.05)
-    assert decay_due(state, 1, 0.0, None, 10, k_require_no_worse=True, supervisor_failure_rate=0.5)  # a weak one's
+    assert not decay_due(state, 1, None, 10, k_require_no_worse=True, supervisor_failure_rate=0.05)
+    assert decay_due(state, 1, None, 10, k_require_no_worse=True, supervisor_failure_rate=0.5)  # a weak one's

@@ -38,7 +38,7 @@ def _run(algo: type, seed: int, **kwargs) -> tuple[np.ndarray, float, float]:
         (SupervisedTD3, {}),
         (SupervisedSAC, {}),
         (SupervisedTD3, {"preset": "choice", "pace_choice": True}),  # the paced choice draws who acts
-        (SupervisedTD3, {"preset": "safe"}),
+        (SupervisedTD3, {"preset": "paper"}),
     ],
 )
 def test_the_same_seed_repeats_a_run(algo, kwargs):

@@ -114,19 +114,16 @@ def test_a_blend_that_fails_more_than_the_supervisor_alone_gets_k_back(model_cla
     The supervisor alone never fails; the learner does not learn (learning rate 0), so the blend fails below k of about
     0.8. With the checks, the gate measures 0 of 10 alone and raises k halfway back to 1 whenever 4 of the window's
     episodes fail: k stays in 0.74-0.89, 22 failures in 60 episodes. Without them, the record counts the blend's failures
-    as the supervisor's by its share: the gate holds k at 0.65 a while, then lets it fall, 52 failures. Holding only
-    (``k_step_back=0``), against the episodes alone, keeps k at 0.94^4 = 0.78, where the blend fails: 48.
+    as the supervisor's by its share: the gate holds k at 0.65 a while, then lets it fall, 52 failures.
     """
     runs = {}
     frozen = {**DEFAULT, "learning_rate": 0.0, "supervisor": half_supervisor, "failure": blended_fails, "seed": 0}
-    for checks, step_back in ((0, 0.5), (10, 0.5), (10, 0.0)):
-        model = model_class("MlpPolicy", AloneEnv(), supervisor_checks=checks, k_step_back=step_back, **frozen)
+    for checks in (0, 10):
+        model = model_class("MlpPolicy", AloneEnv(), supervisor_checks=checks, **frozen)
         model.learn(300)  # 60 episodes
-        runs[checks, step_back] = model.supervision_state
-    assert runs[0, 0.5].step_backs == 0 and runs[0, 0.5].failures == 52 and runs[0, 0.5].k < 0.4
-    assert runs[10, 0.5].step_backs == 5 and runs[10, 0.5].failures == 22 and runs[10, 0.5].k > 0.7
-    held = runs[10, 0.0]  # k_step_back=0: the gate only holds, against the episodes alone
-    assert held.step_backs == 0 and held.failures == 48 and held.k == pytest.approx(0.94**4)
+        runs[checks] = model.supervision_state
+    assert runs[0].step_backs == 0 and runs[0].failures == 52 and runs[0].k < 0.4
+    assert runs[10].step_backs == 5 and runs[10].failures == 22 and runs[10].k > 0.7
 
 
 def test_the_checks_are_saved_with_the_model(tmp_path):
@@ -161,7 +158,7 @@ def test_with_checks_the_gate_holds_against_the_rate_alone():
 def test_the_default_checks_the_supervisor_alone_in_10_episodes(model_class):
     """
     What users get with no keyword: 10 episodes of the supervisor alone, the first after the first decay point (the
-    first two episodes are at k = 1, blended, not checks); the paper, safe and choice presets have none.
+    first two episodes are at k = 1, blended, not checks); the paper and choice presets have none.
     """
     env = AloneEnv()
     never = lambda episode_return, terminated, info: False  # noqa: E731
@@ -169,7 +166,7 @@ def test_the_default_checks_the_supervisor_alone_in_10_episodes(model_class):
     assert model.supervisor_checks == 10
     model.learn(300)  # 60 episodes of 5 steps
     assert env.pure_episodes == 10 and model.supervision_state.record.alone == 10
-    for preset in ("paper", "safe", "arbitrated", "choice"):
+    for preset in ("paper", "choice"):
         assert model_class("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset=preset).supervisor_checks == 0
     assert model_class("MlpPolicy", AloneEnv(), supervisor=half_supervisor, supervisor_checks=0).supervisor_checks == 0
 
@@ -241,9 +238,6 @@ def test_checks_that_nothing_reads_warn(recwarn):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor)  # the default's 10: the gate and the trust
-        SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset="safe", supervisor_checks=5)  # the gate
-        for reader in ("k_require_no_worse", "adaptive_trust"):
-            SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset="paper", supervisor_checks=5,
-                          **{reader: True})  # fmt: skip
+        SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset="choice", supervisor_checks=5)  # the gate
         SupervisedTD3("MlpPolicy", AloneEnv(), supervisor=half_supervisor, preset="paper")  # no checks
     assert not [w for w in caught if "nothing reads" in str(w.message)]

@@ -126,7 +126,7 @@ def test_the_learner_value_bound_by_hand():
         tensor = th.as_tensor(obs[None])
         q = th.cat(model.critic(tensor, model.actor(tensor)), dim=1)[0]
     assert model.learner_value_bound(obs) == pytest.approx((q.mean() - q.std(unbiased=False)).item(), rel=1e-5)
-    plain = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **{**TINY, "preset": "safe"})
+    plain = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **{**TINY, "preset": "paper"})
     assert plain.learner_value_bound(obs) is None  # one critic: no bound
 
 
@@ -179,53 +179,6 @@ def test_an_episode_keeps_its_start_and_the_supervisors_action_there():
     assert restored.start_actions == [None, None]
 
 
-def test_a_failing_supervisor_keeps_trust_while_the_learner_fails_more():
-    """adaptive_trust="relative": 25 % failures alone are no trust by the fixed rates, full trust against a learner at 60 %."""
-    record = SupervisorRecord()
-    for episode in range(20):  # the supervisor alone: 5 of 20 fail, p = (5 + 0.5) / (20 + 10) = 18 %
-        record.record_episode(share=1.0, failed=episode % 4 == 0, discounted_return=0.0, learner_value=None)
-    assert record.failure_rate == pytest.approx(5.5 / 30) and record.trust_failures == 0.0
-    # the learner has not acted: its rate is the prior's mean, 50 %, so the no-trust rate is 50 % and p is far below it
-    assert record.learner_acted == 0.0 and record.learner_failure_rate == pytest.approx(0.5)
-    assert record.trust_failures_relative == 1.0 and record.relative_trust == 1.0
-    for episode in range(10):  # now the learner alone: 6 of 10 fail
-        record.record_episode(share=0.0, failed=episode < 6, discounted_return=0.0, learner_value=None)
-    weights = [0.95**age for age in range(10)]  # the newest episode weighs 1, each older one 0.95 of the next
-    acted, failed = sum(weights), sum(weights[age] for age in range(4, 10))  # the 6 failures are the oldest
-    assert record.learner_acted == pytest.approx(acted) and record.learner_failed == pytest.approx(failed)
-    p_l = (failed + 1) / (acted + 2)
-    assert record.learner_failure_rate == pytest.approx(p_l)
-    assert record.failure_rate == pytest.approx(5.5 / 30)  # the supervisor's own rate does not move at share 0
-    assert record.trust_failures_relative == pytest.approx(min(1.0, (p_l - 5.5 / 30) / (FAILURE_BAD - FAILURE_OK)))
-
-
-def test_the_relative_trust_falls_to_none_once_the_learner_fails_less_than_the_supervisor():
-    record = SupervisorRecord(acted=20.0, failed=5.5)  # p = 6 / 30 = 20 %
-    for _ in range(100):  # a learner that no longer fails: p_l -> 1 / (20 + 2) = 4.5 %, below FAILURE_BAD
-        record.record_episode(share=0.0, failed=False, discounted_return=0.0, learner_value=None)
-    assert record.learner_failure_rate == pytest.approx(1 / (sum(0.95**age for age in range(100)) + 2))
-    assert record.learner_failure_rate < FAILURE_BAD
-    assert record.trust_failures_relative == record.trust_failures == 0.0  # below FAILURE_BAD the fixed rule is back
-    good = SupervisorRecord(acted=20.0, failed=0.0)  # p = 0.5 / 30: full trust either way
-    assert good.trust_failures_relative == good.trust_failures == 1.0
-
-
-def test_the_model_reads_the_relative_trust_when_asked(tmp_path):
-    model = SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, k=0.5, adaptive_trust="relative",
-                           **{**TINY, "preset": "adaptive"})  # fmt: skip
-    model.supervision_state.record = SupervisorRecord(acted=20.0, failed=5.5)  # 20 %: no trust by the fixed rates
-    assert model.supervision_state.record.trust == 0.0 and model.trust == 1.0  # the learner's prior: 50 %
-    assert model.release_threshold == 1.0
-    model.adaptive_trust = True
-    assert model.trust == 0.0 and model.release_threshold == -1.0
-    with pytest.raises(ValueError, match="adaptive_trust must be True, False or 'relative'"):
-        SupervisedDDPG("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, adaptive_trust="yes", **TINY)
-    model.adaptive_trust = "relative"
-    model.save(tmp_path / "model")
-    loaded = SupervisedDDPG.load(tmp_path / "model", supervisor=half_supervisor)
-    assert loaded.adaptive_trust == "relative" and loaded.trust == 1.0
-
-
 def test_the_no_worse_gate_tests_against_the_rate_observed_once_the_supervisor_has_acted_enough():
     """Before MIN_ACTED the posterior mean; after, the observed rate where it is higher (a failing one's own rate)."""
     failing = SupervisorRecord()
@@ -263,7 +216,7 @@ def test_a_supervisor_that_fails_every_episode_does_not_hold_k_by_its_own_failur
         assert model.adaptive_trust and model.k_require_no_worse
         model.learn(150)  # 30 episodes of 5 steps
         state = model.supervision_state
-        assert state.failures == 30 and state.handovers == decays and state.holds == 0
+        assert state.failures == 30 and state.handovers == decays
         assert model.k == pytest.approx(0.94**decays)
         assert state.record.alone == (10 if checks is None else 5)  # the checks, or the episodes at k = 1
 
@@ -337,7 +290,7 @@ def test_the_critics_values_are_in_the_envs_reward_units_under_a_normalised_rewa
     with th.no_grad():
         q_learner = ensemble_q(model.critic, obs, mean_action(model.actor, obs))[:, 0]
         q_supervisor = ensemble_q(model.critic, obs, th.full((1, 2), 0.5))[:, 0]
-    bound = float(q_learner.mean() - model.arbitration_margin * q_learner.std(unbiased=False))
+    bound = float(q_learner.mean() - 1.0 * q_learner.std(unbiased=False))  # one standard deviation of the ensemble
     assert model.learner_value_bound(raw) == pytest.approx(scale * bound, rel=1e-5)
     alone = model.executed_value(raw, np.full(2, 0.5, dtype=np.float32), supervisor_alone=True)
     assert alone == pytest.approx(scale * float(q_supervisor.mean()), rel=1e-5)

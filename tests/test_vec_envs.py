@@ -58,16 +58,16 @@ def test_vec_normalize_supervisor_sees_raw_observations():
     np.testing.assert_allclose(rb.next_observations[:n][rb.dones[:n] == 1][:, 0], OFFSET + 4, rtol=1e-6)
 
 
-def test_handover_states_counts_states_not_rows():
+def test_the_recent_states_are_counted_in_states_not_rows():
     env = DummyVecEnv([lambda: FixedLengthEnv(length=3), lambda: FixedLengthEnv(length=5)])
-    model = SupervisedDDPG("MlpPolicy", env, supervisor=half_supervisor, handover_states=7, k_decay=0.0, seed=0, **TINY)
+    model = SupervisedDDPG("MlpPolicy", env, supervisor=half_supervisor, k_decay=0.0, seed=0, **TINY)
     model.learn(20)  # 10 rows of 2 states
-    obs, supervisor_action = model.replay_buffer.recent(model.handover_states)
+    obs, supervisor_action = model.replay_buffer.recent(7)
     assert len(obs) == len(supervisor_action) == 7
     # newest first: row 9 (both envs), row 8, row 7, then env 0 of row 6
     rows = model.replay_buffer.observations[[9, 9, 8, 8, 7, 7, 6], [0, 1, 0, 1, 0, 1, 0]]
     np.testing.assert_array_equal(obs, rows)
-    assert model._recent_states()[0].shape == (7, 3)
+    assert model._recent_states()[0].shape == (20, 3)  # the hand-over's 1000 recent states: all 20 so far
 
 
 def test_each_envs_episode_is_tallied_with_its_own_steps():

@@ -163,8 +163,9 @@ class SupervisionCallback(BaseCallback):
         due = (
             not forced
             and not stepped_back
-            and decay_due(state, model.k_decay_every, model.k_target_return, model.k_target_window, model.k_require_no_worse,
-                          rate)
+            and decay_due(
+                state, model.k_decay_every, model.k_target_return, model.k_target_window, model.k_require_no_worse, rate
+            )
             and k_next < state.k
         )  # fmt: skip  (k_decay = 0: k never drops, so no hand-over either)
         if model.pioneer is not None:

@@ -40,7 +40,7 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "preset": Keyword(
         "adaptive",
         'how the hand-over is run (docs/presets.md): ``"adaptive"`` (the default: an ensemble of critics decides per '
-        "state, and the supervisor's measured record how far to trust it), ``\"paper\"`` (the paper exactly), "
+        'state, and the supervisor\'s measured record how far to trust it), ``"paper"`` (the paper exactly), '
         '``"choice"`` (for phase-switching controllers, a push, a pick: one action or the other per state, never a blend)',
     ),
     "k": Keyword(1.0, "initial combination factor ``k`` (the supervisor's weight in the executed action), in [0, 1]"),
@@ -56,8 +56,8 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     ),
     "imitation_coef": Keyword(
         None,
-        "weight ``lambda`` of the imitation term: ``\"k\"`` (the paper's ``lambda = k``) or a float >= 0 (None: the "
-        "preset's, ``\"k\"`` with the floor ``lambda >= 1`` while ``k > 0`` in adaptive and choice). A value given here "
+        'weight ``lambda`` of the imitation term: ``"k"`` (the paper\'s ``lambda = k``) or a float >= 0 (None: the '
+        'preset\'s, ``"k"`` with the floor ``lambda >= 1`` while ``k > 0`` in adaptive and choice). A value given here '
         "is used as is, without the floor",
     ),
     "use_pioneer": Keyword(True, "train a pioneer and hand over to it when ``k`` drops"),
@@ -97,8 +97,8 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "imitation_steps": Keyword(
         0,
         "behaviour-cloning steps of the actor alone (``1/2 ||mu_a(s) - mu_s(s)||^2`` on a sampled batch, no critic pass) "
-        "per gradient step while ``k > 0``, for a learner that has not fitted its imitation term; 0: none. Used by "
-        + PANDA_PUSH + " (4; ``scripts/imitation_check.py``)",
+        "per gradient step while ``k > 0``, for a learner that has not fitted its imitation term; 0: none. "
+        f"Used by {PANDA_PUSH} (4; ``scripts/imitation_check.py``)",
     ),
     "pace_choice": Keyword(
         None,

@@ -15,7 +15,7 @@ from sb3_supervised.common.presets import PRESETS, RETIRED_PRESETS, SETTINGS
 REMOVED = "removed: no kept preset used it, the data rejected it (docs/results/archive/)"
 FIXED = "now a fixed setting of the preset (docs/presets.md): choose the preset that runs it"
 
-# name -> (the value the kept code runs, what became of it); None as the value: a preset's setting (SETTINGS)
+# name -> (the value the kept code runs, what became of it); for a preset's setting (SETTINGS) the preset's value runs
 RETIRED_KEYWORDS: dict[str, tuple[Any, str]] = {
     "k_min": (0.0, "fixed at 0: k decays towards 0"),
     "pioneer_target": ("buffer", "fixed at 'buffer': the pioneer reproduces R_p's noise-free blend"),
@@ -84,7 +84,7 @@ def check_saved_settings(saved: dict[str, Any]) -> None:
     attributes: they are dropped where they hold what the kept code runs (the default's, the paper's, the choice's),
     else the model is refused, naming each setting that differs. Its supervision state's retired counters go with it.
     """
-    retired_saved = [name for name in RETIRED_KEYWORDS if name in saved and RETIRED_KEYWORDS[name][0] is not None]
+    retired_saved = [name for name in RETIRED_KEYWORDS if name in saved and name not in SETTINGS]
     old = bool(retired_saved) or any(name in RETIRED_KEYWORDS for name in saved.get("supervision_given", []))
     if not old:
         return

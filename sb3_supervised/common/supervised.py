@@ -117,9 +117,10 @@ class SupervisedMixin(SavingMixin, HandoverMixin, DemonstrationsMixin, ActingMix
             explicit |= {name for name in MECHANISMS if hasattr(self, name) and getattr(self, name) != in_force[name]}
             kept = {name: getattr(self, name) for name in SETTINGS if getattr(self, name) != in_force[name]}
         explicit -= {name for name in MECHANISMS if name in given and given[name] is None}
-        values.update(
-            resolve_preset(values["preset"], **{name: values[name] if name in explicit else None for name in MECHANISMS})
-        )
+        chosen = {name: values[name] if name in explicit else None for name in MECHANISMS}
+        values.update(resolve_preset(values["preset"], **chosen))
+        # a loaded None in force stays (the ensemble dropped at k = 0): resolve_preset reads None as "the preset's"
+        values.update({name: None for name in explicit & set(MECHANISMS) if chosen[name] is None})
         values.update(kept)
         if not values["arbitration"]:  # the ensemble dropped on a loaded model: what reads it stays off
             values.update({name: False for name in ENSEMBLE_MECHANISMS})

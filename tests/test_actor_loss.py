@@ -1,5 +1,5 @@
-"""The safe preset (the default before "adaptive"), checked by value: normalised Q, the Q-filter, lambda >= 1,
-the pioneer fitted at the next k, on normalised observations under VecNormalize."""
+"""The default's actor loss checked by value (normalised Q, lambda >= 1, the release), and the pioneer fitted at the
+next k, on normalised observations under VecNormalize."""
 
 import numpy as np
 import pytest
@@ -11,7 +11,7 @@ from sb3_supervised import SupervisedDDPG, SupervisedTD3
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
-DEFAULT = {**TINY, "preset": "safe"}
+DEFAULT = {**TINY, "preset": "adaptive"}
 
 
 def obs_supervisor(obs: np.ndarray) -> np.ndarray:
@@ -23,7 +23,7 @@ def test_actor_loss_of_the_default_by_hand(algo, extra):
     env = FixedLengthEnv(length=7)
     model = algo("MlpPolicy", env, supervisor=obs_supervisor, k=0.5, k_decay=0.0, use_pioneer=False, seed=3,
                  **{**DEFAULT, "learning_starts": 10_000}, **extra)  # fmt: skip
-    assert model.preset == "safe" and model.imitation_lambda == 1.0  # lambda = max(k, 1) while k > 0
+    assert model.preset == "adaptive" and model.imitation_lambda == 1.0  # lambda = max(k, 1) while k > 0
     model.learn(60)
     np.random.seed(123)
     th.manual_seed(7)
@@ -32,8 +32,12 @@ def test_actor_loss_of_the_default_by_hand(algo, extra):
         learner = model.actor(data.observations)
         combined = 0.5 * data.supervisor_actions + 0.5 * learner
         q = model.critic.q1_forward(data.observations, combined)
-        q_supervisor = model.critic.q1_forward(data.observations, data.supervisor_actions)
-        mask = (q_supervisor >= q).float().squeeze(1)  # imitate where the critic prefers the supervisor's action
+        # imitate where the ensemble is not sure the learner is better: mean_i D_i - (2 trust - 1) std_i D_i <= 0
+        advantage = th.cat(model.critic(data.observations, learner), 1) - th.cat(
+            model.critic(data.observations, data.supervisor_actions), 1
+        )
+        margin = 2 * model.trust - 1
+        mask = (advantage.mean(1) - margin * advantage.std(1, unbiased=False) <= 0).float()
         squared = ((learner - data.supervisor_actions) ** 2).sum(1)
         expected = (-q.mean() / q.abs().mean() + 1.0 * 0.5 * (mask * squared).mean()).item()
     # each mechanism must matter on this batch, or the check would not see it removed
@@ -48,7 +52,7 @@ def test_actor_loss_of_the_default_by_hand(algo, extra):
 
 def test_pioneer_is_fitted_at_the_next_k():
     model = SupervisedDDPG(
-        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, failure="negative_return", seed=0, **DEFAULT
+        "MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, failure="negative_return", seed=0, **TINY
     )
     fitted_at = []
     refresh = model.refresh_pioneer
@@ -67,7 +71,7 @@ def test_pioneer_sees_normalised_observations_under_vec_normalize():
     offset = 1000.0
     venv = VecNormalize(make_vec_env(lambda: FixedLengthEnv(length=4, offset=offset), n_envs=2), clip_obs=1e6)
     model = SupervisedDDPG("MlpPolicy", venv, supervisor=half_supervisor, failure="negative_return", pioneer_batch_size=8,
-                           pioneer_gradient_steps=3, seed=0, **DEFAULT)  # fmt: skip
+                           pioneer_gradient_steps=3, seed=0, **TINY)  # fmt: skip
     seen = []
     forward = model.pioneer.forward
     model.pioneer.forward = lambda obs: (seen.append(obs.detach().numpy().copy()), forward(obs))[1]
