@@ -93,6 +93,19 @@ def load_hyperparams() -> dict:
         return yaml.safe_load(file)
 
 
+def test_the_hyperparams_and_the_sampler_use_only_kept_keywords():
+    """Issue 46: every supervision key of the zoo's files, and every sampled one, is in the keyword table, none retired."""
+    from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS
+    from sb3_supervised.common.retired import RETIRED_KEYWORDS
+    from sb3_supervised.zoo.sampler import SUPERVISION_PARAMS
+
+    assert set(SUPERVISION_PARAMS) <= set(SUPERVISION_KEYWORDS)
+    for path in sorted(HYPERPARAMS_DIR.glob("*.yml")):
+        for env_id, entry in yaml.safe_load(path.read_text()).items():
+            assert not set(entry) & set(RETIRED_KEYWORDS), (path.name, env_id)
+            assert entry.get("preset", "adaptive") in ("paper", "adaptive", "choice"), (path.name, env_id)
+
+
 def test_hyperparams_file_is_the_default_conf():
     assert HYPERPARAMS_FILE.is_file()
     assert HYPERPARAMS_DIR == HYPERPARAMS_FILE.parent
