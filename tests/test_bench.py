@@ -54,7 +54,7 @@ def test_her_suite_times_the_robot_arm_with_her(monkeypatch):
     seen = []
     monkeypatch.setattr(bench, "_time_per_step", lambda _a, _s, _d, _n, env_id, **kw: seen.append((env_id, kw)) or 0.1)
     bench.overhead(argparse.Namespace(steps=10, repeats=1, net=[8], plot="", markdown="", suite="her"))
-    assert [env for env, _ in seen] == ["PandaPush-v3"] * 7
+    assert [env for env, _ in seen] == ["PandaPush-v3"] * 5
     assert all(kw["replay_buffer_class"] is HerReplayBuffer for _, kw in seen)
-    assert [kw.get("supervisor") for _, kw in seen] == [None] + ["builtin:panda_push"] * 6
-    assert [kw.get("imitation_steps", 0) for _, kw in seen] == [0] * 4 + [4] + [0] * 2  # the cost of the cloning steps
+    assert [kw.get("supervisor") for _, kw in seen] == [None] + ["builtin:panda_push"] * 4
+    assert [kw.get("imitation_steps", 0) for _, kw in seen] == [0] * 4 + [4]  # the cost of the cloning steps
