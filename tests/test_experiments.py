@@ -105,7 +105,7 @@ def test_flips_column_counts_episodes_below_the_bar_after_episode_50(tmp_path):
 
 
 def test_tiny_run_writes_csv_summary_table_and_figures(tmp_path):
-    for method in ("supervisor", "paper", "safe"):
+    for method in ("supervisor", "paper", "paper_no_pioneer"):
         summary = run_one("lunar", method, seed=0, episodes=2, out=str(tmp_path), progress_bar=False)
         assert summary["episodes"] == 2
     df = pd.read_csv(tmp_path / "lunar" / "paper" / "seed0.csv")
@@ -117,20 +117,81 @@ def test_tiny_run_writes_csv_summary_table_and_figures(tmp_path):
     model = SupervisedDDPG.load(tmp_path / "lunar" / "paper" / "seed0.zip")  # the learner is kept, its supervisor re-resolved
     assert model.supervisor_spec == "builtin:lunar_lander" and model.k == 1.0
     assert not (tmp_path / "lunar" / "supervisor" / "seed0.zip").exists()
-    markdown = write_report(EXPERIMENTS["lunar"], ["supervisor", "paper", "safe"], tmp_path)
+    markdown = write_report(EXPERIMENTS["lunar"], ["supervisor", "paper", "paper_no_pioneer"], tmp_path)
     assert "| good supervisor alone | 1 |" in markdown
-    assert (tmp_path / "lunar" / "returns.png").exists() and (tmp_path / "lunar" / "safe_vs_paper.png").exists()
-    # no weak-supervisor run, so no good-vs-weak figure (it would only repeat paper vs safe)
+    assert (tmp_path / "lunar" / "returns.png").exists() and (tmp_path / "lunar" / "pioneer.png").exists()
+    # no weak-supervisor run, so no good-vs-weak figure (it would show the paper's row alone)
     assert not (tmp_path / "lunar" / "good_vs_bad.png").exists()
 
 
 def test_cheetah_labels_name_its_supervisor_weak():
     cheetah = EXPERIMENTS["cheetah"]
     assert cheetah.methods["supervisor"].label == "weak supervisor alone"
-    assert cheetah.methods["safe"].label == "safe default: weak supervisor"
+    assert cheetah.methods["adaptive_td3"].label == "default (adaptive), TD3: weak supervisor"
     assert cheetah.methods["supervisor"].supervisor == "builtin:half_cheetah_weak"
     assert EXPERIMENTS["lunar"].methods["paper"].label == "paper: good supervisor + pioneer"
-    assert "safe_no_pioneer" in cheetah.default_methods and cheetah.methods["safe_no_pioneer"].kwargs["use_pioneer"] is False
+    assert "adaptive_td3" in cheetah.default_methods and cheetah.methods["paper_no_pioneer"].kwargs["use_pioneer"] is False
+
+
+# issue 46: the supervision keywords that stay (common/keywords.py), written out here: the tables must keep to them
+KEPT_KEYWORDS = {
+    "supervisor", "failure", "preset", "k", "k_decay", "k_decay_every", "k_target_return", "k_target_window",
+    "imitation_coef", "use_pioneer", "pioneer_gradient_steps", "pioneer_batch_size", "pioneer_learning_rate",
+    "pioneer_buffer_size", "pioneer_threshold", "ensemble_size", "supervisor_checks", "release_margin", "check_learner",
+    "imitation_steps", "pace_choice", "learner_alone_every",
+}  # fmt: skip
+RETIRED_KEYWORDS = {
+    "k_min", "pioneer_target", "handover_states", "imitation_floor", "imitation_release_k", "q_filter", "critic_burn_in",
+    "k_require_no_failure", "k_require_no_worse", "k_critic_check", "fallback_threshold", "normalize_q", "arbitration",
+    "arbitration_margin", "arbitration_default", "release_confident", "target_subset", "learner_takes_states",
+    "adaptive_trust", "choose_action", "explore_supervisor", "k_step_back",
+}  # fmt: skip
+BASELINES = ("JSRLTD3", "ResidualTD3")  # the peers' own keywords are theirs (ResidualTD3's critic_burn_in)
+
+
+def _sb3_keywords(algo: str) -> set[str]:
+    """The constructor keywords of the SB3 class under ``algo`` (SupervisedTD3: TD3's), and a peer's own."""
+    import inspect
+
+    from stable_baselines3 import DDPG, SAC, TD3
+
+    from sb3_supervised.experiments.runner import ALGOS
+
+    base = {"DDPG": DDPG, "TD3": TD3, "SAC": SAC}.get(algo.removeprefix("Supervised"), TD3)  # the peers run on TD3
+    own = set(inspect.signature(ALGOS[algo].__init__).parameters) if algo in BASELINES else set()
+    return set(inspect.signature(base.__init__).parameters) | own
+
+
+@pytest.mark.parametrize("name", sorted(EXPERIMENTS))
+def test_every_row_of_a_table_uses_only_the_kept_keywords(name):
+    assert len(KEPT_KEYWORDS) == len(RETIRED_KEYWORDS) == 22 and not KEPT_KEYWORDS & RETIRED_KEYWORDS
+    for row in EXPERIMENTS[name].methods.values():
+        if row.algo is None:  # a supervisor alone: no model
+            assert row.kwargs == {} and row.supervisor is not None
+            continue
+        keywords = set(row.kwargs)
+        if row.algo.startswith("Supervised"):
+            assert not keywords & RETIRED_KEYWORDS, (row.name, keywords & RETIRED_KEYWORDS)
+            assert keywords <= KEPT_KEYWORDS | _sb3_keywords(row.algo), (row.name, keywords - KEPT_KEYWORDS)
+            assert row.kwargs.get("preset", "adaptive") in ("paper", "adaptive", "choice"), row.name
+            assert row.kwargs.get("pace_choice", False) in (True, False), row.name  # "blend" is retired
+        else:  # SB3 from scratch or a peer: its own class's keywords only
+            assert keywords <= _sb3_keywords(row.algo), (row.name, keywords)
+
+
+@pytest.mark.parametrize("name", [name for name, e in sorted(EXPERIMENTS.items()) if not e.goal])
+def test_every_row_of_a_table_builds_its_model(name):
+    """What ``python -m sb3_supervised.experiments <name> --methods <row>`` builds, for every row (the arm: too slow)."""
+    from sb3_supervised.experiments.__main__ import _methods
+    from sb3_supervised.experiments.runner import make_model
+
+    experiment = EXPERIMENTS[name]
+    assert _methods(name, ["all"]) == list(experiment.methods)
+    for row in experiment.methods.values():
+        if row.algo is not None:
+            model = make_model(experiment, row, seed=0)
+            assert type(model).__name__ == row.algo and model.seed == 0
+            model.env.close()
 
 
 def test_supervisor_share_column_by_hand():
@@ -237,23 +298,6 @@ def test_the_pick_reads_the_cube_height_after_the_fingers_width():
     assert obs["observation"][9] < 0 and info["cost"] == 1.0
 
 
-def test_arbitrated_runs_get_a_share_figure(tmp_path):
-    from sb3_supervised.experiments.report import arbitrated
-
-    experiment = EXPERIMENTS["lunar"]
-    assert arbitrated(experiment, ["safe", "arbitrated_learner_fast", "arbitrated_weak", "jsrl"]) == [
-        "arbitrated_learner_fast",
-        "arbitrated_weak",
-    ]
-    for method in ("safe", "arbitrated_learner_fast"):
-        folder = tmp_path / "lunar" / method
-        folder.mkdir(parents=True)
-        _run([100.0] * 20, list(np.linspace(1, 0, 20))).assign(supervisor_share=0.5).to_csv(folder / "seed0.csv", index=False)
-    assert "share.png" not in write_report(experiment, ["safe"], tmp_path, name="plain")
-    markdown = write_report(experiment, ["safe", "arbitrated_learner_fast"], tmp_path, name="arb")
-    assert "![supervisor's share](arb_share.png)" in markdown and (tmp_path / "lunar" / "arb_share.png").exists()
-
-
 def test_demonstrations_are_logged_supervisor_episodes_in_the_buffer_before_training(tmp_path, monkeypatch):
     import dataclasses
 
@@ -262,7 +306,7 @@ def test_demonstrations_are_logged_supervisor_episodes_in_the_buffer_before_trai
 
     lunar = EXPERIMENTS["lunar"]
     method = Method(
-        "demo", "demo", "SupervisedTD3", "builtin:lunar_lander", {"preset": "safe"}, demonstrations=2, pretrain_steps=5
+        "demo", "demo", "SupervisedTD3", "builtin:lunar_lander", {"preset": "paper"}, demonstrations=2, pretrain_steps=5
     )
     model = runner.make_model(lunar, method, seed=0)
     env = runner.base_env(lunar)
@@ -358,8 +402,9 @@ def test_every_committed_report_is_rebuilt_from_its_csvs():
 
     results = Path(__file__).resolve().parents[1] / "docs" / "results"
     assert differing(results) == []
-    committed = {p.relative_to(results).as_posix() for p in results.glob("*/*.md") if p.parent.name != "bench"}
-    assert {f"{r.experiment}/{r.name}.md" for r in REPORTS} == committed - {"lunar_net/pioneer_diagnosis.md"}
+    # the archive's reports (rows of retired mechanisms) are not rebuilt: their rows left the tables
+    committed = {p.relative_to(results).as_posix() for p in results.glob("*/*.md") if p.parent.name not in ("bench", "archive")}
+    assert {f"{r.experiment}/{r.name}.md" for r in REPORTS} == committed
 
 
 def test_a_changed_csv_is_caught_by_the_rebuild_check(tmp_path):
@@ -459,7 +504,7 @@ def test_a_methods_keywords_override_the_experiments_hyperparameters():
 
     panda = EXPERIMENTS["panda"]
     assert panda.hyperparams["learning_starts"] == 1_000
-    row = panda.methods["choice_td3_hold_m2.0_pi256x3_il100_g2_ls100"]
+    row = panda.methods["hold_deep_2steps_early"]
     model = runner.make_model(panda, row, seed=0)
     try:
         assert model.learning_starts == 100 and model.gradient_steps == 2  # the row's, over the experiment's 1 000 and 1

@@ -41,7 +41,7 @@ PANDA_NOTE = (
     "residual RL's and TD3 + HER's: 803a627. The hold with a 256x256x256 actor: 3efca47; with it and λ = 10: 1636b5e, "
     "seeds 1 and 2 at 8ad70dd (the same code for it); with λ = 100: a9b7758 (3 seeds), and 2 gradient steps per env "
     "step: cae5fd5 (3 seeds), 4 gradient steps: fd9253e (seed 0), c1e802f (seeds 1 and 2), and the noise on the "
-    "learner's share only: 450f110 (seeds 0 and 1), c1e802f (seed 2); the 2-step hold with 4 cloning steps of the "
+    "learner's share only (archived): 450f110 (seeds 0 and 1), c1e802f (seed 2); the 2-step hold with 4 cloning steps of the "
     "actor alone per gradient step (imitation_steps=4): 5ce2f63 (3 seeds); with it and learning_starts=100: 4123560 (3 "
     "seeds); the 2-step hold with learning_starts=100 alone: 256899a (3 seeds); with both and the paced choice at "
     "k_decay 0.02: f32872c (seeds 0-2), 9b66c96 (seeds 3-5, the same code for it); with the learner alone every 10th "
@@ -54,11 +54,10 @@ PANDA_NOTE = (
 
 PICK_NOTE = (
     "Every row ran at defe096 (the pick alone and the choice with margin 2 and the hold: 3 seeds; the default and the "
-    "choice: seed 0) but the blend-paced choice (c62a1df, seed 0) and the hold with λ = 10 (8ad70dd, seed 0) and λ = "
+    "choice: seed 0) but the hold with λ = 10 (8ad70dd, seed 0) and λ = "
     "100 (seed 0 at 793ca04, seeds 1 and 2 at a9b7758, the same code for it), with 2 gradient steps per env step at "
     "cae5fd5, with 4: seed 0 at 915b300, seeds 1 and 2 at fd9253e (the same code for it). The pick alone with the "
-    "training's noise: 18caed7. The 2-gradient-step hold with the noise on the learner's share only: 7ce81cb (seed 0), "
-    "450f110 (seeds 1 and 2); with imitation in every state: 00543dc (seed 0); with 2 cloning steps of the actor alone "
+    "training's noise: 18caed7. The 2-gradient-step hold with 2 cloning steps of the actor alone "
     "per gradient step (imitation_steps=2): a4a91ff (3 seeds); the push's zoo entry (paced): fa0c34f (3 seeds), with "
     "the learner alone every 10th episode: fbc3c6d. The learner alone: 20 episodes at k = 0 after training (50 at "
     "8ad70dd and later). Runs before 606323e drew every episode's cube and goal after the first from the OS (panda-gym "
@@ -69,11 +68,7 @@ PICK_NOTE = (
 CHOICE_NOTE = (
     "The choice rows ran at 7daffbe (seeds 0 and 1 of the good heuristic, seed 0 of the weak one; the other seeds were "
     "stopped unfinished for the paced rows), the paced choice at 0d886cc (the weak heuristic's seeds 1 and 2 at "
-    "469b2ce, the same code for it), the blend-paced choice at c62a1df (seed 0), the default with the relative trust "
-    "at 3306945 (the weak heuristic, seed 0), 00543dc (the good heuristic, seed 0), a4a91ff (the weak heuristic, seed "
-    "1), 5ce2f63 (the weak heuristic's seed 2, the good one's seed 1) and 4123560 (the good heuristic, seed 2). The "
-    "default without the no-worse gate: 3d43e11 (the weak heuristic, seed 0). The default's rows are the default "
-    "report's."
+    "469b2ce, the same code for it). The default's rows are the default report's."
 )
 
 
@@ -132,7 +127,7 @@ REPORTS = [
         + GATE_NOTE.format(
             rows="The weak heuristic's row without the checks ran at 72563cf, 3 seeds on one machine; its earlier "
             "runs, at the posterior: `adaptive_td3_weak_no_checks/gate_posterior/`. The good heuristic's runs are the "
-            "same under either rate (`python scripts/gate_replay.py`: the verdicts never differ)."
+            "same under either rate (a replay of their CSVs, `scripts/gate_replay.py` at 5459ed1: the verdicts never differ)."
         )
         + " "
         + CHECKS_NOTE,
@@ -148,15 +143,13 @@ REPORTS = [
             "residual_weak",
             "adaptive_td3_weak_no_checks",
             "adaptive_weak_no_checks",
-            "adaptive_td3_weak_no_gate",
         ],
         compact=True,
-        note="The default's row without the checks ran at commit 53b9a6d; the default without the no-worse gate at "
-        "3d43e11 (seed 0). "
+        note="The default's row without the checks ran at commit 53b9a6d. "
         + GATE_NOTE.format(
-            rows="Seed 0 of the default without the checks is the same run under either rate (`python "
-            "scripts/gate_replay.py`); seeds 1 and 2 ran at the posterior and would differ from episodes 37 and 24: "
-            "not rerun."
+            rows="Seed 0 of the default without the checks is the same run under either rate (a replay of its CSV, "
+            "`scripts/gate_replay.py` at 5459ed1); seeds 1 and 2 ran at the posterior and would differ from episodes 37 "
+            "and 24: not rerun."
         )
         + " "
         + CHECKS_NOTE,
@@ -177,8 +170,6 @@ REPORTS = [
             "adaptive_td3_no_checks",
             "adaptive_no_checks",
             "adaptive_td3_weak_no_checks",
-            "adaptive_td3_weak_checks_back1",
-            "adaptive_td3_weak_checks_back0",
         ],
         compact=True,
         note=BEFORE_CALIBRATION.format(rows="the DDPG row")
@@ -202,36 +193,6 @@ REPORTS = [
         note='The choice preset\'s row (issue "The robot arm") ran at commit 6ddfcea, the paced choice at 39adb71. '
         + CHECKS_NOTE,
     ),
-    # the per-state arbitration before the default (README of that time: "Per-state arbitration")
-    Report(
-        "lunar",
-        "arbitration",
-        [
-            "supervisor",
-            "weak_supervisor",
-            "arbitrated_learner_fast",
-            "safe_td3_fast",
-            "arbitrated_learner_fast_mean",
-            "arbitrated_learner_fast_liberal",
-            "jsrl",
-            "residual",
-            "arbitrated_learner_liberal_weak",
-            "arbitrated_learner_weak",
-            "arbitrated_learner_fast_weak",
-            "arbitrated_learner_fast_mean_weak",
-            "arbitrated_learner_fast_liberal_weak",
-            "arbitrated_learner_fast_fade_weak",
-            "jsrl_weak",
-            "residual_weak",
-        ],
-    ),
-    Report(
-        "lunar_net",
-        "arbitration",
-        ["weak_supervisor", "paper_weak", "safe_weak", "arbitrated_learner_fast_weak", "arbitrated_learner_fast_liberal_weak"],
-    ),
-    Report("reacher", "arbitration", ["arbitrated", "arbitrated_learner_fast"]),
-    Report("pendulum", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_weak"]),
     Report(
         "pendulum",
         "default",
@@ -243,7 +204,6 @@ REPORTS = [
             "adaptive_td3_weak",
             "adaptive_td3_no_checks",
             "adaptive_td3_weak_no_checks",
-            "adaptive_td3_weak_no_gate",
             "jsrl",
             "residual",
             "residual_start",
@@ -251,19 +211,17 @@ REPORTS = [
             "residual_weak",
         ],
         note="Without the checks: the default with the weak PD ran at 83f7395 (seed 0), a9b7758 (seed 1) and 0c141dc "
-        "(seed 2), with the LQR at 0c141dc (seeds 0 and 1) and cf0cb93 (seed 2), without the no-worse gate at 6b92946 "
-        "(seeds 0 and 1), the supervisors alone at 8ad70dd (the same code for them). JSRL and residual RL ran at "
+        "(seed 2), with the LQR at 0c141dc (seeds 0 and 1) and cf0cb93 (seed 2), the supervisors alone at 8ad70dd (the same code for them). JSRL and residual RL ran at "
         "cf0cb93 with the weak PD, at da36c50 with the LQR (the same code for them), 2-3 runs at once on one machine; "
         "residual RL with Silver et al.'s start (ResidualTD3's options) at 06fc6e7. TD3 from scratch at 993747c. "
         + GATE_NOTE.format(
             rows="Every row of the default here ran at the posterior but the LQR's seed 2 (at the observed rate). The "
-            "LQR's are the same runs under either rate; the weak PD's would differ from episode 5 on every seed "
-            "(`python scripts/gate_replay.py`): not rerun."
+            "LQR's are the same runs under either rate; the weak PD's would differ from episode 5 on every seed (a "
+            "replay of their CSVs, `scripts/gate_replay.py` at 5459ed1): not rerun."
         )
         + " The default with the checks, an earlier run of the weak PD's first 100 episodes (`--episodes 100`): "
         "`adaptive_td3_weak/first_100ep/`, episode for episode the 250-episode runs' first 100. " + CHECKS_NOTE,
     ),
-    Report("cheetah", "arbitration", ["arbitrated_learner_fast", "arbitrated_learner_fast_liberal"]),
     Report(
         "cheetah",
         "default",
@@ -275,7 +233,7 @@ REPORTS = [
         "changed since "
         "2bc215d), 2-5 runs at once. " + CHECKS_NOTE,
     ),
-    # the paper's preset and the safe one on the DDPG-network supervisors; the robot arm (one seed: issue "The robot arm")
+    # the paper's preset on the DDPG-network supervisors
     Report(
         "lunar_net",
         "results",
@@ -284,12 +242,7 @@ REPORTS = [
             "weak_supervisor",
             "paper",
             "paper_no_pioneer",
-            "paper+distill",
-            "safe",
-            "safe_no_pioneer",
-            "safe+distill",
             "paper_weak",
-            "safe_weak",
         ],
     ),
     # the hand-over that keeps the arm pushing (issue "the robot arm"): the default, the choice, and the peers
@@ -303,25 +256,24 @@ REPORTS = [
             "residual",
             "adaptive_td3_no_checks",
             "choice_td3",
-            "choice_td3_hold_m2.0",
+            "hold",
             "td3_her",
-            "choice_td3_hold_m2.0_pi256x3",
-            "choice_td3_hold_m2.0_pi256x3_il10",
-            "choice_td3_hold_m2.0_pi256x3_il100",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2",
-            "choice_td3_hold_m2.0_pi256x3_il100_g4",
-            "choice_td3_hold_m2.0_pi256x3_il100_g4_learner_noise",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_ls100",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_learner10",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_norm_own_goals",
-            "choice_td3_m2.0",
-            "choice_td3_hold",
-            "choice_td3_unchecked",
-            "choice_td3_unchecked_m1.0",
-            "choice_td3_unchecked_m2.0",
+            "hold_deep",
+            "hold_deep_imitation10",
+            "hold_deep_imitation100",
+            "hold_deep_2steps",
+            "hold_deep_4steps",
+            "hold_deep_2steps_fit4",
+            "hold_deep_2steps_fit4_early",
+            "hold_deep_2steps_early",
+            "arm_paced",
+            "arm_paced_learner10",
+            "arm_recipe",
+            "choice_margin2",
+            "choice_hold",
+            "choice_no_record",
+            "choice_no_record_margin1",
+            "choice_no_record_margin2",
         ],
         note=PANDA_NOTE,
         # the push alone (with and without the training's noise), the peers, the zoo's entry before and the zoo's entry
@@ -330,8 +282,8 @@ REPORTS = [
             "supervisor_noise",
             "jsrl",
             "residual",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_norm_own_goals",
+            "arm_paced",
+            "arm_recipe",
         ),
     ),
     # the second arm task (issue "the robot arm"): the scripted pick, the push's rows
@@ -343,26 +295,23 @@ REPORTS = [
             "supervisor_noise",
             "adaptive_td3_no_checks",
             "choice_td3",
-            "choice_td3_hold_m2.0",
-            "blend_choice_td3",
-            "choice_td3_hold_m2.0_il10",
-            "choice_td3_hold_m2.0_il100",
-            "choice_td3_hold_m2.0_il100_g2",
-            "choice_td3_hold_m2.0_il100_g4",
-            "choice_td3_hold_m2.0_il100_g2_learner_noise",
-            "choice_td3_hold_m2.0_il100_g2_imitate_all",
-            "choice_td3_hold_m2.0_il100_g2_fit2",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_learner10",
+            "hold",
+            "hold_imitation10",
+            "hold_imitation100",
+            "hold_2steps",
+            "hold_4steps",
+            "hold_2steps_fit2",
+            "arm_paced",
+            "arm_paced_learner10",
         ],
         note=PICK_NOTE,
         drawn=(
             "supervisor",
             "adaptive_td3_no_checks",
-            "choice_td3_hold_m2.0",
-            "choice_td3_hold_m2.0_il100_g2_fit2",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02",
-            "choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_learner10",
+            "hold",
+            "hold_2steps_fit2",
+            "arm_paced",
+            "arm_paced_learner10",
         ),
     ),
     # the choice on the default's table (issue "one default for every supervisor"): is it the default?
@@ -374,14 +323,10 @@ REPORTS = [
             "adaptive_td3_no_checks",
             "choice_td3",
             "paced_choice_td3",
-            "relative_td3",
             "weak_supervisor",
             "adaptive_td3_weak_no_checks",
             "choice_td3_weak",
             "paced_choice_td3_weak",
-            "blend_choice_td3_weak",
-            "relative_td3_weak",
-            "adaptive_td3_weak_no_gate",
             "adaptive_td3_weak_w30",
         ],
         compact=True,
@@ -394,28 +339,21 @@ REPORTS = [
             "supervisor",
             "adaptive_td3_no_checks",
             "paced_choice_td3",
-            "blend_choice_td3",
-            "relative_td3",
             "jsrl",
             "residual",
-            "adaptive_td3_no_gate",
             "weak_supervisor",
             "adaptive_td3_weak_no_checks",
-            "relative_td3_weak",
         ],
         compact=True,
         note=(
-            "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it), the blend-paced choice "
-            "at c62a1df (seed 0 only), the default with the relative trust at 3306945 (seed 0), 00543dc (seed 1) and "
-            "5ce2f63 (seed 2), the default without the no-worse gate at 3d43e11 (seed 0); the other rows are the "
-            "default report's. The soft supervisor's rows (weak): the default at 72563cf, with the relative trust at "
-            "fbc3c6d (3 seeds, one machine, the same default as 72563cf's)."
+            "The paced choice ran at 0d886cc (seeds 1 and 2 at c62a1df, the same code for it); the other rows are the "
+            "default report's. The soft supervisor's rows (weak): the default at 72563cf."
         ),
     ),
     Report(
         "panda",
         "results",
-        ["supervisor", "td3_her", "sac_her", "safe_td3", "safe_sac", "paper_td3", "safe_td3_target", "safe_td3_demo"],
+        ["supervisor", "td3_her", "sac_her", "paper_td3"],
     ),
 ]
 

@@ -392,63 +392,17 @@ def _curves(experiment: Experiment, methods: list[str], out: Path, path: Path, t
     plt.close(fig)
 
 
-def arbitrated(experiment: Experiment, methods: list[str]) -> list[str]:
-    """The methods whose supervisor's weight is decided per state (their share of an episode can exceed k)."""
-    return [
-        m
-        for m in methods
-        if experiment.methods[m].kwargs.get("preset") == "arbitrated" or experiment.methods[m].kwargs.get("arbitration")
-    ]
-
-
-def _share_curves(experiment: Experiment, methods: list[str], out: Path, path: Path, title: str) -> None:
-    """Return (top) and the supervisor's share of each episode's action (bottom, solid; k dotted), one colour per method."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
-    for i, method in enumerate(methods[:LINES_PER_PANEL]):
-        runs = _runs(out, experiment, method)
-        n = min(len(df) for df, _ in runs)
-        episodes, color = np.arange(1, n + 1), plt.get_cmap("tab10")(i)
-        mean, low, high = seed_band([df["return"].to_numpy()[:n] for df, _ in runs])
-        top.plot(episodes, mean, color=color, label=f"{experiment.methods[method].label} ({len(runs)} seeds)")
-        top.fill_between(episodes, low, high, color=color, alpha=0.15, linewidth=0)
-        share, _, _ = seed_band([df["supervisor_share"].to_numpy()[:n] for df, _ in runs], window=1)
-        bottom.plot(episodes, share, color=color)
-        bottom.plot(episodes, np.mean([df["k"].to_numpy()[:n] for df, _ in runs], axis=0), color=color, linestyle=":")
-    top.axhline(experiment.success, color="grey", linewidth=0.8, linestyle="--")
-    top.set_ylabel("return (10-ep average)")
-    top.legend(fontsize=7, loc="lower right")
-    top.set_title(title)
-    bottom.axhline(K_DONE, color="grey", linewidth=0.8, linestyle="--")
-    bottom.set_ylabel("supervisor's share of the action (k dotted)")
-    bottom.set_xlabel("training episode")
-    bottom.set_ylim(0, 1.05)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
 # name: (title, methods or None for all, the figure is drawn only if one of these has runs)
 FIGURES = {
     "returns": ("all methods", None, None),
-    "pioneer": ("pioneer vs no pioneer", ["paper", "paper_no_pioneer", "safe", "safe_no_pioneer"], None),
-    "pioneer_target": (
-        "what the pioneer is fitted to",
-        ["paper", "paper_no_pioneer", "paper+executed", "paper+distill", "safe", "safe+distill"],
-        ["paper+executed", "paper+distill", "safe+distill"],
-    ),
-    "good_vs_bad": ("good vs weak supervisor", ["paper", "paper_weak", "safe", "safe_weak"], ["paper_weak", "safe_weak"]),
-    "weak_alone": ("weak supervisor alone vs combined", ["weak_supervisor", "paper_weak", "safe_weak"], ["weak_supervisor"]),
-    "safe_vs_paper": ("safe default vs the paper's schedule", ["paper", "safe", "supervisor", "ddpg"], None),
+    "pioneer": ("pioneer vs no pioneer", ["paper", "paper_no_pioneer"], None),
+    "good_vs_bad": ("good vs weak supervisor", ["paper", "paper_weak"], ["paper_weak"]),
+    "weak_alone": ("weak supervisor alone vs combined", ["weak_supervisor", "paper_weak"], ["weak_supervisor"]),
 }
 
 
 def _figures(experiment: Experiment, methods: list[str], out: Path, folder: Path, prefix: str, draw: bool) -> list[str]:
-    """Draw (with ``draw``) the return figures of ``FIGURES`` that have runs, and the share figure; their markdown links."""
+    """Draw (with ``draw``) the return figures of ``FIGURES`` that have runs; their markdown links."""
     links = []
     for figure, (title, subset, needs) in FIGURES.items():
         chosen = [m for m in (subset or methods) if m in methods and _runs(out, experiment, m)]
@@ -456,11 +410,6 @@ def _figures(experiment: Experiment, methods: list[str], out: Path, folder: Path
             if draw:
                 _curves(experiment, chosen, out, folder / f"{prefix}{figure}.png", f"{experiment.env_id}: {title}")
             links.append(f"![{title}]({prefix}{figure}.png)")
-    shared = [m for m in arbitrated(experiment, methods) if _runs(out, experiment, m)]
-    if shared:  # the arbitration decides per state: its share of the action, next to the return
-        if draw:
-            _share_curves(experiment, shared, out, folder / f"{prefix}share.png", f"{experiment.env_id}: supervisor's share")
-        links.append(f"![supervisor's share]({prefix}share.png)")
     return links
 
 
