@@ -403,7 +403,9 @@ def test_every_committed_report_is_rebuilt_from_its_csvs():
     results = Path(__file__).resolve().parents[1] / "docs" / "results"
     assert differing(results) == []
     # the archive's reports (rows of retired mechanisms) are not rebuilt: their rows left the tables
-    committed = {p.relative_to(results).as_posix() for p in results.glob("*/*.md") if p.parent.name not in ("bench", "archive")}
+    committed = {
+        p.relative_to(results).as_posix() for p in results.glob("*/*.md") if p.parent.name not in ("bench", "archive")
+    }
     assert {f"{r.experiment}/{r.name}.md" for r in REPORTS} == committed
 
 
@@ -529,18 +531,22 @@ def test_the_arm_evaluates_the_learner_alone_on_50_episodes_and_lunar_on_20(monk
     assert asked == [50]
 
 
-def _script(name: str = "clone_check"):
-    """``scripts/<name>.py`` as a module (scripts/ is no package)."""
-    import importlib.util
+def test_the_experiments_command_runs_its_tools(monkeypatch):
+    """``python -m sb3_supervised.experiments <tool> ...``: the tool's ``main`` with the rest of the arguments."""
+    from sb3_supervised.experiments import __main__ as command
+    from sb3_supervised.experiments import supervisors
 
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
-    spec.loader.exec_module(module)  # type: ignore[union-attr]
-    return module
+    called = []
+    monkeypatch.setattr(supervisors, "main", lambda argv: called.append(argv))
+    command.main(["supervisors", "-n", "3", "pendulum"])
+    assert called == [["-n", "3", "pendulum"]]
+    with pytest.raises(SystemExit):  # an experiment's own arguments still go to its parser
+        command.main(["no_such_experiment"])
 
 
 def test_clone_check_fits_the_actor_to_the_supervisor_alone(monkeypatch):
-    clone_check = _script()
+    from sb3_supervised.experiments import clone_check
+
     fitted = []
     real = SupervisedTD3.pretrain_actor
 
@@ -556,7 +562,8 @@ def test_clone_check_fits_the_actor_to_the_supervisor_alone(monkeypatch):
 
 
 def test_clone_check_clones_a_saved_learner_further_and_scores_it_after_each_stage(monkeypatch, tmp_path):
-    clone_check = _script()
+    from sb3_supervised.experiments import clone_check
+
     from sb3_supervised.experiments import runner
 
     experiment = EXPERIMENTS["lunar"]
@@ -577,8 +584,9 @@ def test_clone_check_clones_a_saved_learner_further_and_scores_it_after_each_sta
 
 
 def test_imitation_check_measures_the_two_pulls_on_the_supervisors_states(tmp_path):
-    """``scripts/imitation_check.py``: per state, |μ_a - μ_s|, λ w |μ_a - μ_s|, and |∂(Q_1 / mean|Q|)/∂μ_a| by differences."""
-    check = _script("imitation_check")
+    """``imitation_check``: per state, |μ_a - μ_s|, λ w |μ_a - μ_s|, and |∂(Q_1 / mean|Q|)/∂μ_a| by differences."""
+    from sb3_supervised.experiments import imitation_check as check
+
     from sb3_supervised.experiments import runner
 
     experiment = EXPERIMENTS["lunar"]
@@ -610,18 +618,6 @@ def test_imitation_check_measures_the_two_pulls_on_the_supervisors_states(tmp_pa
     differences = th.stack(rows, dim=1).norm(dim=1).numpy()
     close = np.isclose(found["policy"], differences, rtol=2e-2, atol=1e-4)
     assert close.mean() > 0.95 and differences.max() > 0.1  # a few states sit on a ReLU's kink within eps
-
-
-def test_gate_replay_finds_where_the_gate_rate_changes_a_run(tmp_path):
-    """A supervisor failing every episode at share 1: the verdicts part at episode 5; a clean one never."""
-    gate_replay = _script("gate_replay")
-    header = "episode,timesteps,return,length,failure,k,handover_jump,fallbacks,supervisor_share,trust\n"
-    failing, clean = tmp_path / "failing.csv", tmp_path / "clean.csv"
-    failing.write_text(header + "".join(f"{e},0,-1.0,1,1,1.0,nan,0,1.0,0.0\n" for e in range(1, 31)))
-    clean.write_text(header + "".join(f"{e},0,1.0,1,0,1.0,nan,0,1.0,1.0\n" for e in range(1, 31)))
-    # episodes 5..26: 10 of 10 (or n of n) significant against (n + 0.5) / (n + 10), not against the observed 1
-    assert gate_replay.first_difference(str(failing)) == (5, 22)
-    assert gate_replay.first_difference(str(clean)) == (None, 0)
 
 
 def test_a_normalised_row_trains_on_standardised_observations_and_is_evaluated_under_its_frozen_statistics(
@@ -688,7 +684,8 @@ def test_logged_episodes_set_a_normalised_rows_statistics_before_cloning(monkeyp
 
 
 def test_clone_check_standardises_and_keeps_the_real_goals_when_asked(monkeypatch):
-    clone_check = _script()
+    from sb3_supervised.experiments import clone_check
+
     seen = []
     real = SupervisedTD3.pretrain_actor
 
@@ -713,17 +710,20 @@ def test_clone_check_standardises_and_keeps_the_real_goals_when_asked(monkeypatc
 ROLLOUT_TOLERANCE = 0.01
 
 
+PENDULUM_V1 = Path(__file__).parents[1] / "docs" / "results" / "pendulum_v1"  # the committed runs of pendulum_v1
+
+
 def _committed_alone(seed: int, episodes: int) -> np.ndarray:
     """The first ``episodes`` returns of the committed ``kp8_kd1/alone_seed<seed>.csv``."""
-    check = _script("pendulum_controller_check")
-    lines = (Path(__file__).parents[1] / check.OUT / "kp8_kd1" / f"alone_seed{seed}.csv").read_text().splitlines()
+    lines = (PENDULUM_V1 / "kp8_kd1" / f"alone_seed{seed}.csv").read_text().splitlines()
     assert lines[0] == "episode,return,failure"
     return np.array([float(line.split(",")[1]) for line in lines[1 : episodes + 1]])
 
 
 def _alone_returns(tmp_path, monkeypatch, kp: float, kd: float, seed: int, episodes: int):
     """The script's ``alone`` over ``episodes`` episodes into ``tmp_path``: (returns as written, mean, failures)."""
-    check = _script("pendulum_controller_check")
+    from sb3_supervised.experiments import pendulum_v1 as check
+
     monkeypatch.setattr(check, "OUT", tmp_path)
     monkeypatch.setattr(check, "EPISODES", episodes)
     mean, failures = check.alone(kp, kd, seed=seed)
@@ -751,17 +751,18 @@ def test_the_rollout_tolerance_still_catches_another_gain(tmp_path, monkeypatch,
     assert np.abs(returns - _committed_alone(1, 6)).max() > 10 * ROLLOUT_TOLERANCE
 
 
-def test_results_md_shows_the_pendulum_controller_table_the_committed_csvs_give():
-    """results.md's table of ``scripts/pendulum_controller_check.py`` is pasted by hand: it must be ``--report``'s."""
-    check = _script("pendulum_controller_check")
-    root = Path(__file__).parents[1]
-    check.OUT = root / check.OUT  # the committed folder, whatever the working directory (a fresh module per _script)
-    results = (root / "docs" / "results.md").read_text()
+def test_results_md_shows_the_pendulum_controller_table_the_committed_csvs_give(monkeypatch):
+    """results.md's table of ``pendulum_v1`` is pasted by hand: it must be ``--report``'s."""
+    from sb3_supervised.experiments import pendulum_v1 as check
+
+    monkeypatch.setattr(check, "OUT", PENDULUM_V1)  # the committed folder, whatever the working directory
+    results = (Path(__file__).parents[1] / "docs" / "results.md").read_text()
     assert check.report() in results
 
 
 def test_pendulum_controller_check_blend_at_k_1_is_the_controller_alone_and_scales_its_torque_below(monkeypatch):
-    check = _script("pendulum_controller_check")
+    from sb3_supervised.experiments import pendulum_v1 as check
+
     returns = _committed_alone(0, 4)
     monkeypatch.setattr(check, "EPISODES", 4)
     mean, failures = check.blended(8.0, 1.0, 1.0)

@@ -1,10 +1,20 @@
-"""``python -m sb3_supervised.experiments <lunar|pendulum|cheetah|reacher> [--methods ...] [--seeds ...] [--jobs N]``
+"""``python -m sb3_supervised.experiments <experiment> [--methods ...] [--seeds ...] [--jobs N]``
 
-Runs every (method, seed) in parallel processes, writes per-episode CSVs under ``--out``, then the
-markdown tables and PNG figures (``--report-only`` redoes just those from the CSVs).
+Runs every (method, seed) of an experiment (``configs.py``: lunar, lunar_net, lunar_check, pendulum, cheetah, reacher,
+panda, panda_pick) in parallel processes, writes per-episode CSVs under ``--out``, then the markdown tables and PNG
+figures (``--report-only`` redoes just those from the CSVs).
+
+The experiments' tools, ``python -m sb3_supervised.experiments <tool> --help``:
+
+- ``supervisors``: the built-in supervisors' return and failure rate over seeded episodes (docs/guide.md's table);
+- ``pendulum_v1``: the quick start with a controller of our own on Pendulum-v1 (docs/results/pendulum_v1/);
+- ``clone_check``: behaviour cloning alone per actor net, or a saved learner cloned further (bench/clone_check.md);
+- ``imitation_check``: the policy term's and the imitation term's pull on a saved learner (bench/imitation_check.md).
 """
 
 import argparse
+import importlib
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -32,13 +42,22 @@ def _methods(experiment_name: str, names: list[str] | None) -> list[str]:
     return chosen
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+TOOLS = ("supervisors", "pendulum_v1", "clone_check", "imitation_check")  # modules of this package, each with main(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in TOOLS:
+        importlib.import_module(f"sb3_supervised.experiments.{argv[0]}").main(argv[1:])
+        return
+    parser = argparse.ArgumentParser(
+        "python -m sb3_supervised.experiments", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
     parser.add_argument(
         "--methods",
         nargs="+",
-        help="method names or groups (reproduce, handover, ablation, all); default: reproduce + handover",
+        help="method names or groups (reproduce: the paper's rows, default: the default's, peers, all); default: default",
     )
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--episodes", type=int, help="training episodes per run (default: the paper's budget)")
@@ -49,7 +68,7 @@ def main() -> None:
     parser.add_argument("--compact", action="store_true", help="the headline table (failures, ratio, learner, share)")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--skip-existing", action="store_true", help="skip runs whose CSV is already in --out")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     experiment = EXPERIMENTS[args.experiment]
     methods = _methods(args.experiment, args.methods)
     episodes = args.episodes or experiment.episodes

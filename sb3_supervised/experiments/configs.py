@@ -148,10 +148,14 @@ def _experiment(
     rows += _rows(quality, GOOD, schedule) + (_rows("weak", WEAK, schedule) if WEAK in supervisors else [])
     methods = {row.name: dataclasses.replace(row, supervisor=supervisors.get(row.supervisor or "")) for row in rows}
     methods |= {f"{row}_no_checks": _no_checks(methods[row]) for row in no_checks}
-    paper = [m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods]
-    default = [m for m in ("supervisor", "td3", "adaptive_td3", "weak_supervisor", "adaptive_td3_weak") if m in methods]
+    paper: list[str] = [
+        m for m in ("ddpg", "paper", "paper_no_pioneer", "paper_weak", "supervisor", "weak_supervisor") if m in methods
+    ]
+    default: list[str] = [
+        m for m in ("supervisor", "td3", "adaptive_td3", "weak_supervisor", "adaptive_td3_weak") if m in methods
+    ]
     peers = [m for m in methods if m.startswith(("jsrl", "residual"))]
-    groups = {"reproduce": paper, "default": default, "peers": peers, "all": list(methods)}
+    groups: dict[str, list[str]] = {"reproduce": paper, "default": default, "peers": peers, "all": list(methods)}
     return Experiment(
         name, env_id, episodes, success, target, failure, hyperparams, methods, groups, default, flip_below=flip_below
     )

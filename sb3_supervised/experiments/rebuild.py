@@ -211,9 +211,10 @@ REPORTS = [
             "residual_weak",
         ],
         note="Without the checks: the default with the weak PD ran at 83f7395 (seed 0), a9b7758 (seed 1) and 0c141dc "
-        "(seed 2), with the LQR at 0c141dc (seeds 0 and 1) and cf0cb93 (seed 2), the supervisors alone at 8ad70dd (the same code for them). JSRL and residual RL ran at "
-        "cf0cb93 with the weak PD, at da36c50 with the LQR (the same code for them), 2-3 runs at once on one machine; "
-        "residual RL with Silver et al.'s start (ResidualTD3's options) at 06fc6e7. TD3 from scratch at 993747c. "
+        "(seed 2), with the LQR at 0c141dc (seeds 0 and 1) and cf0cb93 (seed 2), the supervisors alone at 8ad70dd (the "
+        "same code for them). JSRL and residual RL ran at cf0cb93 with the weak PD, at da36c50 with the LQR (the same "
+        "code for them), 2-3 runs at once on one machine; residual RL with Silver et al.'s start (ResidualTD3's "
+        "options) at 06fc6e7. TD3 from scratch at 993747c. "
         + GATE_NOTE.format(
             rows="Every row of the default here ran at the posterior but the LQR's seed 2 (at the observed rate). The "
             "LQR's are the same runs under either rate; the weak PD's would differ from episode 5 on every seed (a "

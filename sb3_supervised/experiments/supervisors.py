@@ -5,14 +5,15 @@ observation, deterministically. A failure is a return below 0 on LunarLander (a 
 termination before the time limit on MuJoCo (the pole fell; Reacher and HalfCheetah never terminate),
 and an episode that ends without ``info["is_success"]`` on PandaPush (the goal missed).
 
-    python scripts/evaluate_supervisors.py                      # all, 100 episodes each
-    python scripts/evaluate_supervisors.py -n 20 lunar_lander_weak reacher
+    python -m sb3_supervised.experiments supervisors                      # all, 100 episodes each
+    python -m sb3_supervised.experiments supervisors -n 20 lunar_lander_weak reacher
 """
 
 import argparse
 import os
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -63,9 +64,10 @@ def run_episodes(
     returns, failures = [], []
     for i in range(first_seed, first_seed + n_episodes):
         obs, _ = env.reset(seed=i)
-        total, terminated, truncated, info = 0.0, False, False, {}
+        total, terminated, truncated = 0.0, False, False
+        info: dict[str, Any] = {}
         while not (terminated or truncated):
-            action = np.asarray(controller(stack([obs])))[0]
+            action = np.asarray(controller(stack([obs])))[0]  # type: ignore[arg-type]
             obs, reward, terminated, truncated, info = env.step(action)
             total += float(reward)
         returns.append(total)
@@ -79,11 +81,15 @@ def run_episodes(
     return np.array(returns), np.array(failures)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        "python -m sb3_supervised.experiments supervisors",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("names", nargs="*", help="supervisors to measure (default: all)")
     parser.add_argument("-n", "--episodes", type=int, default=100)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)  # the saved-model supervisors: one thread is fastest for batch-1 inference
     names = args.names or [
         n for n in SUPERVISOR_ENVS if n in BUILTIN_SUPERVISORS or (n in BUILTIN_MODELS and os.path.exists(BUILTIN_MODELS[n]))

@@ -6,11 +6,11 @@ a failure in about 4 episodes of 10). A failure is the example's: a return below
 a user writes it (``SupervisedTD3("MlpPolicy", "Pendulum-v1", supervisor=..., failure=fell)``, 64x64 nets, nothing
 else), 100 episodes; then the learner alone (k = 0), 20 deterministic episodes.
 
-    python scripts/pendulum_controller_check.py --kp 8 --kd 1 --seeds 0 1 2     # the default's runs
-    python scripts/pendulum_controller_check.py --kp 8 --kd 1 --seeds 0 1 2 --alone  # the controller alone
-    python scripts/pendulum_controller_check.py --kp 10 --kd 2 --option adaptive_trust=relative  # one keyword set
-    python scripts/pendulum_controller_check.py --kp 10 --kd 2 --blend 1 0.78 0.6 0.4  # k mu_s + (1 - k) 0, no learning
-    python scripts/pendulum_controller_check.py --report                          # the table from the CSVs
+    python -m sb3_supervised.experiments pendulum_v1 --kp 8 --kd 1 --seeds 0 1 2     # the default's runs
+    python -m sb3_supervised.experiments pendulum_v1 --kp 8 --kd 1 --seeds 0 1 2 --alone  # the controller alone
+    python -m sb3_supervised.experiments pendulum_v1 --kp 10 --kd 2 --option preset=choice  # one keyword set
+    python -m sb3_supervised.experiments pendulum_v1 --kp 10 --kd 2 --blend 1 0.78 0.6 0.4  # k mu_s + (1 - k) 0
+    python -m sb3_supervised.experiments pendulum_v1 --report                          # the table from the CSVs
 
 Writes ``docs/results/pendulum_v1/kp<kp>_kd<kd>/seed<seed>/supervision.csv`` (one row per episode, written by
 ``SupervisionMonitor``) and ``seed<seed>.json``; ``--alone`` writes ``alone_seed<seed>.csv`` there (episode ``i``
@@ -19,8 +19,8 @@ from ``reset(seed=1000 seed + i)``); ``--option key=value`` writes into ``key-va
 
 import argparse
 import csv
+import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -28,12 +28,16 @@ import torch as th
 import yaml
 from stable_baselines3.common.evaluation import evaluate_policy
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))  # the example's controller
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # evaluate_supervisors.py, also when imported by a test
-from evaluate_supervisors import run_episodes
-from pendulum_controller import fell, swing_up_pd
-
 from sb3_supervised import SupervisedTD3, SupervisionMonitor
+from sb3_supervised.experiments.supervisors import run_episodes
+
+# the example's controller and failure rule, from the repository's examples/ (not a package)
+_spec = importlib.util.spec_from_file_location(
+    "pendulum_controller", Path(__file__).parents[2] / "examples" / "pendulum_controller.py"
+)
+_example = importlib.util.module_from_spec(_spec)  # type: ignore[arg-type]
+_spec.loader.exec_module(_example)  # type: ignore[union-attr]
+fell, swing_up_pd = _example.fell, _example.swing_up_pd
 
 EPISODES = 100
 OUT = Path("docs/results/pendulum_v1")
@@ -50,7 +54,7 @@ def train(kp: float, kd: float, seed: int, option: str | None = None) -> dict:
     One run of the quick start; returns its summary (also written as ``seed<seed>.json``).
 
     :param option: one supervision keyword set, ``key=value`` (the value read as YAML: ``supervisor_checks=20``,
-        ``adaptive_trust=relative``); no other keyword changes
+        ``preset=choice``); no other keyword changes
     """
     th.set_num_threads(1)
     key, _, value = (option or "").partition("=")
@@ -67,7 +71,9 @@ def train(kp: float, kd: float, seed: int, option: str | None = None) -> dict:
     monitor = SupervisionMonitor(str(_folder(kp, kd, option) / f"seed{seed}"))
     model.learn(200 * EPISODES, callback=monitor)
     rows = monitor.rows
-    learner, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=20, deterministic=True, return_episode_rewards=True)
+    env = model.get_env()
+    assert env is not None
+    learner, _ = evaluate_policy(model, env, n_eval_episodes=20, deterministic=True, return_episode_rewards=True)
     summary = {
         "kp": kp,
         "kd": kd,
@@ -137,11 +143,15 @@ def report() -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        "python -m sb3_supervised.experiments pendulum_v1",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--kp", type=float, default=8.0)
     parser.add_argument("--kd", type=float, default=1.0)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--option", help="one supervision keyword set, key=value (e.g. adaptive_trust=relative)")
+    parser.add_argument("--option", help="one supervision keyword set, key=value (e.g. preset=choice)")
     parser.add_argument("--alone", action="store_true", help="the controller alone instead of training")
     parser.add_argument("--blend", type=float, nargs="+", help="the controller blended with a zero learner at these k")
     parser.add_argument("--report", action="store_true", help="only print the table from the committed CSVs")

@@ -7,10 +7,10 @@ and on those states compares, per state, the two terms' gradients with respect t
 of ``common/blend.py``: the policy term ``∂Q_1(s, μ_c)/∂μ_a / mean|Q|`` (``normalize_q``; without it, ``mean|Q|`` is 1),
 and the imitation term ``λ w(s) (μ_a - μ_s)`` (``w``: 0 where the imitation is released). Prints a markdown table::
 
-    python scripts/imitation_check.py panda --method choice_td3_hold_m2.0_pi256x3_il100_g4 --model <its seed0.zip>
+    python -m sb3_supervised.experiments imitation_check panda --method hold_deep_4steps --model <its seed0.zip>
 
 Where the imitation's pull is far larger than the policy term's in nearly every state, the distance left is under-fitting
-(more gradient steps on the imitation close it, ``scripts/clone_check.py --model``), not the critic.
+(more gradient steps on the imitation close it, ``python -m sb3_supervised.experiments clone_check --model``), not the critic.
 """
 
 import argparse
@@ -52,14 +52,18 @@ def pulls(experiment_name: str, method_name: str, path: str, episodes: int, seed
     )
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        "python -m sb3_supervised.experiments imitation_check",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
     parser.add_argument("--method", required=True, help="the experiment's method that saved the model")
     parser.add_argument("--model", required=True, help="a saved learner (<out>/<experiment>/<method>/seed<N>.zip)")
     parser.add_argument("--episodes", type=int, default=60, help="the supervisor's episodes whose states are checked")
     parser.add_argument("--seed", type=int, default=123)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     th.set_num_threads(1)
     found = pulls(args.experiment, args.method, args.model, args.episodes, args.seed)
     released, distance = found["released"], found["distance"]

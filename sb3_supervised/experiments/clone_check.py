@@ -5,7 +5,7 @@ logs ``--demos`` of the supervisor's own episodes on an experiment's env (``sb3_
 fits the actor to them for ``--steps`` (``pretrain_actor``, no RL), and evaluates the clone alone (k = 0,
 deterministic) on ``--eval`` seeded episodes, for each ``--nets``. Prints a markdown table::
 
-    python scripts/clone_check.py panda --nets 128,128 256,256,256 --demos 600 --steps 20000 --seeds 0
+    python -m sb3_supervised.experiments clone_check panda --nets 128,128 256,256,256 --demos 600 --steps 20000 --seeds 0
 
 ``--normalize``: the actor reads observations standardised by the logged episodes' mean and deviation (``VecNormalize``);
 ``--real-goals``: it clones on the episodes' own goals only (HER's buffer with ``n_sampled_goal=0``), no relabelled ones.
@@ -14,7 +14,7 @@ With ``--model``, the same for a learner saved by a run (``<out>/<experiment>/<m
 evaluated alone as saved, then after each of ``--more`` further cloning steps (cumulative), on the run's logged episodes
 and seeds. A learner that gains much from more cloning was under-fitted by its run, not limited by its net::
 
-    python scripts/clone_check.py panda_pick --method choice_td3_hold_m2.0_il100 --seeds 1 --model seed1.zip
+    python -m sb3_supervised.experiments clone_check panda_pick --method hold_imitation100 --seeds 1 --model seed1.zip
 """
 
 import argparse
@@ -60,7 +60,8 @@ def clone_success(
         "clone",
         "SupervisedTD3",
         supervisor,
-        {"preset": "safe", **({"replay_buffer_kwargs": {**her, "n_sampled_goal": 0}} if real_goals else {})},
+        # the paper preset builds the same nets as the safe one the committed clones ran with (TD3, twin critics)
+        {"preset": "paper", **({"replay_buffer_kwargs": {**(her or {}), "n_sampled_goal": 0}} if real_goals else {})},
         demonstrations=demos,
         pretrain_steps=steps,
         actor_net=net,
@@ -78,7 +79,7 @@ def clone_more(
     """``[(cloning steps added, success % or mean return of the learner alone, last cloning loss)]``, from 0 steps."""
     experiment = dataclasses.replace(EXPERIMENTS[experiment_name], eval_episodes=episodes)
     method = dataclasses.replace(experiment.methods[method_name], demonstrations=demos, pretrain_steps=0)
-    model = ALGOS[method.algo].load(path, env=make_env(experiment, method))  # type: ignore[index]
+    model = ALGOS[method.algo].load(path, env=make_env(experiment, method))  # type: ignore[index, attr-defined]
     rows = [(0, alone(model, experiment, method, seed), float("nan"))]
     demonstrate(model, experiment, method, seed)  # the runner's logged episodes of this seed, no cloning yet
     for steps in more:
@@ -87,8 +88,12 @@ def clone_more(
     return rows
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        "python -m sb3_supervised.experiments clone_check",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
     parser.add_argument("--nets", nargs="+", default=["128,128", "256,256,256"], help="actor hidden layers, comma-separated")
     parser.add_argument("--demos", type=int, default=600, help="logged supervisor episodes")
@@ -100,7 +105,7 @@ def main() -> None:
     parser.add_argument("--model", help="a saved learner to clone further instead of a fresh actor (its run's seed first)")
     parser.add_argument("--method", help="with --model: the experiment's method that saved it")
     parser.add_argument("--more", type=int, nargs="+", default=[2_000, 7_000, 20_000], help="with --model: cloning steps")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     th.set_num_threads(1)
     measure = "success %" if EXPERIMENTS[args.experiment].goal else "mean return"
     if args.model:
