@@ -127,7 +127,7 @@ PandaPush-v3: &panda-push
   # updates its actor at every step already), 4 cloning steps of the actor alone per gradient step, and the choice paced
   # by a slower k (a surely-better state is the learner's with chance 1 - k max(trust, k); k is 0.6 at episode 50).
   # Seeds 0-2 (docs/results/panda/handover.md, the row
-  # choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_norm_own_goals): 90, 90, 89 % training success, worst
+  # arm_recipe): 90, 90, 89 % training success, worst
   # 50-episode windows 84, 84, 76 %, 2, 2, 2 cubes off the table in 600 episodes, the learner alone 84, 88, 76 % of 50.
   # Raw observations on relabelled goals (the entry before, seeds 0-2): 90, 89, 89 %; 86, 82, 80 %; 4, 3, 2; 72, 64, 64 %
   # (seeds 3-5: 89, 90, 88; 84, 80, 78; 4, 2, 3; 76, 44, 76). Unpaced (the entry before that): 89, 89, 88 %;
@@ -149,7 +149,7 @@ PandaPush-v3: &panda-push
 # The second arm task (panda-gym's PandaPickAndPlace-v3, the gripper free): the push's settings with the scripted pick,
 # and every 10th episode the learner's alone (the pick's actions stored for the imitation term at the states it
 # reaches: DAgger). Seeds 0-2 (docs/results/panda_pick/handover.md, the row
-# choice_td3_hold_m2.0_pi256x3_il100_g2_fit4_ls100_paced_k0.02_learner10): 98, 97, 98 % training success, worst 50-episode
+# arm_paced_learner10): 98, 97, 98 % training success, worst 50-episode
 # windows 92, 90, 94 %, 1, 2, 1 cubes off the table in 600 episodes (the pick alone: 0), the learner alone 98, 92, 98 %
 # of 50. The push's settings alone (the row without _learner10): 99, 99, 98 %; 96, 96, 94 %; 1, 1, 3; 92, 90, 34 %.
 # On the push the learner's episodes cost windows and cubes for no clear gain (results.md), so its entry has none.

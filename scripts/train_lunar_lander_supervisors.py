@@ -10,7 +10,7 @@ seed) and keeps a checkpoint at every evaluation, so both supervisors come from 
   episodes so far and its evaluation go to ``--folder`` (``ckpt_<steps>.zip`` and ``history.jsonl``);
 - ``--select`` then picks the weak supervisor (the evaluation closest to ``--weak-target`` among those
   with 15-40 % crashes) and the good one (the best evaluation, at least ``--good-min``), measures each
-  over 100 episodes (seeds 0..99, as ``scripts/evaluate_supervisors.py`` does) and copies them to
+  over 100 episodes (seeds 0..99, as ``python -m sb3_supervised.experiments supervisors`` does) and copies them to
   ``sb3_supervised/common/data/lunar_lander_ddpg{,_weak}.zip``.
 
     nice -n 10 python scripts/train_lunar_lander_supervisors.py --folder /tmp/lander_ddpg --max-minutes 60

@@ -1,5 +1,5 @@
 """The built-in supervisors: they resolve, fit their env, are deterministic, and score about what their
-docstrings state (measured over 100 episodes by scripts/evaluate_supervisors.py; checked here on a few)."""
+docstrings state (measured over 100 episodes by python -m sb3_supervised.experiments supervisors; checked here on a few)."""
 
 import os
 

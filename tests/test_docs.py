@@ -11,8 +11,7 @@ import torch as th
 
 from sb3_supervised import SupervisedTD3, SupervisionMonitor
 from sb3_supervised.common.arbitration import Verdict, state_weight
-from sb3_supervised.common.keywords import SUPERVISION_KEYWORDS as KEYWORDS
-from sb3_supervised.common.presets import PRESETS, preset_table
+from sb3_supervised.common.presets import PRESETS, SETTINGS, preset_table
 
 from .helpers import TINY, FixedLengthEnv, half_supervisor
 
@@ -28,21 +27,20 @@ def _flat(text: str) -> str:
     return re.sub(r"\s+", " ", text)
 
 
-def test_the_keyword_docs_describe_the_rules_the_code_runs():
-    """``learner_takes_states``, ``adaptive_trust`` and ``k_require_no_worse``: the docstring's rule, and the code's."""
-    doc = SupervisedTD3.__doc__
-    assert doc is not None
-    takes = KEYWORDS["learner_takes_states"].doc
-    assert "``k · max(trust, k)``" in takes and "w = 0" not in takes and takes in _flat(doc)
+def test_the_settings_docs_describe_the_rules_the_code_runs():
+    """``learner_takes_states``, ``adaptive_trust`` and ``k_require_no_worse`` (preset settings since issue 46): the rule."""
+    takes = SETTINGS["learner_takes_states"]
+    assert "``k · max(trust, k)``" in takes and "w = 0" not in takes
     surely_better = Verdict(th.tensor([True, False]), th.tensor([False, False]), th.zeros(2))
-    weight = state_weight(0.5, surely_better, "learner", takes_states=True, trust=0.2)
+    weight = state_weight(0.5, surely_better, takes_states=True, trust=0.2)
     assert weight.tolist() == pytest.approx([0.5 * max(0.2, 0.5), 0.5])  # k · max(trust, k) where surely better, else k
-    trust_doc = KEYWORDS["adaptive_trust"].doc
+    trust_doc = SETTINGS["adaptive_trust"]
     assert "``2 trust - 1``" in trust_doc and "imitation floor" not in trust_doc
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, **{**TINY, "preset": "adaptive"})
     assert model.imitation_lambda == 1.0 and model.release_threshold == pytest.approx(2 * model.trust - 1)
-    gate = KEYWORDS["k_require_no_worse"].doc
-    assert "``supervisor_checks``" in gate and "Fisher" in gate and "``k_step_back``" in gate
+    gate = SETTINGS["k_require_no_worse"]
+    assert "``supervisor_checks``" in gate and "Fisher" in gate and "half way back to 1" in gate
+    assert "rate before the previous decay" not in gate  # the safe preset's baseline, retired
 
 
 def test_the_guide_shows_what_each_preset_sets():

@@ -27,7 +27,7 @@ def test_scripted_push_moves_the_cube_to_the_goal():
     assert supervisor.env_id == "PandaPush-v3"
     successes = [_episode_success(env, seed, supervisor) for seed in range(10)]
     zero = [_episode_success(env, seed, lambda obs: np.zeros((1, 3), np.float32)) for seed in range(10)]
-    assert sum(successes) >= 8  # 100 episodes (seeds 0..99): 92 %, scripts/evaluate_supervisors.py
+    assert sum(successes) >= 8  # 100 episodes (seeds 0..99): 92 %, python -m sb3_supervised.experiments supervisors
     assert sum(zero) <= 2  # a goal can start within 5 cm of the cube
 
 

@@ -58,8 +58,8 @@ def lunar_lander_soft(obs: np.ndarray) -> np.ndarray:
     to one): :func:`lunar_lander` with its vertical damping cut from 0.5 to 0.31, so it comes down too fast and
     lands hard, now and then too hard. Its attitude loop is the good one.
 
-    Over 100 episodes (seeds 0..99) on LunarLanderContinuous-v3 (``scripts/evaluate_supervisors.py``): mean return
-    37.9 (std 85.8), 23 % crashes (return < 0).
+    Over 100 episodes (seeds 0..99) on LunarLanderContinuous-v3 (``python -m sb3_supervised.experiments supervisors``):
+    mean return 37.9 (std 85.8), 23 % crashes (return < 0).
     """
     s = np.asarray(obs, dtype=np.float64).reshape(-1, 8)
     angle_targ = np.clip(s[:, 0] * 0.5 + s[:, 2] * 1.0, -0.4, 0.4)
@@ -79,8 +79,8 @@ def lunar_lander_partial(obs: np.ndarray) -> np.ndarray:
     right of ``x = -0.17``; left of it, its side engine steers the wrong way (the sign of the attitude command
     flipped), so it tilts away and often crashes there. One global blend inherits that region; a per-state rule need not.
 
-    Over 100 episodes (seeds 0..99) on LunarLanderContinuous-v3 (``scripts/evaluate_supervisors.py``): mean return
-    102.1 (std 293.0), 28 % crashes (return < 0).
+    Over 100 episodes (seeds 0..99) on LunarLanderContinuous-v3 (``python -m sb3_supervised.experiments supervisors``):
+    mean return 102.1 (std 293.0), 28 % crashes (return < 0).
     """
     s = np.asarray(obs, dtype=np.float64).reshape(-1, 8)
     action = lunar_lander(s)

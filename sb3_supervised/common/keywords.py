@@ -98,7 +98,7 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         0,
         "behaviour-cloning steps of the actor alone (``1/2 ||mu_a(s) - mu_s(s)||^2`` on a sampled batch, no critic pass) "
         "per gradient step while ``k > 0``, for a learner that has not fitted its imitation term; 0: none. "
-        f"Used by {PANDA_PUSH} (4; ``scripts/imitation_check.py``)",
+        f"Used by {PANDA_PUSH} (4; ``python -m sb3_supervised.experiments imitation_check``)",
     ),
     "pace_choice": Keyword(
         None,
