@@ -9,7 +9,8 @@ The experiments' tools, ``python -m sb3_supervised.experiments <tool> --help``:
 - ``supervisors``: the built-in supervisors' return and failure rate over seeded episodes (docs/guide.md's table);
 - ``pendulum_v1``: the quick start with a controller of our own on Pendulum-v1 (docs/results/pendulum_v1/);
 - ``clone_check``: behaviour cloning alone per actor net, or a saved learner cloned further (bench/clone_check.md);
-- ``imitation_check``: the policy term's and the imitation term's pull on a saved learner (bench/imitation_check.md).
+- ``imitation_check``: the policy term's and the imitation term's pull on a saved learner (bench/imitation_check.md);
+- ``screen``: one seed of each kind of controller at a short budget, to decide a rule with before the full table.
 """
 
 import argparse
@@ -42,7 +43,13 @@ def _methods(experiment_name: str, names: list[str] | None) -> list[str]:
     return chosen
 
 
-TOOLS = ("supervisors", "pendulum_v1", "clone_check", "imitation_check")  # modules of this package, each with main(argv)
+TOOLS = (
+    "supervisors",
+    "pendulum_v1",
+    "clone_check",
+    "imitation_check",
+    "screen",
+)  # modules of this package, each with main(argv)
 
 
 def main(argv: list[str] | None = None) -> None:

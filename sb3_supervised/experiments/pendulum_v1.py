@@ -22,6 +22,7 @@ import csv
 import importlib.util
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -49,16 +50,27 @@ def _folder(kp: float, kd: float, option: str | None = None) -> Path:
     return folder if option is None else folder / option.replace("=", "-", 1)
 
 
-def train(kp: float, kd: float, seed: int, option: str | None = None) -> dict:
+def parse_options(options: list[str] | None) -> dict[str, Any]:
+    """``["key=value", ...]`` as keywords, each value read as YAML (``supervisor_checks=20``, ``preset=choice``)."""
+    parsed = {}
+    for option in options or []:
+        key, sep, value = option.partition("=")
+        if not sep:
+            raise ValueError(f"an option takes key=value, e.g. supervisor_checks=20 (got {option!r})")
+        parsed[key] = yaml.safe_load(value)
+    return parsed
+
+
+def train(kp: float, kd: float, seed: int, option: str | None = None, options: dict[str, Any] | None = None) -> dict:
     """
     One run of the quick start; returns its summary (also written as ``seed<seed>.json``).
 
     :param option: one supervision keyword set, ``key=value`` (the value read as YAML: ``supervisor_checks=20``,
-        ``preset=choice``); no other keyword changes
+        ``preset=choice``), whose runs go to ``key-value/``; no other keyword changes
+    :param options: keywords set besides (the screen's), written where ``option`` says
     """
     th.set_num_threads(1)
-    key, _, value = (option or "").partition("=")
-    options = {key: yaml.safe_load(value)} if option else {}
+    options = {**parse_options([option] if option else None), **(options or {})}
     model = SupervisedTD3(
         "MlpPolicy",
         "Pendulum-v1",

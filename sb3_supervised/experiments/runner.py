@@ -1,6 +1,7 @@
 """One run: a method on an experiment's env for N episodes and one seed, recorded per episode."""
 
 import csv
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -216,12 +217,25 @@ def learner_returns(model: Any, experiment: Experiment, method: Method, seed: in
 
 
 def run_one(
-    experiment_name: str, method_name: str, seed: int, episodes: int, out: str, slot: int = 0, progress_bar: bool = True
+    experiment_name: str,
+    method_name: str,
+    seed: int,
+    episodes: int,
+    out: str,
+    slot: int = 0,
+    progress_bar: bool = True,
+    overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Run, write ``<out>/<experiment>/<method>/seed<seed>.csv`` and ``.json``; return the json summary."""
+    """
+    Run, write ``<out>/<experiment>/<method>/seed<seed>.csv`` and ``.json``; return the json summary.
+
+    :param overrides: keywords over the row's own (the screen's ``--option``): the row as a variant would run it
+    """
     th.set_num_threads(1)
     experiment = EXPERIMENTS[experiment_name]
     method = experiment.methods[method_name]
+    if overrides:
+        method = dataclasses.replace(method, kwargs={**method.kwargs, **overrides})
     folder = Path(out) / experiment_name / method_name
     folder.mkdir(parents=True, exist_ok=True)
     progress = None
