@@ -84,5 +84,7 @@ def test_the_runner_applies_a_screens_overrides_over_the_rows_keywords(tmp_path,
 def test_every_kind_has_its_controllers_committed_runs_alone():
     """The screen compares with the controller alone over the same episodes: those CSVs must be committed."""
     for kind in screen.KINDS:
-        assert screen.alone_failures(kind) >= 0
+        assert screen.alone_csv(kind).exists()
+    arm = screen.KINDS[-1]
+    assert screen.outcome(screen.alone_csv(arm), arm) == "0 / 94%"  # the push alone: no cube off, 94 of its first 100
     assert [kind.experiment for kind in screen.KINDS] == ["lunar", "pendulum_v1", "lunar", "lunar_check", "pendulum", "panda"]

@@ -26,6 +26,7 @@ from typing import Any
 import pandas as pd
 
 from sb3_supervised.experiments import pendulum_v1
+from sb3_supervised.experiments.configs import EXPERIMENTS
 from sb3_supervised.experiments.runner import run_one
 
 RESULTS = Path("docs/results")
@@ -64,11 +65,21 @@ def failures(path: Path, episodes: int | None = None) -> int:
     return int(frame["failure"][:episodes].sum())
 
 
-def alone_failures(kind: Kind, seed: int = 0, results: Path = RESULTS) -> int:
-    """The controller alone over the screen's episodes of ``seed``, from the committed CSVs."""
+def outcome(path: Path, kind: Kind) -> str:
+    """A run's failures in the screen's episodes; on a goal task (the arm) also its success rate there."""
+    text = str(failures(path, kind.episodes))
+    experiment = EXPERIMENTS.get(kind.experiment)
+    if experiment is not None and experiment.goal:
+        returns = pd.read_csv(path)["return"][: kind.episodes]
+        text += f" / {(returns > experiment.success).mean():.0%}"
+    return text
+
+
+def alone_csv(kind: Kind, seed: int = 0, results: Path = RESULTS) -> Path:
+    """The controller alone over the screen's episodes of ``seed``: its committed CSV."""
     if kind.experiment == "pendulum_v1":
-        return failures(results / "pendulum_v1" / kind.row / f"alone_seed{seed}.csv", kind.episodes)
-    return failures(_csv(results / kind.experiment / kind.alone, seed), kind.episodes)
+        return results / "pendulum_v1" / kind.row / f"alone_seed{seed}.csv"
+    return _csv(results / kind.experiment / kind.alone, seed)
 
 
 def run_kind(kind: Kind, seed: int, options: dict[str, Any], out: Path) -> dict[str, Any]:
@@ -107,16 +118,16 @@ def report(screens: Path, results: Path = RESULTS) -> str:
             if not done:
                 cells.append("–")
                 continue
-            each = ", ".join(str(failures(path, kind.episodes)) for _, path in done)
+            each = ", ".join(outcome(path, kind) for _, path in done)
             learner = [means[f"{kind.name}/{seed}"] for seed, _ in done if f"{kind.name}/{seed}" in means]
             cells.append(each + (f" ({', '.join(f'{value:.0f}' for value in learner)})" if learner else ""))
-        alone = ", ".join(str(alone_failures(kind, seed, results)) for seed in seeds)
+        alone = ", ".join(outcome(alone_csv(kind, seed, results), kind) for seed in seeds)
         lines.append(f"| {kind.name} | {kind.episodes} | {alone} | " + " | ".join(cells) + " |")
     options = {name: json.loads((screens / name / "options.json").read_text())["options"] for name in names}
     lines.append("")
     lines.append(
-        f"Failures in the screen's episodes, seeds {', '.join(map(str, seeds))}; the learner alone at the end in "
-        "brackets. Options: " + "; ".join(f"{name}: {options[name] or 'none'}" for name in names)
+        f"Failures in the screen's episodes, seeds {', '.join(map(str, seeds))} (the arm: failures / success); the learner "
+        "alone at the end in brackets. Options: " + "; ".join(f"{name}: {options[name] or 'none'}" for name in names)
     )
     return "\n".join(lines)
 
