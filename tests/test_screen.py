@@ -88,3 +88,30 @@ def test_every_kind_has_its_controllers_committed_runs_alone():
     arm = screen.KINDS[-1]
     assert screen.outcome(screen.alone_csv(arm), arm) == "0 / 94%"  # the push alone: no cube off, 94 of its first 100
     assert [kind.experiment for kind in screen.KINDS] == ["lunar", "pendulum_v1", "lunar", "lunar_check", "pendulum", "panda"]
+
+
+def test_a_second_seed_of_a_screen_joins_the_first_and_other_options_need_another_name(tmp_path, monkeypatch):
+    from concurrent.futures import ThreadPoolExecutor
+
+    kind = Kind("tiny", "lunar", "adaptive_td3", "supervisor", 2)
+    results = tmp_path / "results"
+    for seed in (0, 1):
+        _write(results / "lunar" / "supervisor" / f"seed{seed}.csv", [0, 0])
+
+    def fake_run_kind(kind, seed, options, out):
+        _write(screen.row_csv(kind, out, seed), [seed, 0])
+        return {"kind": kind.name, "seed": seed, "learner": 1.0}
+
+    monkeypatch.setattr(screen, "KINDS", (kind,))
+    monkeypatch.setattr(screen, "RESULTS", results)
+    monkeypatch.setattr(screen, "run_kind", fake_run_kind)
+    monkeypatch.setattr(screen, "ProcessPoolExecutor", ThreadPoolExecutor)
+    out = str(tmp_path / "screens")
+    screen.main(["--name", "x", "--option", "k_decay=0.1", "--seeds", "0", "--out", out])
+    screen.main(["--name", "x", "--option", "k_decay=0.1", "--seeds", "1", "--out", out])
+    recorded = json.loads((tmp_path / "screens" / "x" / "options.json").read_text())
+    assert recorded == {"options": {"k_decay": 0.1}, "seeds": [0, 1]}
+    assert json.loads((tmp_path / "screens" / "x" / "learners.json").read_text()) == {"tiny/0": 1.0, "tiny/1": 1.0}
+    assert screen.report(tmp_path / "screens", results).splitlines()[2] == "| tiny | 2 | 0, 0 | 0, 1 (1, 1) |"
+    with pytest.raises(SystemExit, match="another --name"):
+        screen.main(["--name", "x", "--option", "k_decay=0.2", "--out", out])

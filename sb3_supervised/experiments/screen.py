@@ -200,7 +200,14 @@ def main(argv: list[str] | None = None) -> None:
         options = pendulum_v1.parse_options(args.option)
         folder = out / args.name
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "options.json").write_text(json.dumps({"options": options, "seeds": args.seeds}))
+        recorded = folder / "options.json"
+        seeds = set(args.seeds)
+        if recorded.exists():  # another seed of the same screen: its options must be these
+            earlier = json.loads(recorded.read_text())
+            if earlier["options"] != options:
+                raise SystemExit(f"{folder} holds a screen with options {earlier['options']}: give this one another --name")
+            seeds |= set(earlier["seeds"])
+        recorded.write_text(json.dumps({"options": options, "seeds": sorted(seeds)}))
         kinds = [KINDS[i] for i in args.kinds] if args.kinds else list(KINDS)
         learners_path = folder / "learners.json"
         learners = json.loads(learners_path.read_text()) if learners_path.exists() else {}
