@@ -115,3 +115,12 @@ def test_a_second_seed_of_a_screen_joins_the_first_and_other_options_need_anothe
     assert screen.report(tmp_path / "screens", results).splitlines()[2] == "| tiny | 2 | 0, 0 | 0, 1 (1, 1) |"
     with pytest.raises(SystemExit, match="another --name"):
         screen.main(["--name", "x", "--option", "k_decay=0.2", "--out", out])
+
+
+def test_results_md_shows_the_committed_screens_as_the_report_gives_them():
+    """docs/results.md's screen table is ``screen --report`` on docs/results/screen/, not pasted by hand."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    table = screen.report(root / "docs" / "results" / "screen", root / "docs" / "results")
+    assert table in (root / "docs" / "results.md").read_text()
