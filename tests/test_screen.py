@@ -115,6 +115,10 @@ def test_a_second_seed_of_a_screen_joins_the_first_and_other_options_need_anothe
     assert screen.report(tmp_path / "screens", results).splitlines()[2] == "| tiny | 2 | 0, 0 | 0, 1 (1, 1) |"
     with pytest.raises(SystemExit, match="another --name"):
         screen.main(["--name", "x", "--option", "k_decay=0.2", "--out", out])
+    other = tmp_path / "screens" / "y"  # a screen of seed 0 only, beside one of seeds 0 and 1: "–" for the seed not run
+    _write(screen.row_csv(kind, other, 0), [1, 1])
+    (other / "options.json").write_text(json.dumps({"options": {}, "seeds": [0]}))
+    assert screen.report(tmp_path / "screens", results).splitlines()[2] == "| tiny | 2 | 0, 0 | 0, 1 (1, 1) | 2, – |"
 
 
 def test_results_md_shows_the_committed_screens_as_the_report_gives_them():

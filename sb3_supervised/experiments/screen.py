@@ -114,13 +114,13 @@ def report(screens: Path, results: Path = RESULTS) -> str:
             learners = screens / name / "learners.json"
             means = json.loads(learners.read_text()) if learners.exists() else {}
             runs = [(seed, row_csv(kind, screens / name, seed)) for seed in seeds]
-            done = [(seed, path) for seed, path in runs if path.exists()]
-            if not done:
+            if not any(path.exists() for _, path in runs):
                 cells.append("–")
                 continue
-            each = ", ".join(outcome(path, kind) for _, path in done)
-            learner = [means[f"{kind.name}/{seed}"] for seed, _ in done if f"{kind.name}/{seed}" in means]
-            cells.append(each + (f" ({', '.join(f'{value:.0f}' for value in learner)})" if learner else ""))
+            each = ", ".join(outcome(path, kind) if path.exists() else "–" for _, path in runs)  # "–": a seed not run
+            learner = [means.get(f"{kind.name}/{seed}") for seed, _ in runs]
+            shown = ", ".join("–" if value is None else f"{value:.0f}" for value in learner)
+            cells.append(each + (f" ({shown})" if any(value is not None for value in learner) else ""))
         alone = ", ".join(outcome(alone_csv(kind, seed, results), kind) for seed in seeds)
         lines.append(f"| {kind.name} | {kind.episodes} | {alone} | " + " | ".join(cells) + " |")
     options = {name: json.loads((screens / name / "options.json").read_text())["options"] for name in names}
