@@ -45,24 +45,23 @@ def test_the_paced_choice_hands_a_surely_better_state_over_with_the_blends_weigh
     assert unpaced[:n].eq(0.0).all() and unpaced[n:].eq(1.0).all()
 
 
-def test_the_blend_paced_choice_draws_every_state_with_the_blends_weight():
+def test_the_retired_blend_pace_is_refused_and_the_paced_choice_draws_only_where_the_learner_is_surely_better():
     """
-    ``pace_choice="blend"`` (k = 0.5, trust 0.2, default "learner"): the learner's chance is 0.75 where it is surely
-    better (1 - k max(trust, k)), 0.5 where the ensemble is unsure (1 - k), 0 where it is surely worse; whole actions.
-    Deterministic: the learner where its chance is at least ½.
+    ``pace_choice="blend"`` (every state drawn with the blend's weight) was retired in issue 46: refused, naming what to
+    use. ``True`` (k = 0.5, trust 0.2): the learner's chance is 0.75 where it is surely better (1 - k max(trust, k)), 0
+    where the ensemble is unsure or finds it worse; whole actions.
     """
-    th.manual_seed(0)
-    n = 20_000
-    found = verdict(th.cat([th.full((n,), 2.0), th.full((n,), 0.5), th.full((n,), -2.0)]), th.ones(3 * n), margin=1.0)
-    weight = state_weight(0.5, found, takes_states=True, trust=0.2, choose=True, pace="blend")
-    assert set(weight.unique().tolist()) == {0.0, 1.0}
-    shares = (1 - weight).reshape(3, n).mean(dim=1).tolist()
-    assert shares == pytest.approx([0.75, 0.5, 0.0], abs=0.015)
-    fixed = state_weight(0.5, found, takes_states=True, trust=0.2, choose=True, pace="blend", deterministic=True)
-    assert fixed.reshape(3, n)[:, 0].tolist() == [0.0, 0.0, 1.0]
+    with pytest.raises(ValueError, match=r"pace_choice='blend'.*retired in issue 46.*Use pace_choice=True"):
+        _choice_model(pace_choice="blend")
     for wrong in ("yes", 0.5):
         with pytest.raises(ValueError, match="pace_choice must be"):
             _choice_model(pace_choice=wrong)
+    th.manual_seed(0)
+    n = 20_000
+    found = verdict(th.cat([th.full((n,), 2.0), th.full((n,), 0.5), th.full((n,), -2.0)]), th.ones(3 * n), margin=1.0)
+    weight = state_weight(0.5, found, takes_states=True, trust=0.2, choose=True, pace=True)
+    assert set(weight.unique().tolist()) == {0.0, 1.0}
+    assert (1 - weight).reshape(3, n).mean(dim=1).tolist() == pytest.approx([0.75, 0.0, 0.0], abs=0.015)
 
 
 def test_the_deterministic_paced_choice_hands_a_state_over_where_its_chance_is_at_least_a_half():
@@ -253,30 +252,6 @@ def test_the_learner_is_found_worse_only_on_significant_evidence():
     for _ in range(READINESS_WINDOW):
         record.record_episode(1.0, -11.0)
     assert len(record.shares) == READINESS_WINDOW and not record.learner_worse  # the window forgets
-
-
-def test_a_held_learner_under_the_blend_pace_gives_the_unsure_states_back():
-    """
-    ``pace_choice="blend"``, k = 0.25, full trust: the learner's chance is 0.75 at state 0 (surely better) and at
-    state 1 (unsure), 0 at state 2. While its episodes go worse (``check_learner``), state 1 is the supervisor's, as under
-    the choice: the raised margin makes states unsure, and unsure states must not go to a learner held back.
-    """
-    model = _choice_model(pace_choice="blend")
-    obs = th.as_tensor(np.repeat(OBS3, 4000, axis=0))
-    supervisor, learner = th.full((12_000, 2), 0.5), th.as_tensor(np.repeat(LEARNER3, 4000, axis=0))
-
-    def learner_shares() -> list[float]:
-        weight = model.state_weight(obs, supervisor, learner)[0].reshape(3, 4000)
-        return (1 - weight).mean(dim=1).tolist()
-
-    th.manual_seed(0)
-    assert learner_shares() == pytest.approx([0.75, 0.75, 0.0], abs=0.03)
-    for share, ret in [(0.2, -18.0), (0.9, -11.0), (0.3, -17.0), (0.8, -12.0), (0.25, -18.5), (0.85, -10.5)]:
-        model.supervision_state.learner_record.record_episode(share, ret)
-    assert model.learner_held
-    assert learner_shares() == pytest.approx([0.75, 0.0, 0.0], abs=0.03)
-    model.check_learner = math.inf  # the supervisor alone meanwhile
-    assert learner_shares() == [0.0, 0.0, 0.0]
 
 
 def test_a_learner_found_worse_gives_the_states_back():

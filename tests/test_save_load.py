@@ -295,6 +295,13 @@ def test_a_model_saved_with_a_retired_mechanism_on_is_refused_naming_it(tmp_path
         SupervisedTD3.load(path, supervisor=half_supervisor)
 
 
+def test_a_model_saved_with_the_retired_blend_pace_is_refused(tmp_path):
+    model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **{**TINY, "preset": "choice"})
+    path = _old_save(tmp_path, model, pace_choice="blend")
+    with pytest.raises(ValueError, match=r"saved with pace_choice='blend'.*retired in issue 46.*commit 5459ed1"):
+        SupervisedTD3.load(path, supervisor=half_supervisor)
+
+
 def test_a_model_saved_with_a_retired_preset_is_refused_with_what_to_do(tmp_path):
     model = SupervisedTD3("MlpPolicy", FixedLengthEnv(), supervisor=half_supervisor, seed=0, **TINY)
     path = _old_save(tmp_path, model, preset="safe", q_filter=True, normalize_q=True, imitation_floor=1.0)

@@ -267,16 +267,13 @@ class ActingMixin(_MixedInto):
         # the choice hands a state to the learner where its imitation is released: one rule for who acts and who imitates
         found = verdict(mean, disagreement, self.choice_margin if self.choose_action else ARBITRATION_MARGIN)
         trust = self.trust if self.adaptive_trust else 0.0
-        # held back, the blend-paced choice keeps the unsure states for the supervisor, as the choice does: else the
-        # raised margin would make more states unsure, and hand them to the learner
-        pace = "sure" if self.pace_choice == "blend" and self.learner_held else self.pace_choice
         weight = state_weight(
             self.k if k is None else k,
             found,
             self.learner_takes_states,
             trust,
             self.choose_action,
-            pace,
+            self.pace_choice,
             deterministic,
         )
         return weight, found

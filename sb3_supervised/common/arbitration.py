@@ -72,10 +72,9 @@ def state_weight(
     - 1 where the supervisor is surely better (it acts).
 
     With ``choose`` (``choose_action``) one of the two acts, 0 or 1, never a blend. Unpaced: 0 where the learner is
-    surely better, 1 elsewhere, whatever ``k`` (IBRL's choice, under a lower confidence bound). ``pace`` (``pace_choice``)
-    draws the whole action per state with the blend's weight as the supervisor's chance: ``True`` / ``"sure"`` only where
-    the learner is surely better (the unsure states stay the supervisor's), ``"blend"`` in every state (the unsure ones
-    are the learner's with chance ``1 - k``). ``deterministic`` (a deployed
+    surely better, 1 elsewhere, whatever ``k`` (IBRL's choice, under a lower confidence bound). ``pace`` (``pace_choice``,
+    ``True`` or ``"sure"``) draws the whole action where the learner is surely better, with the blend's weight there as
+    the supervisor's chance; the unsure states stay the supervisor's. ``deterministic`` (a deployed
     :class:`~sb3_supervised.CombinedPolicy`) draws nothing and gives the learner the states where its chance is at least ½.
     """
     if choose and not pace:
@@ -86,8 +85,8 @@ def state_weight(
         weight = th.where(verdict.learner_better, th.as_tensor(paced, dtype=th.float32), weight)
     if not choose:
         return weight.float()
-    # the supervisor's chance to act, per state: the blend's weight everywhere, or only where the learner is surely better
-    chance = weight if pace == "blend" else th.where(verdict.learner_better, weight, th.ones(()))
+    # the supervisor's chance to act, per state: the blend's weight where the learner is surely better, else 1
+    chance = th.where(verdict.learner_better, weight, th.ones(()))
     if deterministic:
         return (chance > 0.5).float()
     return (th.rand(chance.shape, device=chance.device) < chance).float()

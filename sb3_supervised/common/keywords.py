@@ -23,6 +23,10 @@ class Keyword:
 
 
 PANDA_PUSH = "the arm's zoo entry, ``PandaPush-v3`` in ``hyperparams/supervised_ddpg.yml``"
+RETIRED_BLEND_PACE = (
+    "pace_choice='blend' (every state drawn with the default's blend weight) was retired in issue 46: no kept preset or "
+    "recipe uses it (its runs: docs/results/archive/; last in commit 5459ed1). Use pace_choice=True"
+)
 
 SUPERVISION_KEYWORDS: dict[str, Keyword] = {
     "supervisor": Keyword(
@@ -104,8 +108,9 @@ SUPERVISION_KEYWORDS: dict[str, Keyword] = {
         None,
         "under choice, the learner takes a state where it is surely better only with probability ``1 - k max(trust, k)`` "
         "(the default's blend weight there), else the supervisor acts, so k's schedule paces how early the critics are "
-        'believed; ``"blend"``: every state is drawn so (the default\'s blend, executed as whole actions); False: the '
-        "learner takes every surely better state at once. None: the preset's, False. Used by " + PANDA_PUSH + " (True)",
+        "believed; False: the learner takes every surely better state at once. None: the preset's, False. Used by "
+        + PANDA_PUSH
+        + " (True)",
     ),
     "learner_alone_every": Keyword(
         0,
@@ -199,8 +204,10 @@ def check_supervision_values(values: dict[str, Any]) -> None:
     coef = values["imitation_coef"]
     if coef != "k" and not (isinstance(coef, (int, float)) and not isinstance(coef, bool) and coef >= 0):
         raise ValueError(f"imitation_coef must be 'k' or a float >= 0, got {coef!r}")
-    if values["pace_choice"] not in (True, False, "sure", "blend"):
-        raise ValueError(f"pace_choice must be True (or 'sure'), 'blend' or False, got {values['pace_choice']!r}")
+    if values["pace_choice"] == "blend":
+        raise ValueError(RETIRED_BLEND_PACE)
+    if values["pace_choice"] not in (True, False, "sure"):
+        raise ValueError(f"pace_choice must be True (or 'sure') or False, got {values['pace_choice']!r}")
     raise_by = values["check_learner"]
     if not (isinstance(raise_by, (bool, int, float)) and float(raise_by) >= 0):
         raise ValueError(f"check_learner must be True, False or a float >= 0 (inf allowed), got {raise_by!r}")

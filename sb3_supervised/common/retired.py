@@ -10,6 +10,7 @@ the setting named (:func:`check_saved_settings`).
 import math
 from typing import Any
 
+from sb3_supervised.common.keywords import RETIRED_BLEND_PACE
 from sb3_supervised.common.presets import PRESETS, RETIRED_PRESETS, SETTINGS
 
 REMOVED = "removed: no kept preset used it, the data rejected it (docs/results/archive/)"
@@ -84,6 +85,8 @@ def check_saved_settings(saved: dict[str, Any]) -> None:
     attributes: they are dropped where they hold what the kept code runs (the default's, the paper's, the choice's),
     else the model is refused, naming each setting that differs. Its supervision state's retired counters go with it.
     """
+    if saved.get("pace_choice") == "blend":  # a retired value of a kept keyword
+        raise ValueError(f"this model was saved with {RETIRED_BLEND_PACE}, or load it with sb3_supervised at commit 5459ed1")
     retired_saved = [name for name in RETIRED_KEYWORDS if name in saved and name not in SETTINGS]
     old = bool(retired_saved) or any(name in RETIRED_KEYWORDS for name in saved.get("supervision_given", []))
     if not old:
